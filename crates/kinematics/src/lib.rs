@@ -1,0 +1,299 @@
+//! Serial-chain kinematics for armcal.
+//!
+//! A [`Chain`] is a list of [`Link`]s from the robot base to its flange. Each link follows one
+//! [`LinkModel`]:
+//! - standard DH: `Rz(θ + q)·Tz(d)·Tx(a)·Rx(α)`;
+//! - modified DH (Craig): `Rx(α)·Tx(a)·Rz(θ + q)·Tz(d)`;
+//! - Hayati (the paper's Appendix, corrected per ERRATA 1): `Rz(θ + q)·Tx(a)·Rx(α)·Ry(β)`,
+//!   for a joint nearly parallel to the previous one.
+//!
+//! `θ` is the joint offset and `q` the logged joint angle; a [`JointKind::Fixed`] link has no
+//! joint (the paper's row 7). A prismatic joint adds `q` to `d` instead.
+//!
+//! Jacobians follow `docs/conventions.md`: right perturbation in the flange frame, tangent order
+//! `[θ; ρ]`, so that `base_from_flange(q + dq) ≈ base_from_flange(q)·Exp(J·dq)`.
+
+use armcal_geometry::Iso3;
+use nalgebra::{Translation3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+mod ik;
+mod jacobian;
+
+pub use ik::{IkOptions, IkSolution};
+
+/// The link parameterisation of one row of a kinematic table.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LinkModel {
+    /// Standard Denavit–Hartenberg: `Rz(θ + q)·Tz(d)·Tx(a)·Rx(α)`.
+    Dh,
+    /// Modified DH (Craig): `Rx(α)·Tx(a)·Rz(θ + q)·Tz(d)`.
+    ModifiedDh,
+    /// Hayati: `Rz(θ + q)·Tx(a)·Rx(α)·Ry(β)` (no `d`).
+    Hayati,
+}
+
+impl LinkModel {
+    /// The kinematic parameters this model uses, in the order of [`Chain::parameters`].
+    pub fn parameters(self) -> &'static [Param] {
+        match self {
+            LinkModel::Dh | LinkModel::ModifiedDh => &[Param::Alpha, Param::A, Param::D, Param::Theta],
+            LinkModel::Hayati => &[Param::Alpha, Param::A, Param::Theta, Param::Beta],
+        }
+    }
+}
+
+/// A kinematic parameter of one link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Param {
+    /// Link twist α (rad).
+    Alpha,
+    /// Link length a (m).
+    A,
+    /// Link offset d (m).
+    D,
+    /// Joint offset θ (rad).
+    Theta,
+    /// Hayati's rotation β about y (rad).
+    Beta,
+}
+
+impl Param {
+    /// The name used in tables, reports and parameter names (`alpha`, `a`, `d`, `theta`, `beta`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Param::Alpha => "alpha",
+            Param::A => "a",
+            Param::D => "d",
+            Param::Theta => "theta",
+            Param::Beta => "beta",
+        }
+    }
+}
+
+/// What drives a link.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JointKind {
+    /// A revolute joint: the logged angle adds to θ.
+    Revolute,
+    /// A prismatic joint: the logged displacement adds to d.
+    Prismatic,
+    /// No joint: a fixed link (e.g. the flange offset in the paper's row 7).
+    Fixed,
+}
+
+/// One row of a kinematic table. Lengths in metres, angles in radians.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Link {
+    /// The parameterisation.
+    pub model: LinkModel,
+    /// What drives the link.
+    pub joint: JointKind,
+    /// Link twist α.
+    pub alpha: f64,
+    /// Link length a.
+    pub a: f64,
+    /// Link offset d (unused by Hayati links).
+    pub d: f64,
+    /// Joint offset θ.
+    pub theta: f64,
+    /// Hayati's β (unused by DH and modified-DH links).
+    pub beta: f64,
+    /// Joint limits `[min, max]` (rad or m), if any.
+    pub limits: Option<[f64; 2]>,
+}
+
+impl Link {
+    /// A revolute standard-DH link without limits.
+    pub fn dh(alpha: f64, a: f64, d: f64, theta: f64) -> Self {
+        Link { model: LinkModel::Dh, joint: JointKind::Revolute, alpha, a, d, theta, beta: 0.0, limits: None }
+    }
+
+    /// A revolute Hayati link without limits.
+    pub fn hayati(alpha: f64, a: f64, theta: f64, beta: f64) -> Self {
+        Link { model: LinkModel::Hayati, joint: JointKind::Revolute, alpha, a, d: 0.0, theta, beta, limits: None }
+    }
+
+    /// A revolute modified-DH (Craig) link without limits.
+    pub fn modified_dh(alpha: f64, a: f64, d: f64, theta: f64) -> Self {
+        Link { model: LinkModel::ModifiedDh, joint: JointKind::Revolute, alpha, a, d, theta, beta: 0.0, limits: None }
+    }
+
+    /// The same link with its joint removed (a fixed link).
+    pub fn fixed(mut self) -> Self {
+        self.joint = JointKind::Fixed;
+        self
+    }
+
+    /// The same link with joint limits.
+    pub fn with_limits(mut self, min: f64, max: f64) -> Self {
+        self.limits = Some([min, max]);
+        self
+    }
+
+    /// Whether the link has a joint.
+    pub fn is_joint(&self) -> bool {
+        self.joint != JointKind::Fixed
+    }
+
+    /// The value of one parameter.
+    pub fn get(&self, p: Param) -> f64 {
+        match p {
+            Param::Alpha => self.alpha,
+            Param::A => self.a,
+            Param::D => self.d,
+            Param::Theta => self.theta,
+            Param::Beta => self.beta,
+        }
+    }
+
+    /// Sets one parameter.
+    pub fn set(&mut self, p: Param, value: f64) {
+        match p {
+            Param::Alpha => self.alpha = value,
+            Param::A => self.a = value,
+            Param::D => self.d = value,
+            Param::Theta => self.theta = value,
+            Param::Beta => self.beta = value,
+        }
+    }
+
+    /// `parent_from_child` of this link at joint value `q` (ignored for fixed links).
+    pub fn transform(&self, q: f64) -> Iso3 {
+        let (theta, d) = match self.joint {
+            JointKind::Revolute => (self.theta + q, self.d),
+            JointKind::Prismatic => (self.theta, self.d + q),
+            JointKind::Fixed => (self.theta, self.d),
+        };
+        let rz = rot(Vector3::z(), theta);
+        let rx = rot(Vector3::x(), self.alpha);
+        let tx = trans(self.a, 0.0, 0.0);
+        match self.model {
+            LinkModel::Dh => rz * trans(0.0, 0.0, d) * tx * rx,
+            LinkModel::ModifiedDh => rx * tx * rz * trans(0.0, 0.0, d),
+            LinkModel::Hayati => rz * tx * rx * rot(Vector3::y(), self.beta),
+        }
+    }
+}
+
+fn rot(axis: Vector3<f64>, angle: f64) -> Iso3 {
+    Iso3::from_parts(Translation3::identity(), UnitQuaternion::from_scaled_axis(axis * angle))
+}
+
+fn trans(x: f64, y: f64, z: f64) -> Iso3 {
+    Iso3::translation(x, y, z)
+}
+
+/// Errors from kinematic evaluation.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum KinematicsError {
+    /// The number of joint values does not match the chain.
+    #[error("expected {expected} joint values, got {got}")]
+    WrongJointCount { expected: usize, got: usize },
+    /// A joint value is NaN or infinite.
+    #[error("joint {joint} (1-based) is not finite: {value}")]
+    NonFiniteJoint { joint: usize, value: f64 },
+    /// A parameter vector of the wrong length.
+    #[error("expected {expected} kinematic parameters, got {got}")]
+    WrongParameterCount { expected: usize, got: usize },
+}
+
+/// A serial chain `base → flange`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Chain {
+    /// The links from the base to the flange.
+    pub links: Vec<Link>,
+}
+
+impl Chain {
+    /// A chain from its links.
+    pub fn new(links: Vec<Link>) -> Self {
+        Chain { links }
+    }
+
+    /// The number of joints (links that are not fixed).
+    pub fn dof(&self) -> usize {
+        self.links.iter().filter(|l| l.is_joint()).count()
+    }
+
+    /// Joint limits per joint (`None` where a joint has none).
+    pub fn joint_limits(&self) -> Vec<Option<[f64; 2]>> {
+        self.links.iter().filter(|l| l.is_joint()).map(|l| l.limits).collect()
+    }
+
+    /// `base_from_flange` at joint values `q`, checked.
+    pub fn forward(&self, q: &[f64]) -> Result<Iso3, KinematicsError> {
+        self.check_joints(q)?;
+        Ok(self.forward_unchecked(q))
+    }
+
+    /// `base_from_flange` at joint values `q`; `q.len()` must equal [`Chain::dof`].
+    pub fn forward_unchecked(&self, q: &[f64]) -> Iso3 {
+        let mut joints = q.iter();
+        self.links.iter().fold(Iso3::identity(), |acc, link| {
+            let qi = if link.is_joint() { *joints.next().expect("joint count checked") } else { 0.0 };
+            acc * link.transform(qi)
+        })
+    }
+
+    /// `base_from_link_i` for i = 1..=n (the frame after each link).
+    pub fn link_frames(&self, q: &[f64]) -> Vec<Iso3> {
+        let mut joints = q.iter();
+        let mut acc = Iso3::identity();
+        self.links
+            .iter()
+            .map(|link| {
+                let qi = if link.is_joint() { *joints.next().expect("joint count checked") } else { 0.0 };
+                acc *= link.transform(qi);
+                acc
+            })
+            .collect()
+    }
+
+    /// Checks the length and finiteness of a joint vector.
+    pub fn check_joints(&self, q: &[f64]) -> Result<(), KinematicsError> {
+        if q.len() != self.dof() {
+            return Err(KinematicsError::WrongJointCount { expected: self.dof(), got: q.len() });
+        }
+        if let Some((j, v)) = q.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(KinematicsError::NonFiniteJoint { joint: j + 1, value: *v });
+        }
+        Ok(())
+    }
+
+    /// The kinematic parameters `(link index 0-based, parameter)` in the order of
+    /// [`Chain::parameter_values`] and of the columns of [`Chain::parameter_jacobian`].
+    pub fn parameters(&self) -> Vec<(usize, Param)> {
+        self.links
+            .iter()
+            .enumerate()
+            .flat_map(|(i, l)| l.model.parameters().iter().map(move |p| (i, *p)))
+            .collect()
+    }
+
+    /// Human-readable parameter names, `link<i>.<param>` with i 1-based (`link2.beta`).
+    pub fn parameter_names(&self) -> Vec<String> {
+        self.parameters().into_iter().map(|(i, p)| format!("link{}.{}", i + 1, p.name())).collect()
+    }
+
+    /// The current values of all kinematic parameters.
+    pub fn parameter_values(&self) -> Vec<f64> {
+        self.parameters().into_iter().map(|(i, p)| self.links[i].get(p)).collect()
+    }
+
+    /// Sets all kinematic parameters from a vector ordered as [`Chain::parameters`].
+    pub fn set_parameter_values(&mut self, values: &[f64]) -> Result<(), KinematicsError> {
+        let params = self.parameters();
+        if values.len() != params.len() {
+            return Err(KinematicsError::WrongParameterCount { expected: params.len(), got: values.len() });
+        }
+        for ((i, p), v) in params.into_iter().zip(values) {
+            self.links[i].set(p, *v);
+        }
+        Ok(())
+    }
+}

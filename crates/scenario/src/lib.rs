@@ -1,0 +1,1 @@
+//! Scenario files (TOML) and data files (CSV, JSON): parsing, validation, building problems

@@ -1,0 +1,1 @@
+//! Simulation support: true systems from nominal values and perturbations, seeded noise, reachability

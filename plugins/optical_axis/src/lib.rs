@@ -1,0 +1,1 @@
+//! The optical-axis virtual-line constraint: line fit, residuals, simulation of the paper's data collection

@@ -1,0 +1,1 @@
+//! The paper's solver: iterative rotation estimation and SVD translation estimation (Zhu, Xie & Li 2019)
