@@ -1,1 +1,449 @@
-//! The frame graph: frames, links (fixed, unknown, joint-driven chains, measured), path composition
+//! The frame graph: frames are nodes, links are edges that store `parent_from_child`.
+//!
+//! A link is one of four kinds ([`Link`]): fixed and known, fixed and unknown (to be
+//! calibrated), a robot's joint-driven chain (base → flange, evaluated per sample from the
+//! logged joint angles), or measured per sample. Every frame has at most one parent, so the
+//! transform between any two frames is the unique path through their common ancestor.
+//!
+//! ```
+//! use armcal_graph::{FrameGraph, Link, Sample, Values};
+//! use armcal_geometry::Iso3;
+//!
+//! let mut b = FrameGraph::builder();
+//! b.frame("world").frame("camera").frame("target");
+//! b.link("world", "camera", Link::Fixed(Iso3::translation(1.0, 0.0, 0.0)));
+//! b.link("world", "target", Link::Unknown(armcal_graph::UnknownId(0)));
+//! let graph = b.build().unwrap();
+//!
+//! let values = Values { unknowns: vec![Iso3::translation(0.0, 2.0, 0.0)], chains: vec![] };
+//! let camera_from_target = graph
+//!     .transform(graph.frame("camera").unwrap(), graph.frame("target").unwrap(), &values, &Sample::default())
+//!     .unwrap();
+//! assert!((camera_from_target.translation.vector - nalgebra::Vector3::new(-1.0, 2.0, 0.0)).norm() < 1e-15);
+//! ```
+
+use std::collections::BTreeMap;
+
+use armcal_geometry::Iso3;
+use armcal_kinematics::{Chain, KinematicsError};
+use petgraph::Direction;
+use petgraph::stable_graph::{EdgeIndex, NodeIndex, StableDiGraph};
+use petgraph::visit::{EdgeRef, IntoEdgeReferences};
+
+/// Index of an unknown (calibrated) transform in [`Values::unknowns`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct UnknownId(pub usize);
+
+/// Index of a robot (its kinematic chain) in [`Values::chains`] and [`Sample::joints`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct RobotId(pub usize);
+
+/// Index of a per-sample measured transform in [`Sample::measured`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct SeriesId(pub usize);
+
+/// A frame in the graph.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+pub struct FrameId(NodeIndex);
+
+/// What a graph edge `parent → child` holds: how to get `parent_from_child`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Link {
+    /// Fixed and known.
+    Fixed(Iso3),
+    /// Fixed and unknown: its current value is `Values::unknowns[id]`.
+    Unknown(UnknownId),
+    /// A robot's joint-driven chain `base_from_flange`, from `Values::chains[robot]` and the
+    /// sample's joint angles.
+    Chain(RobotId),
+    /// Measured per sample: `Sample::measured[series]`.
+    Measured(SeriesId),
+}
+
+/// The state a graph is evaluated with: unknown transforms and robot kinematics.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Values {
+    /// `parent_from_child` of each unknown link.
+    pub unknowns: Vec<Iso3>,
+    /// The kinematic chain of each robot.
+    pub chains: Vec<Chain>,
+}
+
+/// One configuration of the system: what was logged at one stop.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Sample {
+    /// Joint values per robot (rad, or m for prismatic joints).
+    pub joints: Vec<Vec<f64>>,
+    /// Measured transforms per series.
+    pub measured: Vec<Iso3>,
+}
+
+/// Errors from building or evaluating a frame graph. Each names the frames involved.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum GraphError {
+    /// A link or query names a frame that was never declared.
+    #[error("unknown frame `{name}`; known frames: {}", known.join(", "))]
+    UnknownFrame { name: String, known: Vec<String> },
+    /// The same frame name was declared twice.
+    #[error("frame `{0}` is declared twice")]
+    DuplicateFrame(String),
+    /// A frame is the child of two links.
+    #[error("frame `{child}` has two parents, `{first}` and `{second}`; a frame has at most one parent")]
+    TwoParents { child: String, first: String, second: String },
+    /// A link from a frame to itself, or a loop of parent links.
+    #[error("frames {} form a loop of parent links", frames.join(" → "))]
+    Cycle { frames: Vec<String> },
+    /// Frames that are not connected to the rest of the graph.
+    #[error("frames {} are not connected to frame `{root}` (every frame must be reachable through links)", frames.join(", "))]
+    Disconnected { root: String, frames: Vec<String> },
+    /// Two frames with no path between them.
+    #[error("no path between frames `{from}` and `{to}`")]
+    NoPath { from: String, to: String },
+    /// A link refers to a robot, unknown or series the values or sample do not have.
+    #[error("link `{parent}` → `{child}` needs {what}, which the values/sample do not provide")]
+    MissingValue { parent: String, child: String, what: String },
+    /// Kinematic evaluation failed (e.g. wrong number of joint values).
+    #[error("robot chain `{parent}` → `{child}`: {source}")]
+    Kinematics {
+        parent: String,
+        child: String,
+        #[source]
+        source: KinematicsError,
+    },
+}
+
+/// Declares frames and links; [`GraphBuilder::build`] validates them all at once.
+#[derive(Debug, Default, Clone)]
+pub struct GraphBuilder {
+    frames: Vec<String>,
+    links: Vec<(String, String, Link)>,
+}
+
+impl GraphBuilder {
+    /// Declares a frame.
+    pub fn frame(&mut self, name: impl Into<String>) -> &mut Self {
+        self.frames.push(name.into());
+        self
+    }
+
+    /// Declares a link `parent → child` storing `parent_from_child`.
+    pub fn link(&mut self, parent: impl Into<String>, child: impl Into<String>, link: Link) -> &mut Self {
+        self.links.push((parent.into(), child.into(), link));
+        self
+    }
+
+    /// Validates and builds the graph: unknown or duplicate frame names, frames with two
+    /// parents, loops and disconnected frames are errors.
+    pub fn build(&self) -> Result<FrameGraph, GraphError> {
+        let mut graph = StableDiGraph::new();
+        let mut by_name = BTreeMap::new();
+        for name in &self.frames {
+            if by_name.contains_key(name) {
+                return Err(GraphError::DuplicateFrame(name.clone()));
+            }
+            by_name.insert(name.clone(), graph.add_node(name.clone()));
+        }
+        let lookup = |name: &str| {
+            by_name.get(name).copied().ok_or_else(|| GraphError::UnknownFrame {
+                name: name.to_string(),
+                known: self.frames.clone(),
+            })
+        };
+        for (parent, child, link) in &self.links {
+            let (p, c) = (lookup(parent)?, lookup(child)?);
+            if p == c {
+                return Err(GraphError::Cycle { frames: vec![parent.clone(), child.clone()] });
+            }
+            if let Some(existing) = graph.edges_directed(c, Direction::Incoming).next() {
+                return Err(GraphError::TwoParents {
+                    child: child.clone(),
+                    first: graph[existing.source()].clone(),
+                    second: parent.clone(),
+                });
+            }
+            graph.add_edge(p, c, link.clone());
+        }
+        let g = FrameGraph { graph, by_name };
+        g.check_tree()?;
+        Ok(g)
+    }
+}
+
+/// A validated tree of frames.
+#[derive(Debug, Clone)]
+pub struct FrameGraph {
+    graph: StableDiGraph<String, Link>,
+    by_name: BTreeMap<String, NodeIndex>,
+}
+
+/// One step of a path: an edge walked forwards (parent → child) or backwards.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Step {
+    /// The edge.
+    pub edge: EdgeIndex,
+    /// Whether the step goes from the edge's parent to its child.
+    pub forward: bool,
+}
+
+/// The path `from → to`; composing its steps gives `from_from_to`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct FramePath {
+    /// The frame the path starts at.
+    pub from: FrameId,
+    /// The frame the path ends at.
+    pub to: FrameId,
+    /// The steps in order.
+    pub steps: Vec<Step>,
+}
+
+impl FrameGraph {
+    /// A new builder.
+    pub fn builder() -> GraphBuilder {
+        GraphBuilder::default()
+    }
+
+    /// The frame with this name.
+    pub fn frame(&self, name: &str) -> Result<FrameId, GraphError> {
+        self.by_name.get(name).map(|n| FrameId(*n)).ok_or_else(|| GraphError::UnknownFrame {
+            name: name.to_string(),
+            known: self.by_name.keys().cloned().collect(),
+        })
+    }
+
+    /// The name of a frame.
+    pub fn name(&self, frame: FrameId) -> &str {
+        &self.graph[frame.0]
+    }
+
+    /// All frame names, sorted.
+    pub fn frame_names(&self) -> impl Iterator<Item = &str> {
+        self.by_name.keys().map(String::as_str)
+    }
+
+    /// The parent of a frame and the link to it, if the frame is not a root.
+    pub fn parent(&self, frame: FrameId) -> Option<(FrameId, &Link)> {
+        self.graph
+            .edges_directed(frame.0, Direction::Incoming)
+            .next()
+            .map(|e| (FrameId(e.source()), e.weight()))
+    }
+
+    /// The link stored on an edge, with its parent and child frames.
+    pub fn edge(&self, edge: EdgeIndex) -> (FrameId, FrameId, &Link) {
+        let (p, c) = self.graph.edge_endpoints(edge).expect("edges of a FrameGraph are never removed");
+        (FrameId(p), FrameId(c), &self.graph[edge])
+    }
+
+    /// All links as `(parent, child, link)`.
+    pub fn links(&self) -> impl Iterator<Item = (FrameId, FrameId, &Link)> {
+        self.graph.edge_references().map(|e| (FrameId(e.source()), FrameId(e.target()), e.weight()))
+    }
+
+    /// The link whose value is unknown `id`, as `(parent, child)`.
+    pub fn unknown_link(&self, id: UnknownId) -> Option<(FrameId, FrameId)> {
+        self.links().find(|(_, _, l)| **l == Link::Unknown(id)).map(|(p, c, _)| (p, c))
+    }
+
+    /// The frame whose parent link is the chain of `robot`: its flange.
+    pub fn chain_link(&self, robot: RobotId) -> Option<(FrameId, FrameId)> {
+        self.links().find(|(_, _, l)| **l == Link::Chain(robot)).map(|(p, c, _)| (p, c))
+    }
+
+    /// The ancestors of a frame, starting with the frame itself and ending at its root.
+    pub fn ancestors(&self, frame: FrameId) -> Vec<FrameId> {
+        let mut out = vec![frame];
+        let mut current = frame;
+        while let Some((p, _)) = self.parent(current) {
+            out.push(p);
+            current = p;
+        }
+        out
+    }
+
+    /// The path `from → to` through the frames' lowest common ancestor.
+    pub fn path(&self, from: FrameId, to: FrameId) -> Result<FramePath, GraphError> {
+        let up_from = self.ancestors(from);
+        let up_to = self.ancestors(to);
+        let common = up_from.iter().position(|f| up_to.contains(f)).ok_or_else(|| GraphError::NoPath {
+            from: self.name(from).to_string(),
+            to: self.name(to).to_string(),
+        })?;
+        let lca = up_from[common];
+        let mut steps = Vec::new();
+        // Climb from `from` to the common ancestor: each edge walked child → parent.
+        for f in &up_from[..common] {
+            steps.push(Step { edge: self.parent_edge(*f), forward: false });
+        }
+        // Descend from the common ancestor to `to`.
+        let down = up_to.iter().position(|f| *f == lca).expect("lca is an ancestor of `to`");
+        for f in up_to[..down].iter().rev() {
+            steps.push(Step { edge: self.parent_edge(*f), forward: true });
+        }
+        Ok(FramePath { from, to, steps })
+    }
+
+    fn parent_edge(&self, frame: FrameId) -> EdgeIndex {
+        self.graph
+            .edges_directed(frame.0, Direction::Incoming)
+            .next()
+            .expect("a frame below the common ancestor has a parent")
+            .id()
+    }
+
+    /// `parent_from_child` of one edge, for given values and sample.
+    pub fn evaluate_edge(&self, edge: EdgeIndex, values: &Values, sample: &Sample) -> Result<Iso3, GraphError> {
+        let (p, c, link) = self.edge(edge);
+        let missing = |what: String| GraphError::MissingValue {
+            parent: self.name(p).to_string(),
+            child: self.name(c).to_string(),
+            what,
+        };
+        match link {
+            Link::Fixed(t) => Ok(*t),
+            Link::Unknown(id) => values.unknowns.get(id.0).copied().ok_or_else(|| missing(format!("unknown #{}", id.0))),
+            Link::Measured(s) => sample.measured.get(s.0).copied().ok_or_else(|| missing(format!("measured series #{}", s.0))),
+            Link::Chain(r) => {
+                let chain = values.chains.get(r.0).ok_or_else(|| missing(format!("the chain of robot #{}", r.0)))?;
+                let q = sample.joints.get(r.0).ok_or_else(|| missing(format!("joint values of robot #{}", r.0)))?;
+                chain.forward(q).map_err(|source| GraphError::Kinematics {
+                    parent: self.name(p).to_string(),
+                    child: self.name(c).to_string(),
+                    source,
+                })
+            }
+        }
+    }
+
+    /// Composes a path into `from_from_to`.
+    pub fn compose(&self, path: &FramePath, values: &Values, sample: &Sample) -> Result<Iso3, GraphError> {
+        path.steps.iter().try_fold(Iso3::identity(), |acc, step| {
+            let t = self.evaluate_edge(step.edge, values, sample)?;
+            Ok(if step.forward { acc * t } else { acc * t.inverse() })
+        })
+    }
+
+    /// `from_from_to` for one sample.
+    pub fn transform(&self, from: FrameId, to: FrameId, values: &Values, sample: &Sample) -> Result<Iso3, GraphError> {
+        self.compose(&self.path(from, to)?, values, sample)
+    }
+
+    fn check_tree(&self) -> Result<(), GraphError> {
+        if petgraph::algo::is_cyclic_directed(&self.graph) {
+            for start in self.graph.node_indices() {
+                let mut seen: Vec<NodeIndex> = Vec::new();
+                let mut current = start;
+                loop {
+                    if let Some(pos) = seen.iter().position(|n| *n == current) {
+                        let mut frames: Vec<String> = seen[pos..].iter().map(|n| self.graph[*n].clone()).collect();
+                        frames.reverse();
+                        frames.push(frames[0].clone());
+                        return Err(GraphError::Cycle { frames });
+                    }
+                    seen.push(current);
+                    match self.parent(FrameId(current)) {
+                        Some((p, _)) => current = p.0,
+                        None => break,
+                    }
+                }
+            }
+        }
+        // A forest: each root spans one tree. The largest tree is the system; the rest are
+        // frames the user forgot to link.
+        let mut trees: Vec<(NodeIndex, Vec<NodeIndex>)> = self
+            .graph
+            .node_indices()
+            .filter(|n| self.parent(FrameId(*n)).is_none())
+            .map(|root| {
+                let mut dfs = petgraph::visit::Dfs::new(&self.graph, root);
+                (root, std::iter::from_fn(|| dfs.next(&self.graph)).collect())
+            })
+            .collect();
+        if trees.len() <= 1 {
+            return Ok(());
+        }
+        trees.sort_by_key(|(root, members)| (std::cmp::Reverse(members.len()), self.graph[*root].clone()));
+        let mut frames: Vec<String> =
+            trees[1..].iter().flat_map(|(_, m)| m.iter().map(|n| self.graph[*n].clone())).collect();
+        frames.sort();
+        Err(GraphError::Disconnected { root: self.graph[trees[0].0].clone(), frames })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector3;
+
+    fn sample_graph() -> FrameGraph {
+        let mut b = FrameGraph::builder();
+        b.frame("p.base").frame("a.base").frame("a.flange").frame("camera").frame("p.flange").frame("target");
+        b.link("p.base", "a.base", Link::Unknown(UnknownId(0)))
+            .link("a.base", "a.flange", Link::Fixed(Iso3::translation(0.0, 0.0, 1.0)))
+            .link("a.flange", "camera", Link::Unknown(UnknownId(1)))
+            .link("p.base", "p.flange", Link::Measured(SeriesId(0)))
+            .link("p.flange", "target", Link::Fixed(Iso3::translation(0.0, 0.0, 0.05)));
+        b.build().unwrap()
+    }
+
+    #[test]
+    fn transform_composes_through_the_common_ancestor() {
+        let g = sample_graph();
+        let rot = nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0, std::f64::consts::PI));
+        let values = Values {
+            unknowns: vec![Iso3::from_parts(Vector3::new(1.2, 0.0, 0.0).into(), rot), Iso3::translation(0.1, 0.0, 0.0)],
+            chains: vec![],
+        };
+        let sample = Sample { joints: vec![], measured: vec![Iso3::translation(0.5, 0.0, 0.3)] };
+        let (cam, tgt) = (g.frame("camera").unwrap(), g.frame("target").unwrap());
+        let camera_from_target = g.transform(cam, tgt, &values, &sample).unwrap();
+        let expected = (values.unknowns[0] * Iso3::translation(0.0, 0.0, 1.0) * values.unknowns[1]).inverse()
+            * sample.measured[0]
+            * Iso3::translation(0.0, 0.0, 0.05);
+        assert!((camera_from_target.to_homogeneous() - expected.to_homogeneous()).norm() < 1e-12);
+        let back = g.transform(tgt, cam, &values, &sample).unwrap();
+        assert!((back * camera_from_target).translation.vector.norm() < 1e-12);
+        assert_eq!(g.transform(cam, cam, &values, &sample).unwrap(), Iso3::identity());
+    }
+
+    #[test]
+    fn validation_names_the_frames() {
+        let mut b = FrameGraph::builder();
+        b.frame("a").frame("b").link("a", "c", Link::Fixed(Iso3::identity()));
+        assert!(matches!(b.build(), Err(GraphError::UnknownFrame { name, .. }) if name == "c"));
+
+        let mut b = FrameGraph::builder();
+        b.frame("a").frame("a");
+        assert_eq!(b.build().unwrap_err(), GraphError::DuplicateFrame("a".into()));
+
+        let mut b = FrameGraph::builder();
+        b.frame("a").frame("b").frame("c");
+        b.link("a", "c", Link::Fixed(Iso3::identity())).link("b", "c", Link::Fixed(Iso3::identity()));
+        let err = b.build().unwrap_err();
+        assert_eq!(err, GraphError::TwoParents { child: "c".into(), first: "a".into(), second: "b".into() });
+        assert!(err.to_string().contains("two parents"));
+
+        let mut b = FrameGraph::builder();
+        b.frame("a").frame("b").frame("c").frame("d").frame("e");
+        b.link("a", "b", Link::Fixed(Iso3::identity())).link("a", "c", Link::Fixed(Iso3::identity()));
+        b.link("d", "e", Link::Fixed(Iso3::identity()));
+        assert_eq!(
+            b.build().unwrap_err(),
+            GraphError::Disconnected { root: "a".into(), frames: vec!["d".into(), "e".into()] }
+        );
+
+        let mut b = FrameGraph::builder();
+        b.frame("root").frame("x").frame("y");
+        b.link("x", "y", Link::Fixed(Iso3::identity())).link("y", "x", Link::Fixed(Iso3::identity()));
+        assert!(matches!(b.build(), Err(GraphError::Cycle { .. })));
+    }
+
+    #[test]
+    fn missing_values_are_errors_not_panics() {
+        let g = sample_graph();
+        let err = g
+            .transform(g.frame("camera").unwrap(), g.frame("target").unwrap(), &Values::default(), &Sample::default())
+            .unwrap_err();
+        assert!(matches!(err, GraphError::MissingValue { .. }), "{err}");
+    }
+}

@@ -1,1 +1,33 @@
-//! Calibration problems: robots, unknowns, datasets, the Constraint and Solver traits, reports, the plugin registry
+//! Calibration problems and the contracts that plugins implement.
+//!
+//! - [`System`]: the frame graph with its robots and unknown transforms, and their nominal
+//!   values;
+//! - [`Dataset`]: what was logged, one [`Row`] per stop (a sample of joint angles and the id
+//!   of the virtual constraint it belongs to);
+//! - [`Constraint`]: a residual-producing model of one kind of measurement (the optical-axis
+//!   line, a laser line, AX = XB, …), which also knows how to simulate its measurements;
+//! - [`Solver`]: built fallibly from settings, run on a [`Problem`]; non-convergence is a
+//!   [`Status`] in its [`SolveReport`], never an error;
+//! - [`Registry`] and [`Plugin`]: how constraint kinds and solvers are found by name. The
+//!   program registers plugins explicitly; nothing is discovered by linker tricks.
+
+mod constraint;
+mod data;
+mod registry;
+mod report;
+mod system;
+mod units;
+
+pub use constraint::{Constraint, SimError, SimOutput, SimPlan};
+pub use data::{DataError, Dataset, Row};
+pub use registry::{
+    BuildContext, ConstraintKind, Plugin, Registry, RegistryError, SolverKind, SpecError, parse_spec,
+};
+pub use report::{
+    DirectionKind, FrameDirection, Iteration, SolveError, SolveReport, Solver, Status, Termination,
+    Unobservable, Unsupported,
+};
+pub use system::{Problem, Robot, System, Unknown};
+pub use units::{AngleUnit, LengthUnit, Units};
+
+pub use armcal_graph::{FrameGraph, FrameId, GraphError, Link, RobotId, Sample, SeriesId, UnknownId, Values};

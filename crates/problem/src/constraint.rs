@@ -1,0 +1,121 @@
+//! The constraint contract: what a kind of measurement must provide.
+
+use std::any::Any;
+use std::fmt::Debug;
+
+use armcal_graph::{GraphError, Values};
+
+use crate::{DataError, Dataset, Row, System, Unobservable};
+
+/// How much data a simulation should produce; kind-specific settings (distances, angles,
+/// noise) live in the constraint itself.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimPlan {
+    /// Number of virtual constraints (e.g. optical-axis poses of the active robot), `n`.
+    pub constraints: usize,
+    /// Samples per virtual constraint, `m`.
+    pub points_per_constraint: usize,
+    /// Standard deviation of the noise added to every logged joint value (rad); 0 for none.
+    pub joint_noise_rad: f64,
+    /// The id given to the first virtual constraint (later ones count up).
+    pub first_id: u32,
+    /// Give up after this many rejected candidate poses.
+    pub max_attempts: usize,
+}
+
+/// The result of a simulation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimOutput {
+    /// The logged data (noisy joint angles), as a user would record them.
+    pub dataset: Dataset,
+    /// Candidate poses rejected as unreachable or violating the pose constraints.
+    pub rejected: usize,
+}
+
+/// Why a simulation failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SimError {
+    /// Not enough feasible poses were found.
+    #[error("found only {found} of {wanted} feasible virtual constraints after {attempts} attempts ({reason})")]
+    Infeasible { found: usize, wanted: usize, attempts: usize, reason: String },
+    /// The system does not have the structure this constraint needs.
+    #[error("{0}")]
+    Structure(String),
+    /// Evaluating the graph failed.
+    #[error(transparent)]
+    Graph(#[from] GraphError),
+}
+
+/// A residual-producing model of one kind of measurement.
+///
+/// Implementations live in plugins; the core never names them. A specialised solver that
+/// needs a concrete type finds it with [`Constraint::as_any`].
+///
+/// ```
+/// use armcal_problem::*;
+/// use std::any::Any;
+///
+/// /// The distance of a frame's origin from a fixed plane z = 0 of another frame.
+/// #[derive(Debug)]
+/// struct OnPlane { plane: FrameId, point: FrameId }
+///
+/// impl Constraint for OnPlane {
+///     fn kind(&self) -> &'static str { "on_plane" }
+///     fn residual_dim(&self) -> usize { 1 }
+///     fn check(&self, _: &System, _: &Dataset) -> Result<(), DataError> { Ok(()) }
+///     fn residual(&self, s: &System, v: &Values, row: &Row, out: &mut [f64]) -> Result<(), GraphError> {
+///         let plane_from_point = s.graph.transform(self.plane, self.point, v, &row.sample)?;
+///         out[0] = plane_from_point.translation.vector.z;
+///         Ok(())
+///     }
+///     fn simulate(&self, _: &System, _: &Values, _: &SimPlan, _: &mut dyn rand::RngCore) -> Result<SimOutput, SimError> {
+///         Err(SimError::Structure("on_plane cannot simulate".into()))
+///     }
+///     fn as_any(&self) -> &dyn Any { self }
+/// }
+/// ```
+pub trait Constraint: Send + Sync + Debug + Any {
+    /// The registry name of the constraint's kind (`optical_axis`).
+    fn kind(&self) -> &'static str;
+
+    /// A short human-readable label (`optical_axis(camera → target)`).
+    fn label(&self) -> String {
+        self.kind().to_string()
+    }
+
+    /// Residuals per row.
+    fn residual_dim(&self) -> usize;
+
+    /// Checks that the data can support the calibration (enough virtual constraints, enough
+    /// points on each), naming what is missing.
+    fn check(&self, system: &System, data: &Dataset) -> Result<(), DataError>;
+
+    /// The residual of one row, in SI units, written to `out` (`residual_dim` entries).
+    fn residual(&self, system: &System, values: &Values, row: &Row, out: &mut [f64]) -> Result<(), GraphError>;
+
+    /// The mismatch of one row (m): the size of its residual as a physical distance. For the
+    /// optical axis, the distance of the feature point from the camera's axis (eqs. 39, 42).
+    fn mismatch(&self, system: &System, values: &Values, row: &Row) -> Result<f64, GraphError> {
+        let mut r = vec![0.0; self.residual_dim()];
+        self.residual(system, values, row, &mut r)?;
+        Ok(r.iter().map(|x| x * x).sum::<f64>().sqrt())
+    }
+
+    /// Directions this kind of measurement can never observe, whatever the data.
+    fn unobservable(&self, _system: &System) -> Vec<Unobservable> {
+        Vec::new()
+    }
+
+    /// Simulates the data collection on the true system `truth`.
+    fn simulate(
+        &self,
+        system: &System,
+        truth: &Values,
+        plan: &SimPlan,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<SimOutput, SimError>;
+
+    /// For solvers that handle one concrete constraint type.
+    fn as_any(&self) -> &dyn Any;
+}

@@ -1,0 +1,186 @@
+//! The solver contract and what a solve reports.
+
+use std::collections::BTreeMap;
+use std::fmt;
+
+use armcal_graph::{GraphError, Values};
+use serde::Serialize;
+
+use crate::{DataError, Dataset, Problem};
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// The termination test was met.
+    Converged,
+    /// The iteration limit was reached first.
+    MaxIterations,
+    /// The iteration moved away from a solution (cost or step grew without bound).
+    Diverged,
+    /// A linear system was singular: some parameters are not determined by the data.
+    NumericallySingular,
+}
+
+impl Status {
+    /// Whether the estimate can be used.
+    pub fn is_usable(self) -> bool {
+        self == Status::Converged
+    }
+}
+
+/// Why the solver stopped: which test, the measured value and its threshold.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Termination {
+    /// The test, e.g. `rotation_step` (‖R(t+1) − R(t)‖), `max_iterations`.
+    pub reason: String,
+    /// The measured value.
+    pub value: f64,
+    /// The threshold it was compared with.
+    pub threshold: f64,
+}
+
+impl fmt::Display for Termination {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}: {:.3e} (threshold {:.3e})", self.reason, self.value, self.threshold)
+    }
+}
+
+/// One iteration of an iterative solver.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Iteration {
+    /// 1-based iteration number.
+    pub iteration: usize,
+    /// The size of the step that the termination test looks at.
+    pub step: f64,
+    /// The cost after the iteration, if the solver has one.
+    pub cost: Option<f64>,
+    /// Solver-specific quantities (e.g. `omega`, `delta_z`), by name.
+    pub quantities: BTreeMap<String, Vec<f64>>,
+}
+
+/// Whether a direction is a rotation or a translation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DirectionKind {
+    /// A rotation about an axis.
+    Rotation,
+    /// A translation along an axis.
+    Translation,
+}
+
+/// A direction of an unknown transform `parent_from_child`, in the child frame (the
+/// right-perturbation tangent of `docs/conventions.md`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FrameDirection {
+    /// The unknown's child frame.
+    pub frame: String,
+    /// The unknown's parent frame.
+    pub parent: String,
+    /// Rotation or translation.
+    pub kind: DirectionKind,
+    /// A unit axis in the child frame.
+    pub axis: [f64; 3],
+}
+
+/// A parameter direction the data cannot determine; it is left at its nominal value.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Unobservable {
+    /// A name for the direction: `camera.rot_z` (rotation of `camera` about its own z axis),
+    /// `camera.pos_z`, or with an explicit axis, `active.base.rot[0.00,0.00,1.00]`.
+    pub parameter: String,
+    /// What it means physically.
+    pub description: String,
+    /// The direction, when it is a direction of one unknown transform.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub direction: Option<FrameDirection>,
+}
+
+impl Unobservable {
+    /// A direction of one unknown transform, named from its axis.
+    pub fn along(frame: &str, parent: &str, kind: DirectionKind, axis: [f64; 3], description: impl Into<String>) -> Self {
+        let prefix = match kind {
+            DirectionKind::Rotation => "rot",
+            DirectionKind::Translation => "pos",
+        };
+        let named = ["x", "y", "z"]
+            .iter()
+            .enumerate()
+            .find(|(i, _)| (axis[*i].abs() - 1.0).abs() < 1e-9)
+            .map(|(_, n)| format!("{frame}.{prefix}_{n}"));
+        let parameter =
+            named.unwrap_or_else(|| format!("{frame}.{prefix}[{:.3},{:.3},{:.3}]", axis[0], axis[1], axis[2]));
+        Unobservable {
+            parameter,
+            description: description.into(),
+            direction: Some(FrameDirection { frame: frame.into(), parent: parent.into(), kind, axis }),
+        }
+    }
+}
+
+/// The outcome of a solve. Non-convergence is a [`Status`], not an error.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolveReport {
+    /// The solver's registry name.
+    pub solver: String,
+    /// How the solve ended.
+    pub status: Status,
+    /// The termination test that ended it.
+    pub termination: Termination,
+    /// Iterations performed.
+    pub iterations: usize,
+    /// Per-iteration history.
+    pub history: Vec<Iteration>,
+    /// The estimate (unknowns and kinematics).
+    pub values: Values,
+    /// Directions the data cannot determine (kept at their nominal values).
+    pub unobservable: Vec<Unobservable>,
+    /// Wall-clock time of the solve (s).
+    pub elapsed_secs: f64,
+}
+
+/// A solver cannot handle a problem of this shape.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("solver `{solver}` cannot solve this problem: {reason}")]
+pub struct Unsupported {
+    /// The solver.
+    pub solver: String,
+    /// Why.
+    pub reason: String,
+}
+
+/// A solve that could not start: malformed or insufficient input. Numerical trouble during
+/// the solve is a [`Status`] instead.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SolveError {
+    /// The problem has a shape the solver does not handle.
+    #[error(transparent)]
+    Unsupported(#[from] Unsupported),
+    /// The data cannot support a calibration.
+    #[error(transparent)]
+    Data(#[from] DataError),
+    /// The data are degenerate: these parameters cannot be determined.
+    #[error("degenerate data ({reason}); unobservable: {}", unobservable.iter().map(|u| u.parameter.as_str()).collect::<Vec<_>>().join(", "))]
+    Degenerate {
+        /// What is wrong with the data.
+        reason: String,
+        /// The undetermined directions, by name.
+        unobservable: Vec<Unobservable>,
+    },
+    /// Evaluating the graph failed.
+    #[error(transparent)]
+    Graph(#[from] GraphError),
+}
+
+/// A calibration method.
+pub trait Solver: Send + Sync + fmt::Debug {
+    /// The registry name.
+    fn name(&self) -> &str;
+
+    /// Whether the solver can handle this problem (specialised methods refuse others).
+    fn supports(&self, problem: &Problem) -> Result<(), Unsupported>;
+
+    /// Solves from `init`.
+    fn solve(&self, problem: &Problem, data: &Dataset, init: &Values) -> Result<SolveReport, SolveError>;
+}
