@@ -1,1 +1,243 @@
-fn main() {}
+//! `armcal`: calibrate multi-arm robot systems from logged joint angles.
+//!
+//! Subcommands: `run` (simulate if needed, calibrate, validate, report), `simulate` (write
+//! simulated data), `calibrate` (from logged data), `list` (registered constraint types and
+//! solvers). See `docs/cli.md`.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use armcal_problem::{BuildContext, Dataset, Registry, SimOutput, SimPlan, Solver};
+use armcal_scenario::Scenario;
+use clap::{Parser, Subcommand};
+
+mod output;
+
+/// Calibrate systems of robot arms: robot-robot and hand-eye transforms from joint angles.
+#[derive(Debug, Parser)]
+#[command(name = "armcal", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Simulate (if the scenario has no data), calibrate, validate and print the comparison.
+    Run {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// The solver to use (a registered name); by default the scenario's first.
+        #[arg(long)]
+        solver: Option<String>,
+        /// Write the result as JSON to this file.
+        #[arg(long, value_name = "OUT")]
+        json: Option<PathBuf>,
+    },
+    /// Simulate the scenario's data collection and write measurements.csv, validation.csv and
+    /// truth.json.
+    Simulate {
+        /// The scenario file (TOML); it must have a [simulation] table.
+        scenario: PathBuf,
+        /// The directory to write into (created if missing).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
+    /// Calibrate from logged joint angles (the scenario's [simulation] table is ignored).
+    Calibrate {
+        /// The scenario file (TOML).
+        scenario: PathBuf,
+        /// The measurement CSV.
+        #[arg(long, value_name = "FILE")]
+        data: PathBuf,
+        /// A validation CSV (same format) to compute the mismatch before and after.
+        #[arg(long, value_name = "FILE")]
+        validation: Option<PathBuf>,
+        /// The solver to use (a registered name); by default the scenario's first.
+        #[arg(long)]
+        solver: Option<String>,
+        /// Write the result as JSON to this file.
+        #[arg(long, value_name = "OUT")]
+        json: Option<PathBuf>,
+    },
+    /// List the registered constraint types and solvers.
+    List,
+}
+
+/// The plugins this program ships, registered explicitly.
+fn registry() -> Result<Registry> {
+    let mut registry = Registry::new();
+    registry.add_plugin(&armcal_optical_axis::OpticalAxisPlugin)?.add_plugin(&armcal_zhu2019::Zhu2019Plugin)?;
+    Ok(registry)
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    let registry = registry()?;
+    match cli.command {
+        Command::List => {
+            println!("constraint types: {}", registry.constraint_names().collect::<Vec<_>>().join(", "));
+            println!("solvers: {}", registry.solver_names().collect::<Vec<_>>().join(", "));
+            Ok(())
+        }
+        Command::Simulate { scenario, out } => simulate_command(&load(&scenario, &registry)?, &out),
+        Command::Run { scenario, solver, json } => {
+            let scenario = load(&scenario, &registry)?;
+            let solver = pick_solver(&scenario, &registry, solver.as_deref())?;
+            let (data, validation, simulated) = match &scenario.data {
+                Some(files) => {
+                    let data = read(&scenario, &files.measurements)?;
+                    let validation = files.validation.as_deref().map(|v| read(&scenario, v)).transpose()?;
+                    (data, validation, None)
+                }
+                None => {
+                    let sim = simulate(&scenario)?;
+                    (sim.measurements.dataset.clone(), sim.validation.as_ref().map(|v| v.dataset.clone()), Some(sim))
+                }
+            };
+            let result = calibrate(&scenario, solver.as_ref(), &data, validation.as_ref())?;
+            output::print_run(&scenario, simulated.as_ref(), &data, &result);
+            if let Some(path) = json {
+                write_json(&path, &output::run_json(&scenario, simulated.as_ref(), &result))?;
+            }
+            Ok(())
+        }
+        Command::Calibrate { scenario, data, validation, solver, json } => {
+            let scenario = load(&scenario, &registry)?;
+            let solver = pick_solver(&scenario, &registry, solver.as_deref())?;
+            let data = read(&scenario, &data)?;
+            let validation = validation.as_deref().map(|v| read(&scenario, v)).transpose()?;
+            let result = calibrate(&scenario, solver.as_ref(), &data, validation.as_ref())?;
+            output::print_run(&scenario, None, &data, &result);
+            if let Some(path) = json {
+                write_json(&path, &output::calibrate_json(&scenario, &result))?;
+            }
+            Ok(())
+        }
+    }
+}
+
+fn load(path: &Path, registry: &Registry) -> Result<Scenario> {
+    Ok(armcal_scenario::load(path, registry)?)
+}
+
+fn read(scenario: &Scenario, path: &Path) -> Result<Dataset> {
+    Ok(armcal_scenario::read_dataset(path, &scenario.problem.system)?)
+}
+
+/// A solver from the scenario's list, or a registered one with its default settings.
+fn pick_solver<'a>(scenario: &'a Scenario, registry: &Registry, name: Option<&str>) -> Result<SolverRef<'a>> {
+    match name {
+        None => match scenario.default_solver() {
+            Some(entry) => Ok(SolverRef::Listed(entry.solver.as_ref())),
+            None => bail!("{}: the scenario lists no [[solvers]]", scenario.path.display()),
+        },
+        Some(name) => match scenario.solver(name) {
+            Some(entry) => Ok(SolverRef::Listed(entry.solver.as_ref())),
+            None => {
+                let kind = registry.solver(name)?;
+                let ctx = BuildContext { system: &scenario.problem.system, units: scenario.units };
+                Ok(SolverRef::Built(kind.build(&toml::Table::new(), &ctx)?))
+            }
+        },
+    }
+}
+
+enum SolverRef<'a> {
+    Listed(&'a dyn Solver),
+    Built(Box<dyn Solver>),
+}
+
+impl SolverRef<'_> {
+    fn as_ref(&self) -> &dyn Solver {
+        match self {
+            SolverRef::Listed(s) => *s,
+            SolverRef::Built(s) => s.as_ref(),
+        }
+    }
+}
+
+/// Simulated measurements and validation set, with the truth they came from.
+pub struct Simulated {
+    pub measurements: SimOutput,
+    pub validation: Option<SimOutput>,
+    pub seed: u64,
+    pub plan: SimPlan,
+    pub truth: armcal_problem::Values,
+}
+
+fn simulate(scenario: &Scenario) -> Result<Simulated> {
+    let Some(sim) = &scenario.simulation else {
+        bail!("{}: the scenario has neither [data] nor [simulation]; use `armcal calibrate --data FILE`", scenario.path.display());
+    };
+    let run_plan = |plan: &SimPlan, purpose: &str| -> Result<SimOutput> {
+        let mut rng = armcal_sim::stream(sim.seed, purpose);
+        let mut rows = Vec::new();
+        let mut rejected = 0;
+        let mut next_id = plan.first_id;
+        for c in &scenario.problem.constraints {
+            let plan = SimPlan { first_id: next_id, ..plan.clone() };
+            let out = c
+                .simulate(&scenario.problem.system, &sim.truth, &plan, &mut rng)
+                .with_context(|| format!("simulating {} ({purpose})", c.label()))?;
+            next_id += plan.constraints as u32;
+            rejected += out.rejected;
+            rows.extend(out.dataset.rows);
+        }
+        Ok(SimOutput { dataset: Dataset { rows, source: None }, rejected })
+    };
+    let measurements = run_plan(&sim.plan, "measurements")?;
+    let validation = sim.validation.as_ref().map(|v| run_plan(v, "validation")).transpose()?;
+    Ok(Simulated { measurements, validation, seed: sim.seed, plan: sim.plan.clone(), truth: sim.truth.clone() })
+}
+
+fn simulate_command(scenario: &Scenario, out: &Path) -> Result<()> {
+    let sim = simulate(scenario)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let system = &scenario.problem.system;
+    let measurements = out.join("measurements.csv");
+    armcal_scenario::write_dataset(&measurements, system, &sim.measurements.dataset)?;
+    println!("wrote {} ({} rows, {} candidate poses rejected)", measurements.display(), sim.measurements.dataset.rows.len(), sim.measurements.rejected);
+    if let Some(v) = &sim.validation {
+        let path = out.join("validation.csv");
+        armcal_scenario::write_dataset(&path, system, &v.dataset)?;
+        println!("wrote {} ({} rows)", path.display(), v.dataset.rows.len());
+    }
+    let truth = out.join("truth.json");
+    write_json(&truth, &armcal_scenario::truth_json(system, &sim.truth, &scenario.units))?;
+    println!("wrote {}", truth.display());
+    Ok(())
+}
+
+/// A calibration with its validation.
+pub struct Calibration {
+    pub report: armcal_problem::SolveReport,
+    pub mismatch: Option<armcal_metrics::MismatchComparison>,
+}
+
+fn calibrate(scenario: &Scenario, solver: &dyn Solver, data: &Dataset, validation: Option<&Dataset>) -> Result<Calibration> {
+    let problem = &scenario.problem;
+    solver.supports(problem)?;
+    let report = solver
+        .solve(problem, data, &problem.system.nominal)
+        .with_context(|| format!("solver `{}` on {}", solver.name(), data.source.as_deref().map_or("simulated data".into(), |p| p.display().to_string())))?;
+    let mismatch = validation
+        .map(|v| armcal_metrics::MismatchComparison::compute(problem, &report.values, v))
+        .transpose()?;
+    Ok(Calibration { report, mismatch })
+}
+
+fn write_json(path: &Path, value: &serde_json::Value) -> Result<()> {
+    let text = serde_json::to_string_pretty(value)?;
+    std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))
+}

@@ -115,7 +115,10 @@ impl Chain {
                 };
                 link.factors(qi).map(|(p, value)| {
                     base_from_frame *= factor_transform(p, value);
-                    (p, transported_generator(&(flange_from_base * base_from_frame), p))
+                    (
+                        p,
+                        transported_generator(&(flange_from_base * base_from_frame), p),
+                    )
                 })
             })
             .collect()
@@ -147,11 +150,15 @@ impl Chain {
     pub fn joint_jacobian(&self, q: &[f64]) -> Matrix6xX<f64> {
         let columns = self.factor_columns(q);
         let mut jacobian = Matrix6xX::zeros(self.dof());
-        let joint_columns = self.links.iter().zip(&columns).filter_map(|(link, factors)| {
-            let p = link.joint_param()?;
-            // Zero if the model has no factor for the joint's parameter (prismatic Hayati).
-            Some(lookup(factors, p).unwrap_or_else(Vector6::zeros))
-        });
+        let joint_columns = self
+            .links
+            .iter()
+            .zip(&columns)
+            .filter_map(|(link, factors)| {
+                let p = link.joint_param()?;
+                // Zero if the model has no factor for the joint's parameter (prismatic Hayati).
+                Some(lookup(factors, p).unwrap_or_else(Vector6::zeros))
+            });
         for (j, column) in joint_columns.enumerate() {
             jacobian.set_column(j, &column);
         }
@@ -221,7 +228,11 @@ mod tests {
     /// Column-wise relative agreement; every non-zero column has norm ≥ 1 (a unit generator).
     fn assert_columns_close(analytic: &Matrix6xX<f64>, numeric: &Matrix6xX<f64>) {
         assert_eq!(analytic.shape(), numeric.shape());
-        for (k, (a, n)) in analytic.column_iter().zip(numeric.column_iter()).enumerate() {
+        for (k, (a, n)) in analytic
+            .column_iter()
+            .zip(numeric.column_iter())
+            .enumerate()
+        {
             let tolerance = 1e-6 * n.norm().max(1.0);
             assert!(
                 (a - n).norm() < tolerance,
@@ -275,7 +286,11 @@ mod tests {
                 a,
                 d,
                 theta,
-                beta: if model == LinkModel::Hayati { beta } else { 0.0 },
+                beta: if model == LinkModel::Hayati {
+                    beta
+                } else {
+                    0.0
+                },
                 limits: None,
             })
     }
@@ -335,6 +350,37 @@ mod tests {
                     let g = if is_rotation { se3::join(&axis, &Vector3::zeros()) } else { se3::join(&Vector3::zeros(), &axis) };
                     let expected = se3::adjoint(&(flange_from_base * frame)) * g;
                     prop_assert!((expected - column).norm() < 1e-12);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn every_model_and_joint_kind_matches_central_differences() {
+        // Explicit coverage of each combination, on top of the random chains above.
+        let models = [LinkModel::Dh, LinkModel::ModifiedDh, LinkModel::Hayati];
+        let kinds = [JointKind::Revolute, JointKind::Prismatic, JointKind::Fixed];
+        for model in models {
+            for joint in kinds {
+                let link = Link {
+                    model,
+                    joint,
+                    alpha: 0.7,
+                    a: 0.3,
+                    d: -0.2,
+                    theta: 0.4,
+                    beta: 0.1,
+                    limits: None,
+                };
+                // The link between two DH joints, so that it is neither first nor last.
+                let chain = Chain::new(vec![
+                    Link::dh(1.1, 0.2, 0.3, -0.5),
+                    link,
+                    Link::dh(-0.6, 0.1, 0.25, 0.2),
+                ]);
+                for q in [-2.0, 0.0, 0.9] {
+                    let q: Vec<f64> = (0..chain.dof()).map(|i| q + 0.3 * i as f64).collect();
+                    check_both(&chain, &q);
                 }
             }
         }

@@ -11,7 +11,18 @@
 //! joint (the paper's row 7). A prismatic joint adds `q` to `d` instead.
 //!
 //! Jacobians follow `docs/conventions.md`: right perturbation in the flange frame, tangent order
-//! `[θ; ρ]`, so that `base_from_flange(q + dq) ≈ base_from_flange(q)·Exp(J·dq)`.
+//! `[θ; ρ]`, so that `base_from_flange(q + dq) ≈ base_from_flange(q)·Exp(J·dq)`
+//! ([`Chain::joint_jacobian`], [`Chain::parameter_jacobian`]). [`Chain::inverse`] solves IK by
+//! damped least squares within the joint limits. [`testing`] holds the paper's reference robot.
+//!
+//! ```
+//! use armcal_kinematics::{Chain, Link};
+//!
+//! let arm = Chain::new(vec![Link::dh(0.0, 0.5, 0.0, 0.0), Link::dh(0.0, 0.3, 0.0, 0.0)]);
+//! let base_from_flange = arm.forward(&[std::f64::consts::FRAC_PI_2, 0.0])?;
+//! assert!((base_from_flange.translation.vector.y - 0.8).abs() < 1e-12);
+//! # Ok::<(), armcal_kinematics::KinematicsError>(())
+//! ```
 
 use armcal_geometry::Iso3;
 use nalgebra::{Translation3, UnitQuaternion, Vector3};
@@ -19,8 +30,9 @@ use serde::{Deserialize, Serialize};
 
 mod ik;
 mod jacobian;
+pub mod testing;
 
-pub use ik::{IkOptions, IkSolution};
+pub use ik::{IkError, IkOptions, IkSolution};
 
 /// The link parameterisation of one row of a kinematic table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -38,7 +50,9 @@ impl LinkModel {
     /// The kinematic parameters this model uses, in the order of [`Chain::parameters`].
     pub fn parameters(self) -> &'static [Param] {
         match self {
-            LinkModel::Dh | LinkModel::ModifiedDh => &[Param::Alpha, Param::A, Param::D, Param::Theta],
+            LinkModel::Dh | LinkModel::ModifiedDh => {
+                &[Param::Alpha, Param::A, Param::D, Param::Theta]
+            }
             LinkModel::Hayati => &[Param::Alpha, Param::A, Param::Theta, Param::Beta],
         }
     }
@@ -109,17 +123,44 @@ pub struct Link {
 impl Link {
     /// A revolute standard-DH link without limits.
     pub fn dh(alpha: f64, a: f64, d: f64, theta: f64) -> Self {
-        Link { model: LinkModel::Dh, joint: JointKind::Revolute, alpha, a, d, theta, beta: 0.0, limits: None }
+        Link {
+            model: LinkModel::Dh,
+            joint: JointKind::Revolute,
+            alpha,
+            a,
+            d,
+            theta,
+            beta: 0.0,
+            limits: None,
+        }
     }
 
     /// A revolute Hayati link without limits.
     pub fn hayati(alpha: f64, a: f64, theta: f64, beta: f64) -> Self {
-        Link { model: LinkModel::Hayati, joint: JointKind::Revolute, alpha, a, d: 0.0, theta, beta, limits: None }
+        Link {
+            model: LinkModel::Hayati,
+            joint: JointKind::Revolute,
+            alpha,
+            a,
+            d: 0.0,
+            theta,
+            beta,
+            limits: None,
+        }
     }
 
     /// A revolute modified-DH (Craig) link without limits.
     pub fn modified_dh(alpha: f64, a: f64, d: f64, theta: f64) -> Self {
-        Link { model: LinkModel::ModifiedDh, joint: JointKind::Revolute, alpha, a, d, theta, beta: 0.0, limits: None }
+        Link {
+            model: LinkModel::ModifiedDh,
+            joint: JointKind::Revolute,
+            alpha,
+            a,
+            d,
+            theta,
+            beta: 0.0,
+            limits: None,
+        }
     }
 
     /// The same link with its joint removed (a fixed link).
@@ -180,7 +221,10 @@ impl Link {
 }
 
 fn rot(axis: Vector3<f64>, angle: f64) -> Iso3 {
-    Iso3::from_parts(Translation3::identity(), UnitQuaternion::from_scaled_axis(axis * angle))
+    Iso3::from_parts(
+        Translation3::identity(),
+        UnitQuaternion::from_scaled_axis(axis * angle),
+    )
 }
 
 fn trans(x: f64, y: f64, z: f64) -> Iso3 {
@@ -193,13 +237,28 @@ fn trans(x: f64, y: f64, z: f64) -> Iso3 {
 pub enum KinematicsError {
     /// The number of joint values does not match the chain.
     #[error("expected {expected} joint values, got {got}")]
-    WrongJointCount { expected: usize, got: usize },
+    WrongJointCount {
+        /// The chain's number of joints.
+        expected: usize,
+        /// The number of values given.
+        got: usize,
+    },
     /// A joint value is NaN or infinite.
     #[error("joint {joint} (1-based) is not finite: {value}")]
-    NonFiniteJoint { joint: usize, value: f64 },
+    NonFiniteJoint {
+        /// The joint, 1-based.
+        joint: usize,
+        /// The offending value.
+        value: f64,
+    },
     /// A parameter vector of the wrong length.
     #[error("expected {expected} kinematic parameters, got {got}")]
-    WrongParameterCount { expected: usize, got: usize },
+    WrongParameterCount {
+        /// The chain's number of kinematic parameters.
+        expected: usize,
+        /// The number of values given.
+        got: usize,
+    },
 }
 
 /// A serial chain `base → flange`.
@@ -222,7 +281,11 @@ impl Chain {
 
     /// Joint limits per joint (`None` where a joint has none).
     pub fn joint_limits(&self) -> Vec<Option<[f64; 2]>> {
-        self.links.iter().filter(|l| l.is_joint()).map(|l| l.limits).collect()
+        self.links
+            .iter()
+            .filter(|l| l.is_joint())
+            .map(|l| l.limits)
+            .collect()
     }
 
     /// `base_from_flange` at joint values `q`, checked.
@@ -235,7 +298,11 @@ impl Chain {
     pub fn forward_unchecked(&self, q: &[f64]) -> Iso3 {
         let mut joints = q.iter();
         self.links.iter().fold(Iso3::identity(), |acc, link| {
-            let qi = if link.is_joint() { *joints.next().expect("joint count checked") } else { 0.0 };
+            let qi = if link.is_joint() {
+                *joints.next().expect("joint count checked")
+            } else {
+                0.0
+            };
             acc * link.transform(qi)
         })
     }
@@ -247,7 +314,11 @@ impl Chain {
         self.links
             .iter()
             .map(|link| {
-                let qi = if link.is_joint() { *joints.next().expect("joint count checked") } else { 0.0 };
+                let qi = if link.is_joint() {
+                    *joints.next().expect("joint count checked")
+                } else {
+                    0.0
+                };
                 acc *= link.transform(qi);
                 acc
             })
@@ -257,10 +328,16 @@ impl Chain {
     /// Checks the length and finiteness of a joint vector.
     pub fn check_joints(&self, q: &[f64]) -> Result<(), KinematicsError> {
         if q.len() != self.dof() {
-            return Err(KinematicsError::WrongJointCount { expected: self.dof(), got: q.len() });
+            return Err(KinematicsError::WrongJointCount {
+                expected: self.dof(),
+                got: q.len(),
+            });
         }
         if let Some((j, v)) = q.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(KinematicsError::NonFiniteJoint { joint: j + 1, value: *v });
+            return Err(KinematicsError::NonFiniteJoint {
+                joint: j + 1,
+                value: *v,
+            });
         }
         Ok(())
     }
@@ -277,23 +354,189 @@ impl Chain {
 
     /// Human-readable parameter names, `link<i>.<param>` with i 1-based (`link2.beta`).
     pub fn parameter_names(&self) -> Vec<String> {
-        self.parameters().into_iter().map(|(i, p)| format!("link{}.{}", i + 1, p.name())).collect()
+        self.parameters()
+            .into_iter()
+            .map(|(i, p)| format!("link{}.{}", i + 1, p.name()))
+            .collect()
     }
 
     /// The current values of all kinematic parameters.
     pub fn parameter_values(&self) -> Vec<f64> {
-        self.parameters().into_iter().map(|(i, p)| self.links[i].get(p)).collect()
+        self.parameters()
+            .into_iter()
+            .map(|(i, p)| self.links[i].get(p))
+            .collect()
     }
 
     /// Sets all kinematic parameters from a vector ordered as [`Chain::parameters`].
     pub fn set_parameter_values(&mut self, values: &[f64]) -> Result<(), KinematicsError> {
         let params = self.parameters();
         if values.len() != params.len() {
-            return Err(KinematicsError::WrongParameterCount { expected: params.len(), got: values.len() });
+            return Err(KinematicsError::WrongParameterCount {
+                expected: params.len(),
+                got: values.len(),
+            });
         }
         for ((i, p), v) in params.into_iter().zip(values) {
             self.links[i].set(p, *v);
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix4;
+    use proptest::prelude::*;
+
+    fn close(t: &Iso3, m: &Matrix4<f64>) -> bool {
+        (t.to_homogeneous() - m).norm() < 1e-12
+    }
+
+    /// Standard DH, `Rz(θ)·Tz(d)·Tx(a)·Rx(α)`, in closed form.
+    fn dh_closed_form(alpha: f64, a: f64, d: f64, theta: f64) -> Matrix4<f64> {
+        let (sa, ca, st, ct) = (alpha.sin(), alpha.cos(), theta.sin(), theta.cos());
+        #[rustfmt::skip]
+        let m = Matrix4::new(
+            ct, -st * ca,  st * sa, a * ct,
+            st,  ct * ca, -ct * sa, a * st,
+            0.0,      sa,       ca,      d,
+            0.0,     0.0,      0.0,    1.0,
+        );
+        m
+    }
+
+    /// Modified DH (Craig), `Rx(α)·Tx(a)·Rz(θ)·Tz(d)`, in closed form.
+    fn modified_dh_closed_form(alpha: f64, a: f64, d: f64, theta: f64) -> Matrix4<f64> {
+        let (sa, ca, st, ct) = (alpha.sin(), alpha.cos(), theta.sin(), theta.cos());
+        #[rustfmt::skip]
+        let m = Matrix4::new(
+                 ct,     -st, 0.0,       a,
+            st * ca, ct * ca, -sa, -sa * d,
+            st * sa, ct * sa,  ca,  ca * d,
+                0.0,     0.0, 0.0,     1.0,
+        );
+        m
+    }
+
+    /// Hayati, `Rz(θ)·Tx(a)·Rx(α)·Ry(β)`: the paper's Appendix matrix with the three entries
+    /// corrected by ERRATA item 1, (1,1), (2,1) and (3,3).
+    fn hayati_corrected(alpha: f64, a: f64, theta: f64, beta: f64) -> Matrix4<f64> {
+        let (sa, ca, st, ct) = (alpha.sin(), alpha.cos(), theta.sin(), theta.cos());
+        let (sb, cb) = (beta.sin(), beta.cos());
+        #[rustfmt::skip]
+        let m = Matrix4::new(
+            ct * cb - st * sa * sb, -st * ca, ct * sb + st * sa * cb, a * ct,
+            st * cb + ct * sa * sb,  ct * ca, st * sb - ct * sa * cb, a * st,
+                         -ca * sb,       sa,                ca * cb,    0.0,
+                              0.0,      0.0,                    0.0,    1.0,
+        );
+        m
+    }
+
+    /// The Hayati matrix exactly as printed in the paper's Appendix.
+    fn hayati_printed(alpha: f64, a: f64, theta: f64, beta: f64) -> Matrix4<f64> {
+        let (sa, ca, st, ct) = (alpha.sin(), alpha.cos(), theta.sin(), theta.cos());
+        let (sb, cb) = (beta.sin(), beta.cos());
+        #[rustfmt::skip]
+        let m = Matrix4::new(
+            ct * sb - st * sa * cb, -st * ca, ct * sb + st * sa * cb, a * ct,
+            st * sb - ct * sa * sb,  ct * ca, st * sb - ct * sa * cb, a * st,
+                         -ca * sb,       sa,                sa * cb,    0.0,
+                              0.0,      0.0,                    0.0,    1.0,
+        );
+        m
+    }
+
+    fn angle() -> impl Strategy<Value = f64> {
+        -3.2..3.2f64
+    }
+
+    fn length() -> impl Strategy<Value = f64> {
+        -1.0..1.0f64
+    }
+
+    proptest! {
+        #[test]
+        fn dh_matches_closed_form(alpha in angle(), a in length(), d in length(), theta in angle(), q in angle()) {
+            let link = Link::dh(alpha, a, d, theta);
+            prop_assert!(close(&link.transform(q), &dh_closed_form(alpha, a, d, theta + q)));
+            let mut slider = link.clone();
+            slider.joint = JointKind::Prismatic;
+            prop_assert!(close(&slider.transform(q), &dh_closed_form(alpha, a, d + q, theta)));
+            prop_assert!(close(&link.fixed().transform(q), &dh_closed_form(alpha, a, d, theta)));
+        }
+
+        #[test]
+        fn modified_dh_matches_closed_form(alpha in angle(), a in length(), d in length(), theta in angle(), q in angle()) {
+            let link = Link::modified_dh(alpha, a, d, theta);
+            prop_assert!(close(&link.transform(q), &modified_dh_closed_form(alpha, a, d, theta + q)));
+            let mut slider = link.clone();
+            slider.joint = JointKind::Prismatic;
+            prop_assert!(close(&slider.transform(q), &modified_dh_closed_form(alpha, a, d + q, theta)));
+            prop_assert!(close(&link.fixed().transform(q), &modified_dh_closed_form(alpha, a, d, theta)));
+        }
+
+        #[test]
+        fn hayati_matches_corrected_closed_form(alpha in angle(), a in length(), theta in angle(), beta in angle(), q in angle()) {
+            let link = Link::hayati(alpha, a, theta, beta);
+            prop_assert!(close(&link.transform(q), &hayati_corrected(alpha, a, theta + q, beta)));
+            prop_assert!(close(&link.fixed().transform(q), &hayati_corrected(alpha, a, theta, beta)));
+        }
+    }
+
+    #[test]
+    fn printed_hayati_matrix_is_wrong() {
+        // ERRATA 1: the Appendix's (1,1), (2,1) and (3,3) entries do not give a rotation, so
+        // the implementation follows the product Rz(θ)·Tx(a)·Rx(α)·Ry(β) instead.
+        let (alpha, a, theta, beta) = (0.4, 0.29, 1.1, 0.3);
+        let printed = hayati_printed(alpha, a, theta, beta);
+        let r = printed.fixed_view::<3, 3>(0, 0).into_owned();
+        assert!((r.transpose() * r - nalgebra::Matrix3::identity()).norm() > 0.1);
+        assert!(
+            (printed
+                - Link::hayati(alpha, a, theta, beta)
+                    .transform(0.0)
+                    .to_homogeneous())
+            .norm()
+                > 0.1
+        );
+        // Even at β = 0, where Hayati reduces to DH with d = 0, the first column is wrong.
+        let printed = hayati_printed(alpha, a, theta, 0.0);
+        assert!((printed - dh_closed_form(alpha, a, 0.0, theta)).norm() > 0.1);
+        // Only the three entries named in the errata differ.
+        let diff = printed - hayati_corrected(alpha, a, theta, 0.0);
+        let wrong: Vec<(usize, usize)> = (0..4)
+            .flat_map(|i| (0..4).map(move |j| (i, j)))
+            .filter(|&(i, j)| diff[(i, j)].abs() > 1e-12)
+            .collect();
+        assert_eq!(wrong, vec![(0, 0), (1, 0), (2, 2)]);
+    }
+
+    #[test]
+    fn hayati_with_zero_beta_is_dh_without_d() {
+        let (alpha, a, theta) = (0.7, 0.3, -0.4);
+        assert!(close(
+            &Link::hayati(alpha, a, theta, 0.0).transform(0.2),
+            &dh_closed_form(alpha, a, 0.0, theta + 0.2)
+        ));
+    }
+
+    #[test]
+    fn parameters_round_trip() {
+        let mut robot = testing::reinovo_table1();
+        let mut values = robot.parameter_values();
+        assert_eq!(values.len(), robot.parameter_names().len());
+        values[5] += 0.01;
+        robot.set_parameter_values(&values).unwrap();
+        assert_eq!(robot.parameter_values(), values);
+        assert_eq!(
+            robot.set_parameter_values(&values[1..]),
+            Err(KinematicsError::WrongParameterCount {
+                expected: 28,
+                got: 27
+            })
+        );
     }
 }

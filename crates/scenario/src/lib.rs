@@ -1,1 +1,172 @@
-//! Scenario files (TOML) and data files (CSV, JSON): parsing, validation, building problems
+//! Scenario files (TOML) and data files (CSV, JSON): parsing, validation, building problems.
+//!
+//! A scenario (`docs/scenario-format.md`) declares the robots, the frames and which of their
+//! transforms are unknown, the constraints relating them to the data, where the data are (or
+//! how to simulate them) and the solvers to run. [`load`] turns one into a [`Scenario`]: a
+//! [`Problem`] in SI units with its constraints and solvers built through a [`Registry`].
+//! Constraint and solver blocks belong to their plugins; this crate only finds the plugin by
+//! name and maps the plugin's [`SpecError`](armcal_problem::SpecError) back to a line of the
+//! file.
+//!
+//! Every error names the file, line, column and key path:
+//!
+//! ```
+//! use armcal_problem::Registry;
+//! use std::path::Path;
+//!
+//! let text = "schema_version = 1\nname = \"x\"\n[units]\nlength = \"cm\"\nangle = \"deg\"\n";
+//! let err = armcal_scenario::from_str(text, Path::new("x.toml"), &Registry::new()).unwrap_err();
+//! assert_eq!(
+//!     err.to_string(),
+//!     "x.toml:4:10: key `units.length`: unknown variant `cm`, expected `mm` or `m`"
+//! );
+//! ```
+//!
+//! Data files (`docs/data-format.md`): [`read_dataset`] and [`write_dataset`] for the
+//! measurement CSV, [`truth_json`] and [`transform_json`] for `truth.json` and the CLI's JSON.
+//!
+//! Layering: `raw` holds serde structs that reject unknown keys and wrong types (in the file's
+//! units); `build` validates them and converts to SI; `span` locates key paths in the file.
+
+use std::path::{Path, PathBuf};
+
+use armcal_problem::{Problem, Registry, SimPlan, Solver, Units, Values};
+
+mod build;
+mod data;
+mod error;
+mod json;
+mod raw;
+mod span;
+
+pub use data::{CONSTRAINT_COLUMN, DataFileError, expected_columns, read_dataset, write_dataset};
+pub use error::{Location, ScenarioError};
+pub use json::{transform_json, truth_json};
+
+/// A loaded, validated scenario.
+#[derive(Debug)]
+pub struct Scenario {
+    /// The scenario file.
+    pub path: PathBuf,
+    /// Its `name`.
+    pub name: String,
+    /// Its `description`, if any.
+    pub description: Option<String>,
+    /// The file's units (everything in [`Scenario::problem`] is SI).
+    pub units: Units,
+    /// The system (frames, robots, unknowns, nominal values) and its constraints.
+    pub problem: Problem,
+    /// Logged data files, if the scenario has a `[data]` table.
+    pub data: Option<DataFiles>,
+    /// How to simulate data, if the scenario has a `[simulation]` table.
+    pub simulation: Option<Simulation>,
+    /// The solvers in file order; the first is the default.
+    pub solvers: Vec<SolverEntry>,
+}
+
+impl Scenario {
+    /// The default solver: the first `[[solvers]]` block.
+    pub fn default_solver(&self) -> Option<&SolverEntry> {
+        self.solvers.first()
+    }
+
+    /// The first solver with this registry name.
+    pub fn solver(&self, name: &str) -> Option<&SolverEntry> {
+        self.solvers.iter().find(|s| s.name == name)
+    }
+}
+
+/// The `[data]` table, with paths resolved against the scenario file's directory.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DataFiles {
+    /// The measurement CSV.
+    pub measurements: PathBuf,
+    /// The validation CSV (same format), if any.
+    pub validation: Option<PathBuf>,
+}
+
+/// The `[simulation]` table, in SI units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Simulation {
+    /// The seed of every random stream (see `armcal_sim::stream`).
+    pub seed: u64,
+    /// The measurements to simulate (`first_id` = 1).
+    pub plan: SimPlan,
+    /// A separate validation set, if `[simulation.validation]` is given (`first_id` = 1, same
+    /// joint noise and attempt limit as the measurements).
+    pub validation: Option<SimPlan>,
+    /// The true system: the nominal values with each `[simulation.truth.<frame>]`
+    /// perturbation applied; the kinematics are the nominal chains.
+    pub truth: Values,
+}
+
+/// A solver built from a `[[solvers]]` block.
+#[derive(Debug)]
+pub struct SolverEntry {
+    /// The registry name (`name = "..."`).
+    pub name: String,
+    /// The solver with the block's settings.
+    pub solver: Box<dyn Solver>,
+}
+
+/// Reads and builds a scenario file. Relative data paths are resolved against the file's
+/// directory.
+pub fn load(path: &Path, registry: &Registry) -> Result<Scenario, ScenarioError> {
+    let text =
+        std::fs::read_to_string(path).map_err(|error| ScenarioError::Read { path: path.to_path_buf(), error })?;
+    from_str(&text, path, registry)
+}
+
+/// Builds a scenario from its text. `path` is used in error messages and to resolve relative
+/// data paths; the file itself is not read.
+///
+/// ```
+/// # use armcal_problem::*;
+/// # use std::path::Path;
+/// # #[derive(Debug)]
+/// # struct Noop;
+/// # impl Solver for Noop {
+/// #     fn name(&self) -> &str { "noop" }
+/// #     fn supports(&self, _: &Problem) -> Result<(), Unsupported> { Ok(()) }
+/// #     fn solve(&self, _: &Problem, _: &Dataset, _: &Values) -> Result<SolveReport, SolveError> {
+/// #         Err(Unsupported { solver: "noop".into(), reason: "example".into() }.into())
+/// #     }
+/// # }
+/// # struct NoopKind;
+/// # impl SolverKind for NoopKind {
+/// #     fn name(&self) -> &'static str { "noop" }
+/// #     fn summary(&self) -> &'static str { "does nothing" }
+/// #     fn build(&self, _: &toml::Table, _: &BuildContext<'_>) -> Result<Box<dyn Solver>, SpecError> {
+/// #         Ok(Box::new(Noop))
+/// #     }
+/// # }
+/// let mut registry = Registry::new();
+/// registry.add_solver(Box::new(NoopKind))?;
+/// let text = r#"
+/// schema_version = 1
+/// name = "one arm"
+/// [units]
+/// length = "mm"
+/// angle = "deg"
+/// [[robots]]
+/// name = "arm"
+/// links = [{ model = "dh", alpha = 90, a = 100, d = 0, theta = 0 }]
+/// [[frames]]
+/// name = "camera"
+/// parent = "arm.flange"
+/// pose = { xyz = [0, 0, 50] }
+/// unknown = true
+/// [[solvers]]
+/// name = "noop"
+/// "#;
+/// let scenario = armcal_scenario::from_str(text, Path::new("scenarios/arm.toml"), &registry)?;
+/// let system = &scenario.problem.system;
+/// assert_eq!(system.robots[0].name, "arm");
+/// assert_eq!(system.nominal.chains[0].links[0].a, 0.1); // mm → m
+/// assert_eq!(system.unknowns[0].parent_name, "arm.flange");
+/// assert_eq!(system.nominal.unknowns[0].translation.vector.z, 0.05);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn from_str(text: &str, path: &Path, registry: &Registry) -> Result<Scenario, ScenarioError> {
+    build::scenario(text, path, registry)
+}

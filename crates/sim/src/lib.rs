@@ -62,12 +62,12 @@ impl Perturbation {
 }
 
 /// A standard-normal 3-vector.
-pub fn normal3(rng: &mut impl Rng) -> Vector3<f64> {
+pub fn normal3<R: Rng + ?Sized>(rng: &mut R) -> Vector3<f64> {
     Vector3::from_fn(|_, _| StandardNormal.sample(rng))
 }
 
 /// A uniformly random unit vector.
-pub fn unit_vector(rng: &mut impl Rng) -> Vector3<f64> {
+pub fn unit_vector<R: Rng + ?Sized>(rng: &mut R) -> Vector3<f64> {
     loop {
         let v = normal3(rng);
         if v.norm() > 1e-9 {
@@ -77,7 +77,7 @@ pub fn unit_vector(rng: &mut impl Rng) -> Vector3<f64> {
 }
 
 /// A uniformly random value in `[lo, hi]` (`lo` when the interval is empty).
-pub fn uniform(rng: &mut impl Rng, lo: f64, hi: f64) -> f64 {
+pub fn uniform<R: Rng + ?Sized>(rng: &mut R, lo: f64, hi: f64) -> f64 {
     if hi > lo { rng.random_range(lo..=hi) } else { lo }
 }
 

@@ -1,0 +1,572 @@
+//! From the raw file to a validated [`Scenario`]: units to SI, frames to a graph, plugin
+//! blocks to constraints and solvers. Every error is located through its key path.
+
+use std::collections::BTreeSet;
+use std::ops::Range;
+use std::path::Path;
+
+use armcal_geometry::{Iso3, Matrix4, Vector3, pose, s2};
+use armcal_kinematics::{Chain, JointKind, Link as KinLink};
+use armcal_problem::{
+    BuildContext, FrameGraph, GraphError, Link, Problem, Registry, Robot, RobotId, SimPlan, SpecError, System,
+    Unknown, UnknownId, Units, Values,
+};
+use armcal_sim::Perturbation;
+use toml::de::{DeTable, DeValue};
+
+use crate::error::{Location, ScenarioError};
+use crate::raw::{RawFrame, RawJoint, RawLink, RawModel, RawPose, RawRobot, RawScenario, RawSimulation, RawTruth};
+use crate::span::{SpanIndex, quote_key};
+use crate::{DataFiles, Scenario, Simulation, SolverEntry};
+
+/// The only schema this version reads.
+const SCHEMA_VERSION: i64 = 1;
+
+/// The default of `[simulation].max_attempts`.
+const DEFAULT_MAX_ATTEMPTS: usize = 200_000;
+
+type Result<T> = std::result::Result<T, ScenarioError>;
+
+/// Parses, validates and builds a scenario.
+pub(crate) fn scenario(text: &str, path: &Path, registry: &Registry) -> Result<Scenario> {
+    let root = DeTable::parse(text).map_err(|e| {
+        let (line, column) = crate::span::line_col(text, e.span().map_or(0, |s| s.start));
+        ScenarioError::Syntax {
+            at: Location { file: path.to_path_buf(), line: Some(line), column: Some(column) },
+            message: e.message().trim().to_string(),
+        }
+    })?;
+    let cx = Cx { file: path, index: SpanIndex::new(text, root.clone()) };
+    // Before anything else: a newer schema may have keys this version does not know.
+    cx.check_schema_version(root.get_ref())?;
+    let raw: RawScenario =
+        serde_path_to_error::deserialize(toml::Deserializer::from(root)).map_err(|e| cx.serde_error(e))?;
+    cx.build(raw, registry)
+}
+
+/// What every step needs to report errors.
+struct Cx<'a> {
+    file: &'a Path,
+    index: SpanIndex<'a>,
+}
+
+impl Cx<'_> {
+    fn location_of(&self, span: &Range<usize>) -> Location {
+        let (line, column) = self.index.line_col(span.start);
+        Location { file: self.file.to_path_buf(), line: Some(line), column: Some(column) }
+    }
+
+    /// Where a key path is written: the key itself, or the closest enclosing entry that is
+    /// (a missing key is reported at its table). A path not found at all has no line.
+    fn at(&self, key: &str) -> Location {
+        let resolved = self.index.resolve(key);
+        if resolved.matched == 0 {
+            return Location { file: self.file.to_path_buf(), line: None, column: None };
+        }
+        self.location_of(&resolved.span)
+    }
+
+    fn invalid(&self, key: impl Into<String>, message: impl Into<String>) -> ScenarioError {
+        let key = key.into();
+        ScenarioError::Invalid { at: self.at(&key), key: Some(key), message: message.into() }
+    }
+
+    fn graph_error(&self, key: Option<String>, error: GraphError) -> ScenarioError {
+        let at = match &key {
+            Some(k) => self.at(k),
+            None => Location { file: self.file.to_path_buf(), line: None, column: None },
+        };
+        ScenarioError::Graph { at, key, error }
+    }
+
+    fn check_schema_version(&self, root: &DeTable<'_>) -> Result<()> {
+        let Some(value) = root.get("schema_version") else {
+            return Ok(()); // reported as a missing field by serde, with the other keys
+        };
+        match value.get_ref() {
+            DeValue::Integer(i) if i.as_str().parse::<i64>() == Ok(SCHEMA_VERSION) => Ok(()),
+            DeValue::Integer(i) => Err(self.invalid(
+                "schema_version",
+                format!(
+                    "unsupported schema_version {}: this version of armcal reads schema_version = {SCHEMA_VERSION}",
+                    i.as_str()
+                ),
+            )),
+            // Wrong types are reported by serde.
+            _ => Ok(()),
+        }
+    }
+
+    fn serde_error(&self, e: serde_path_to_error::Error<toml::de::Error>) -> ScenarioError {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        let message = inner.message().to_string();
+        let mut key = (path != ".").then_some(path);
+        // serde reports a missing field at its table; name the field itself.
+        if let Some(field) = quoted_after(&message, "missing field `") {
+            key = Some(join_key(key.as_deref(), &field));
+        }
+        let at = match (inner.span(), &key) {
+            (Some(span), _) => self.location_of(&span),
+            (None, Some(k)) => self.at(k),
+            (None, None) => Location { file: self.file.to_path_buf(), line: None, column: None },
+        };
+        ScenarioError::Invalid { at, key, message }
+    }
+
+    /// A plugin's error, with its block-relative key made absolute.
+    fn spec_error(&self, block: &str, error: SpecError) -> ScenarioError {
+        let key = match &error.key {
+            Some(rel) => {
+                let full = format!("{block}.{rel}");
+                // An unknown field may be named twice (`block.foo.foo`) by some versions of
+                // `parse_spec`; keep the path that is actually in the file.
+                match quoted_after(&error.message, "unknown field `") {
+                    Some(field) if !self.index.resolve(&full).complete => {
+                        let shorter = full.strip_suffix(&format!(".{field}")).unwrap_or(&full);
+                        if self.index.resolve(shorter).complete { shorter.to_string() } else { full }
+                    }
+                    _ => full,
+                }
+            }
+            None => block.to_string(),
+        };
+        ScenarioError::Spec { at: self.at(&key), key: Some(key), error }
+    }
+
+    fn build(&self, raw: RawScenario, registry: &Registry) -> Result<Scenario> {
+        let units = raw.units;
+        if raw.schema_version != SCHEMA_VERSION {
+            // Normally caught before deserialising; kept so the raw value is never ignored.
+            return Err(self.invalid("schema_version", format!("expected schema_version = {SCHEMA_VERSION}")));
+        }
+        if raw.name.trim().is_empty() {
+            return Err(self.invalid("name", "expected a non-empty name"));
+        }
+        let system = self.system(&raw.robots, &raw.frames, &units)?;
+
+        let ctx = BuildContext { system: &system, units };
+        let mut constraints = Vec::with_capacity(raw.constraints.len());
+        for (i, block) in raw.constraints.into_iter().enumerate() {
+            let key = format!("constraints[{i}]");
+            let (kind_name, spec) =
+                self.plugin_name(&key, "type", block, || registry.constraint_names().collect())?;
+            let kind = registry.constraint(&kind_name).map_err(|error| {
+                let key = format!("{key}.type");
+                ScenarioError::Registry { at: self.at(&key), key: Some(key), error }
+            })?;
+            constraints.push(kind.build(&spec, &ctx).map_err(|e| self.spec_error(&key, e))?);
+        }
+
+        let base = self.file.parent().unwrap_or_else(|| Path::new(""));
+        let data = raw.data.map(|d| DataFiles {
+            measurements: base.join(d.measurements),
+            validation: d.validation.map(|v| base.join(v)),
+        });
+
+        let simulation = raw.simulation.map(|s| self.simulation(&s, &system, &units)).transpose()?;
+
+        if raw.solvers.is_empty() {
+            let known: Vec<&str> = registry.solver_names().collect();
+            return Err(self.invalid(
+                "solvers",
+                format!(
+                    "at least one solver is required: add a [[solvers]] block with `name` = one of: {}",
+                    known.join(", ")
+                ),
+            ));
+        }
+        let mut solvers = Vec::with_capacity(raw.solvers.len());
+        for (i, block) in raw.solvers.into_iter().enumerate() {
+            let key = format!("solvers[{i}]");
+            let (name, settings) = self.plugin_name(&key, "name", block, || registry.solver_names().collect())?;
+            let kind = registry.solver(&name).map_err(|error| {
+                let key = format!("{key}.name");
+                ScenarioError::Registry { at: self.at(&key), key: Some(key), error }
+            })?;
+            let solver = kind.build(&settings, &ctx).map_err(|e| self.spec_error(&key, e))?;
+            solvers.push(SolverEntry { name, solver });
+        }
+
+        Ok(Scenario {
+            path: self.file.to_path_buf(),
+            name: raw.name,
+            description: raw.description,
+            units,
+            problem: Problem { system, constraints },
+            data,
+            simulation,
+            solvers,
+        })
+    }
+
+    /// Splits a plugin block into its registry name (`type` or `name`) and the rest.
+    fn plugin_name(
+        &self,
+        block: &str,
+        field: &str,
+        mut table: toml::Table,
+        known: impl Fn() -> Vec<&'static str>,
+    ) -> Result<(String, toml::Table)> {
+        let key = format!("{block}.{field}");
+        match table.remove(field) {
+            Some(toml::Value::String(name)) => Ok((name, table)),
+            Some(other) => Err(self.invalid(
+                key,
+                format!("invalid type: {}, expected a string (one of: {})", other.type_str(), known().join(", ")),
+            )),
+            None => Err(self.invalid(key, format!("missing field `{field}` (one of: {})", known().join(", ")))),
+        }
+    }
+
+    fn system(&self, robots: &[RawRobot], frames: &[RawFrame], units: &Units) -> Result<System> {
+        let mut chains = Vec::with_capacity(robots.len());
+        let mut robot_names = BTreeSet::new();
+        for (i, robot) in robots.iter().enumerate() {
+            let key = format!("robots[{i}]");
+            check_robot_name(&robot.name).map_err(|m| self.invalid(format!("{key}.name"), m))?;
+            if !robot_names.insert(robot.name.as_str()) {
+                return Err(self.invalid(format!("{key}.name"), format!("robot `{}` is declared twice", robot.name)));
+            }
+            if robot.links.is_empty() {
+                return Err(self.invalid(format!("{key}.links"), "expected at least one link (rows base → flange)"));
+            }
+            let links = robot
+                .links
+                .iter()
+                .enumerate()
+                .map(|(j, l)| self.link(&format!("{key}.links[{j}]"), l, units))
+                .collect::<Result<Vec<_>>>()?;
+            chains.push(Chain::new(links));
+        }
+
+        // `<robot>.base` and `<robot>.flange` exist without a [[frames]] entry; an entry for one
+        // of them only adds its parent.
+        let implied: BTreeSet<String> =
+            robots.iter().flat_map(|r| [base_name(&r.name), flange_name(&r.name)]).collect();
+        let mut seen = BTreeSet::new();
+        for (i, f) in frames.iter().enumerate() {
+            if f.name.trim().is_empty() {
+                return Err(self.invalid(format!("frames[{i}].name"), "expected a non-empty frame name"));
+            }
+            if !seen.insert(f.name.as_str()) {
+                return Err(self.graph_error(Some(format!("frames[{i}].name")), GraphError::DuplicateFrame(f.name.clone())));
+            }
+        }
+
+        let mut builder = FrameGraph::builder();
+        for (i, r) in robots.iter().enumerate() {
+            builder.frame(base_name(&r.name)).frame(flange_name(&r.name));
+            builder.link(base_name(&r.name), flange_name(&r.name), Link::Chain(RobotId(i)));
+        }
+        for f in frames.iter().filter(|f| !implied.contains(&f.name)) {
+            builder.frame(f.name.clone());
+        }
+        let mut nominal_unknowns = Vec::new();
+        let mut unknown_frames = Vec::new();
+        for (i, f) in frames.iter().enumerate() {
+            let key = format!("frames[{i}]");
+            let Some(parent) = &f.parent else {
+                if f.unknown {
+                    return Err(self.invalid(
+                        format!("{key}.unknown"),
+                        format!("frame `{}` has no parent: only a transform from a parent can be unknown", f.name),
+                    ));
+                }
+                if f.pose.is_some() {
+                    return Err(self.invalid(
+                        format!("{key}.pose"),
+                        format!("frame `{}` has no parent: a pose is relative to a `parent`", f.name),
+                    ));
+                }
+                continue;
+            };
+            let nominal = self.pose(&format!("{key}.pose"), f.pose.as_ref(), units)?;
+            let link = if f.unknown {
+                let id = UnknownId(nominal_unknowns.len());
+                nominal_unknowns.push(nominal);
+                unknown_frames.push((f.name.as_str(), parent.as_str()));
+                Link::Unknown(id)
+            } else {
+                Link::Fixed(nominal)
+            };
+            builder.link(parent.clone(), f.name.clone(), link);
+        }
+        let graph = builder.build().map_err(|e| self.graph_error(graph_error_key(&e, robots, frames), e))?;
+
+        let frame = |name: &str| graph.frame(name).map_err(|e| self.graph_error(None, e));
+        let robots = robots
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                Ok(Robot {
+                    name: r.name.clone(),
+                    id: RobotId(i),
+                    base: frame(&base_name(&r.name))?,
+                    flange: frame(&flange_name(&r.name))?,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let unknowns = unknown_frames
+            .iter()
+            .enumerate()
+            .map(|(i, (name, parent))| {
+                Ok(Unknown {
+                    id: UnknownId(i),
+                    frame: frame(name)?,
+                    parent: frame(parent)?,
+                    name: name.to_string(),
+                    parent_name: parent.to_string(),
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(System { graph, robots, unknowns, nominal: Values { unknowns: nominal_unknowns, chains } })
+    }
+
+    fn link(&self, key: &str, raw: &RawLink, units: &Units) -> Result<KinLink> {
+        let model = raw.model.name();
+        let (takes, forbidden) = match raw.model {
+            RawModel::Dh | RawModel::ModifiedDh => ("alpha, a, d and theta", ("beta", raw.beta)),
+            RawModel::Hayati => ("alpha, a, theta and beta", ("d", raw.d)),
+        };
+        if forbidden.1.is_some() {
+            return Err(self.invalid(
+                format!("{key}.{}", forbidden.0),
+                format!("a `{model}` link has no `{}`: it takes {takes}", forbidden.0),
+            ));
+        }
+        let get = |name: &str, v: Option<f64>| -> Result<f64> {
+            let v = v.ok_or_else(|| {
+                self.invalid(format!("{key}.{name}"), format!("missing field `{name}`: a `{model}` link takes {takes}"))
+            })?;
+            self.finite(&format!("{key}.{name}"), v)
+        };
+        let angle = |name: &str, v: Option<f64>| get(name, v).map(|x| units.angle_to_si(x));
+        let length = |name: &str, v: Option<f64>| get(name, v).map(|x| units.length_to_si(x));
+        let mut link = match raw.model {
+            RawModel::Dh => KinLink::dh(
+                angle("alpha", raw.alpha)?,
+                length("a", raw.a)?,
+                length("d", raw.d)?,
+                angle("theta", raw.theta)?,
+            ),
+            RawModel::ModifiedDh => KinLink::modified_dh(
+                angle("alpha", raw.alpha)?,
+                length("a", raw.a)?,
+                length("d", raw.d)?,
+                angle("theta", raw.theta)?,
+            ),
+            RawModel::Hayati => KinLink::hayati(
+                angle("alpha", raw.alpha)?,
+                length("a", raw.a)?,
+                angle("theta", raw.theta)?,
+                angle("beta", raw.beta)?,
+            ),
+        };
+        link.joint = match raw.joint {
+            RawJoint::Revolute => JointKind::Revolute,
+            RawJoint::Prismatic => JointKind::Prismatic,
+            RawJoint::Fixed => JointKind::Fixed,
+        };
+        if let Some([lo, hi]) = raw.limits {
+            let lkey = format!("{key}.limits");
+            let to_si = match raw.joint {
+                RawJoint::Revolute => |u: &Units, x| u.angle_to_si(x),
+                RawJoint::Prismatic => |u: &Units, x| u.length_to_si(x),
+                RawJoint::Fixed => return Err(self.invalid(lkey, "a fixed link has no joint to limit")),
+            };
+            let (lo, hi) = (self.finite(&lkey, lo)?, self.finite(&lkey, hi)?);
+            if lo > hi {
+                return Err(self.invalid(lkey, format!("expected [min, max] with min ≤ max, got [{lo}, {hi}]")));
+            }
+            link.limits = Some([to_si(units, lo), to_si(units, hi)]);
+        }
+        Ok(link)
+    }
+
+    fn pose(&self, key: &str, raw: Option<&RawPose>, units: &Units) -> Result<Iso3> {
+        let Some(raw) = raw else { return Ok(Iso3::identity()) };
+        let finite = |k: &str, values: &[f64]| values.iter().try_for_each(|v| self.finite(&format!("{key}.{k}"), *v).map(drop));
+        finite("xyz", raw.xyz.as_ref().map_or(&[], |v| v.as_slice()))?;
+        finite("rpy", raw.rpy.as_ref().map_or(&[], |v| v.as_slice()))?;
+        finite("quat_wxyz", raw.quat_wxyz.as_ref().map_or(&[], |v| v.as_slice()))?;
+        finite("matrix", raw.matrix.as_ref().map_or(&[], |m| m.as_flattened()))?;
+        let geometry = |k: &str, e: armcal_geometry::GeometryError| self.invalid(format!("{key}.{k}"), e.to_string());
+        if let Some(rows) = raw.matrix {
+            if raw.xyz.is_some() || raw.rpy.is_some() || raw.quat_wxyz.is_some() {
+                return Err(self.invalid(
+                    format!("{key}.matrix"),
+                    "`matrix` cannot be combined with `xyz`, `rpy` or `quat_wxyz`",
+                ));
+            }
+            let mut m = Matrix4::from_fn(|i, j| rows[i][j]);
+            for i in 0..3 {
+                m[(i, 3)] = units.length_to_si(m[(i, 3)]);
+            }
+            return pose::from_matrix(&m).map_err(|e| geometry("matrix", e));
+        }
+        let xyz = raw.xyz.unwrap_or([0.0; 3]).map(|v| units.length_to_si(v));
+        match (raw.rpy, raw.quat_wxyz) {
+            (Some(_), Some(_)) => {
+                Err(self.invalid(format!("{key}.quat_wxyz"), "give either `rpy` or `quat_wxyz`, not both"))
+            }
+            (_, Some(q)) => pose::from_xyz_quat_wxyz(xyz, q).map_err(|e| geometry("quat_wxyz", e)),
+            (rpy, None) => {
+                let rpy = rpy.unwrap_or([0.0; 3]).map(|v| units.angle_to_si(v));
+                pose::from_xyz_rpy(xyz, rpy).map_err(|e| geometry("rpy", e))
+            }
+        }
+    }
+
+    fn simulation(&self, raw: &RawSimulation, system: &System, units: &Units) -> Result<Simulation> {
+        let at_least_one = |key: &str, v: usize| {
+            if v == 0 { Err(self.invalid(key, "expected at least 1")) } else { Ok(v) }
+        };
+        let joint_noise = self.finite("simulation.joint_noise", raw.joint_noise.unwrap_or(0.0))?;
+        if joint_noise < 0.0 {
+            return Err(self.invalid("simulation.joint_noise", "expected a standard deviation ≥ 0"));
+        }
+        let joint_noise_rad = units.angle_to_si(joint_noise);
+        let max_attempts = at_least_one("simulation.max_attempts", raw.max_attempts.unwrap_or(DEFAULT_MAX_ATTEMPTS))?;
+        let plan = SimPlan {
+            constraints: at_least_one("simulation.constraints", raw.constraints)?,
+            points_per_constraint: at_least_one("simulation.points_per_constraint", raw.points_per_constraint)?,
+            joint_noise_rad,
+            first_id: 1,
+            max_attempts,
+        };
+        let validation = raw
+            .validation
+            .as_ref()
+            .map(|v| {
+                Ok(SimPlan {
+                    constraints: at_least_one("simulation.validation.constraints", v.constraints)?,
+                    points_per_constraint: at_least_one(
+                        "simulation.validation.points_per_constraint",
+                        v.points_per_constraint,
+                    )?,
+                    joint_noise_rad,
+                    first_id: 1,
+                    max_attempts,
+                })
+            })
+            .transpose()?;
+
+        let mut truth = system.nominal.clone();
+        for (name, t) in &raw.truth {
+            let key = format!("simulation.truth.{}", quote_key(name));
+            let unknown = system.unknown_named(name).ok_or_else(|| {
+                let unknowns: Vec<&str> = system.unknowns.iter().map(|u| u.name.as_str()).collect();
+                let what = if system.graph.frame(name).is_ok() {
+                    format!("frame `{name}` is not unknown (its [[frames]] entry has no `unknown = true`)")
+                } else {
+                    format!("there is no frame `{name}`")
+                };
+                self.invalid(
+                    key.clone(),
+                    format!("{what}; a true value can only be given for an unknown frame: {}", unknowns.join(", ")),
+                )
+            })?;
+            let nominal = system.nominal.unknowns.get(unknown.id.0).copied().unwrap_or_else(Iso3::identity);
+            let perturbation = self.perturbation(&key, t, units, &nominal)?;
+            if let Some(slot) = truth.unknowns.get_mut(unknown.id.0) {
+                *slot = perturbation.apply(&nominal);
+            }
+        }
+        Ok(Simulation { seed: raw.seed, plan, validation, truth })
+    }
+
+    fn perturbation(&self, key: &str, raw: &RawTruth, units: &Units, nominal: &Iso3) -> Result<Perturbation> {
+        let angle_units = Units { angle: raw.angle_unit.unwrap_or(units.angle), ..*units };
+        let vector = |name: &str, v: Option<[f64; 3]>, scale: f64| -> Result<Option<Vector3<f64>>> {
+            v.map(|v| {
+                let k = format!("{key}.{name}");
+                Ok(Vector3::new(self.finite(&k, v[0])?, self.finite(&k, v[1])?, self.finite(&k, v[2])?) * scale)
+            })
+            .transpose()
+        };
+        let p = Perturbation {
+            rotation: vector("rotation", raw.rotation, angle_units.radians_per_angle())?,
+            child_from_parent_rotation: vector(
+                "child_from_parent_rotation",
+                raw.child_from_parent_rotation,
+                angle_units.radians_per_angle(),
+            )?,
+            z_axis: vector("z_axis", raw.z_axis, 1.0)?,
+            translation: vector("translation", raw.translation, units.metres_per_length())?,
+        };
+        if let Some(dz) = p.z_axis {
+            // `Perturbation::apply` would silently skip a Δz that cancels the axis.
+            let rotated = Perturbation { z_axis: None, translation: None, ..p }.apply(nominal);
+            if s2::direction(&(rotated.rotation * Vector3::z() + dz)).is_err() {
+                return Err(self.invalid(format!("{key}.z_axis"), "z + Δz is (nearly) zero: expected a small change of the z axis"));
+            }
+        }
+        Ok(p)
+    }
+
+    fn finite(&self, key: &str, v: f64) -> Result<f64> {
+        if v.is_finite() { Ok(v) } else { Err(self.invalid(key, format!("expected a finite number, got {v}"))) }
+    }
+}
+
+fn base_name(robot: &str) -> String {
+    format!("{robot}.base")
+}
+
+fn flange_name(robot: &str) -> String {
+    format!("{robot}.flange")
+}
+
+/// Robot names become frame names and CSV column prefixes.
+fn check_robot_name(name: &str) -> std::result::Result<(), String> {
+    if name.is_empty() {
+        return Err("expected a non-empty robot name".into());
+    }
+    match name.chars().find(|c| c.is_whitespace() || c.is_control() || *c == ',' || *c == '"') {
+        Some(c) => Err(format!("robot name `{name}` contains {c:?}; it is used in CSV column names (`{name}.q1`)")),
+        None => Ok(()),
+    }
+}
+
+/// The [[frames]] (or [[robots]]) entry a graph error is about, as a key path.
+fn graph_error_key(e: &GraphError, robots: &[RawRobot], frames: &[RawFrame]) -> Option<String> {
+    let entry = |pred: &dyn Fn(&RawFrame) -> bool, field: &str| {
+        frames.iter().position(pred).map(|i| format!("frames[{i}]{field}"))
+    };
+    let robot_with = |name: &str| {
+        robots
+            .iter()
+            .position(|r| base_name(&r.name) == name || flange_name(&r.name) == name)
+            .map(|i| format!("robots[{i}].name"))
+    };
+    match e {
+        GraphError::UnknownFrame { name, .. } => entry(&|f| f.parent.as_deref() == Some(name), ".parent"),
+        GraphError::DuplicateFrame(name) => {
+            entry(&|f| &f.name == name, ".name").or_else(|| robot_with(name))
+        }
+        GraphError::TwoParents { child, second, .. } => {
+            entry(&|f| &f.name == child && f.parent.as_deref() == Some(second), ".parent")
+        }
+        GraphError::Cycle { frames: names } => {
+            entry(&|f| names.contains(&f.name) && f.parent.is_some(), ".parent")
+        }
+        GraphError::Disconnected { frames: names, .. } => {
+            entry(&|f| names.contains(&f.name), "").or_else(|| names.iter().find_map(|n| robot_with(n)))
+        }
+        _ => None,
+    }
+}
+
+/// The text between `prefix` and the next backtick: the field of `missing field `x``.
+fn quoted_after(message: &str, prefix: &str) -> Option<String> {
+    let rest = message.strip_prefix(prefix)?;
+    Some(rest[..rest.find('`')?].to_string())
+}
+
+fn join_key(parent: Option<&str>, key: &str) -> String {
+    match parent {
+        Some(p) => format!("{p}.{}", quote_key(key)),
+        None => quote_key(key),
+    }
+}

@@ -1,0 +1,276 @@
+//! Measurement CSV files (`docs/data-format.md`): a header row, a `constraint` column with the
+//! id of the virtual constraint, and one column `<robot>.q<j>` per joint, in SI units.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use armcal_kinematics::JointKind;
+use armcal_problem::{Dataset, Row, Sample, System};
+
+/// The name of the column holding the virtual-constraint id.
+pub const CONSTRAINT_COLUMN: &str = "constraint";
+
+/// A data file that cannot be read or written. Messages name the file and, for a bad cell,
+/// its line and column: `data/m.csv:4: column `active.q3`: cannot read "abc": expected a
+/// number in radians`.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DataFileError {
+    /// The file could not be opened or read.
+    #[error("{}: cannot read: {error}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        error: std::io::Error,
+    },
+    /// The file could not be written.
+    #[error("{}: cannot write: {error}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// What went wrong.
+        error: std::io::Error,
+    },
+    /// The file is empty: not even a header row.
+    #[error("{}: the file is empty; expected a header row with the columns {}", path.display(), expected.join(","))]
+    Empty {
+        /// The file.
+        path: PathBuf,
+        /// The columns the system needs.
+        expected: Vec<String>,
+    },
+    /// A header without data rows.
+    #[error("{}: no data rows after the header", path.display())]
+    NoRows {
+        /// The file.
+        path: PathBuf,
+    },
+    /// Required columns are missing from the header.
+    #[error(
+        "{}:1: missing column{} {}; expected the columns {} (other columns are ignored)",
+        path.display(),
+        if missing.len() == 1 { "" } else { "s" },
+        missing.iter().map(|c| format!("`{c}`")).collect::<Vec<_>>().join(", "),
+        expected.join(",")
+    )]
+    MissingColumns {
+        /// The file.
+        path: PathBuf,
+        /// The missing columns.
+        missing: Vec<String>,
+        /// All columns the system needs.
+        expected: Vec<String>,
+    },
+    /// A required column appears twice, so which one to use is ambiguous.
+    #[error("{}:1: column `{column}` appears more than once", path.display())]
+    DuplicateColumn {
+        /// The file.
+        path: PathBuf,
+        /// The column.
+        column: String,
+    },
+    /// A row with fewer cells than the header.
+    #[error("{}:{line}: the row has {cells} cells but the header has {expected} columns", path.display())]
+    ShortRow {
+        /// The file.
+        path: PathBuf,
+        /// The 1-based line.
+        line: usize,
+        /// Cells in the row.
+        cells: usize,
+        /// Columns in the header.
+        expected: usize,
+    },
+    /// A cell that is not what its column needs.
+    #[error("{}:{line}: column `{column}`: cannot read {text:?}: {expected}", path.display())]
+    BadCell {
+        /// The file.
+        path: PathBuf,
+        /// The 1-based line.
+        line: usize,
+        /// The column's name.
+        column: String,
+        /// The cell as written.
+        text: String,
+        /// What was expected ("expected a number in radians", "expected a finite number", …).
+        expected: String,
+    },
+    /// The file is not valid CSV (e.g. not UTF-8, an unterminated quote).
+    #[error("{}{}: {message}", path.display(), line.map(|l| format!(":{l}")).unwrap_or_default())]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// The 1-based line, if known.
+        line: Option<usize>,
+        /// The CSV reader's message.
+        message: String,
+    },
+    /// A dataset that does not match the system it is written for.
+    #[error("{}: row {row}: {message}", path.display())]
+    BadRow {
+        /// The file being written.
+        path: PathBuf,
+        /// The 1-based row of the dataset.
+        row: usize,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+/// One joint column: its name, robot and joint index, and the unit its values are in.
+struct JointColumn {
+    name: String,
+    robot: usize,
+    unit: &'static str,
+}
+
+fn joint_columns(system: &System) -> Vec<JointColumn> {
+    let mut out = Vec::new();
+    for robot in &system.robots {
+        let Some(chain) = system.nominal.chains.get(robot.id.0) else { continue };
+        let joints = chain.links.iter().filter(|l| l.is_joint());
+        for (j, link) in joints.enumerate() {
+            out.push(JointColumn {
+                name: format!("{}.q{}", robot.name, j + 1),
+                robot: robot.id.0,
+                unit: if link.joint == JointKind::Prismatic { "metres" } else { "radians" },
+            });
+        }
+    }
+    out
+}
+
+/// The columns a data file for `system` must have, in the order [`write_dataset`] writes
+/// them: `constraint`, then `<robot>.q1`, `<robot>.q2`, … for every robot in id order.
+pub fn expected_columns(system: &System) -> Vec<String> {
+    std::iter::once(CONSTRAINT_COLUMN.to_string()).chain(joint_columns(system).into_iter().map(|c| c.name)).collect()
+}
+
+/// Reads a measurement CSV for `system`.
+///
+/// Columns may come in any order and extra columns are ignored. Each row becomes a [`Row`]
+/// with `line` = the `constraint` cell, the joint values per robot (in [`armcal_problem::RobotId`]
+/// order) and `source_line` = its 1-based line in the file.
+pub fn read_dataset(path: &Path, system: &System) -> Result<Dataset, DataFileError> {
+    let file = std::fs::File::open(path).map_err(|error| DataFileError::Read { path: path.into(), error })?;
+    let mut reader = csv::ReaderBuilder::new()
+        .has_headers(true)
+        .flexible(true) // short rows are reported below, with their line
+        .trim(csv::Trim::All)
+        .from_reader(std::io::BufReader::new(file));
+    let csv_error = |e: csv::Error| csv_error(path, e);
+
+    let header = reader.headers().map_err(csv_error)?.clone();
+    let joints = joint_columns(system);
+    let expected = expected_columns(system);
+    if header.is_empty() || (header.len() == 1 && header.get(0) == Some("")) {
+        return Err(DataFileError::Empty { path: path.into(), expected });
+    }
+    let mut index: BTreeMap<&str, usize> = BTreeMap::new();
+    for (i, name) in header.iter().enumerate() {
+        if index.insert(name, i).is_some() && expected.iter().any(|e| e == name) {
+            return Err(DataFileError::DuplicateColumn { path: path.into(), column: name.to_string() });
+        }
+    }
+    let mut columns = Vec::with_capacity(expected.len());
+    let mut missing = Vec::new();
+    for name in &expected {
+        match index.get(name.as_str()) {
+            Some(&i) => columns.push(i),
+            None => missing.push(name.clone()),
+        }
+    }
+    let Some((&constraint_col, joint_cols)) = columns.split_first().filter(|_| missing.is_empty()) else {
+        return Err(DataFileError::MissingColumns { path: path.into(), missing, expected });
+    };
+
+    let mut rows = Vec::new();
+    for record in reader.records() {
+        let record = record.map_err(csv_error)?;
+        let line = record.position().map_or(0, |p| p.line() as usize);
+        // A blank line reads as one empty cell; skip it rather than call it a short row.
+        if record.len() == 1 && record.get(0) == Some("") {
+            continue;
+        }
+        if record.len() < header.len() {
+            return Err(DataFileError::ShortRow { path: path.into(), line, cells: record.len(), expected: header.len() });
+        }
+        let cell = |i: usize| record.get(i).unwrap_or("");
+        let bad = |column: &str, text: &str, expected: String| DataFileError::BadCell {
+            path: path.into(),
+            line,
+            column: column.to_string(),
+            text: text.to_string(),
+            expected,
+        };
+        let text = cell(constraint_col);
+        let id: u32 = text.parse().map_err(|_| {
+            bad(CONSTRAINT_COLUMN, text, "expected a non-negative integer (the id of the virtual constraint)".into())
+        })?;
+        let mut sample = Sample { joints: vec![Vec::new(); system.robots.len()], measured: vec![] };
+        for (col, &i) in joints.iter().zip(joint_cols) {
+            let text = cell(i);
+            let v: f64 = text.parse().map_err(|_| bad(&col.name, text, format!("expected a number in {}", col.unit)))?;
+            if !v.is_finite() {
+                return Err(bad(&col.name, text, "expected a finite number".into()));
+            }
+            if let Some(robot) = sample.joints.get_mut(col.robot) {
+                robot.push(v);
+            }
+        }
+        rows.push(Row { line: id, sample, source_line: line });
+    }
+    if rows.is_empty() {
+        return Err(DataFileError::NoRows { path: path.into() });
+    }
+    Ok(Dataset { rows, source: Some(path.to_path_buf()) })
+}
+
+fn csv_error(path: &Path, e: csv::Error) -> DataFileError {
+    let line = e.position().map(|p| p.line() as usize);
+    let message = e.to_string();
+    match e.into_kind() {
+        csv::ErrorKind::Io(error) => DataFileError::Read { path: path.into(), error },
+        _ => DataFileError::Csv { path: path.into(), line, message },
+    }
+}
+
+/// Writes a dataset as a measurement CSV for `system`, with the columns of
+/// [`expected_columns`]. Values are written with the shortest representation that reads back
+/// to the same `f64`, so [`read_dataset`] returns exactly what was written.
+pub fn write_dataset(path: &Path, system: &System, data: &Dataset) -> Result<(), DataFileError> {
+    let joints = joint_columns(system);
+    let mut records = Vec::with_capacity(data.rows.len());
+    for (i, row) in data.rows.iter().enumerate() {
+        let bad = |message: String| DataFileError::BadRow { path: path.into(), row: i + 1, message };
+        let mut record = vec![row.line.to_string()];
+        for robot in &system.robots {
+            let dof = joints.iter().filter(|c| c.robot == robot.id.0).count();
+            let q = row.sample.joints.get(robot.id.0).map_or(&[][..], Vec::as_slice);
+            if q.len() != dof {
+                return Err(bad(format!("robot `{}` has {} joint values, expected {dof}", robot.name, q.len())));
+            }
+            if let Some(v) = q.iter().find(|v| !v.is_finite()) {
+                return Err(bad(format!("robot `{}` has a non-finite joint value {v}", robot.name)));
+            }
+            // `{:?}` is Rust's shortest round-trip formatting of an f64.
+            record.extend(q.iter().map(|v| format!("{v:?}")));
+        }
+        records.push(record);
+    }
+    let write_error = |e: csv::Error| {
+        let message = e.to_string();
+        let error = match e.into_kind() {
+            csv::ErrorKind::Io(error) => error,
+            _ => std::io::Error::other(message),
+        };
+        DataFileError::Write { path: path.into(), error }
+    };
+    let mut writer = csv::Writer::from_path(path).map_err(write_error)?;
+    writer.write_record(expected_columns(system)).map_err(write_error)?;
+    for record in &records {
+        writer.write_record(record).map_err(write_error)?;
+    }
+    writer.flush().map_err(|error| DataFileError::Write { path: path.into(), error })
+}

@@ -1,0 +1,139 @@
+//! The scenario file as written: serde structs that reject unknown keys and wrong types, in
+//! the file's units. `build` validates them and converts to SI.
+//!
+//! The enums here are the file format's own (not the kinematics crate's serde names), so the
+//! format stays what `docs/scenario-format.md` says whatever the internal types do.
+
+use std::collections::BTreeMap;
+
+use armcal_problem::{AngleUnit, Units};
+use serde::Deserialize;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawScenario {
+    pub schema_version: i64,
+    pub name: String,
+    pub description: Option<String>,
+    pub units: Units,
+    #[serde(default)]
+    pub robots: Vec<RawRobot>,
+    #[serde(default)]
+    pub frames: Vec<RawFrame>,
+    /// Plugin blocks are kept as tables: their keys belong to the plugin.
+    #[serde(default)]
+    pub constraints: Vec<toml::Table>,
+    pub data: Option<RawData>,
+    pub simulation: Option<RawSimulation>,
+    #[serde(default)]
+    pub solvers: Vec<toml::Table>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawRobot {
+    pub name: String,
+    pub links: Vec<RawLink>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum RawModel {
+    Dh,
+    ModifiedDh,
+    Hayati,
+}
+
+impl RawModel {
+    pub fn name(self) -> &'static str {
+        match self {
+            RawModel::Dh => "dh",
+            RawModel::ModifiedDh => "modified_dh",
+            RawModel::Hayati => "hayati",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum RawJoint {
+    #[default]
+    Revolute,
+    Prismatic,
+    Fixed,
+}
+
+/// One row of a kinematic table. Which parameters are required depends on the model, so all
+/// are optional here and checked in `build`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawLink {
+    pub model: RawModel,
+    #[serde(default)]
+    pub joint: RawJoint,
+    pub alpha: Option<f64>,
+    pub a: Option<f64>,
+    pub d: Option<f64>,
+    pub theta: Option<f64>,
+    pub beta: Option<f64>,
+    pub limits: Option<[f64; 2]>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawFrame {
+    pub name: String,
+    pub parent: Option<String>,
+    pub pose: Option<RawPose>,
+    #[serde(default)]
+    pub unknown: bool,
+}
+
+/// One of three forms; which combination is allowed is checked in `build` (an untagged enum
+/// would only say "did not match any variant").
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawPose {
+    pub xyz: Option<[f64; 3]>,
+    pub rpy: Option<[f64; 3]>,
+    pub quat_wxyz: Option<[f64; 4]>,
+    pub matrix: Option<[[f64; 4]; 4]>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawData {
+    pub measurements: String,
+    pub validation: Option<String>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawSimulation {
+    pub seed: u64,
+    pub constraints: usize,
+    pub points_per_constraint: usize,
+    pub joint_noise: Option<f64>,
+    pub max_attempts: Option<usize>,
+    pub validation: Option<RawSimValidation>,
+    /// By frame name.
+    #[serde(default)]
+    pub truth: BTreeMap<String, RawTruth>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawSimValidation {
+    pub constraints: usize,
+    pub points_per_constraint: usize,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawTruth {
+    pub angle_unit: Option<AngleUnit>,
+    pub rotation: Option<[f64; 3]>,
+    pub child_from_parent_rotation: Option<[f64; 3]>,
+    pub z_axis: Option<[f64; 3]>,
+    pub translation: Option<[f64; 3]>,
+}

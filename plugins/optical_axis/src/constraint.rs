@@ -1,0 +1,152 @@
+//! The optical-axis constraint.
+
+use std::any::Any;
+
+use armcal_graph::{FrameId, GraphError, RobotId, Values};
+use armcal_problem::{
+    BuildContext, Constraint, DataError, Dataset, DirectionKind, Row, SimError, SimOutput, SimPlan, SpecError, System,
+    Unobservable,
+};
+
+use crate::spec::{self, SimulationSettings};
+
+/// At least three virtual lines are needed to determine the base-base rotation and the
+/// hand-eye axis (section 4.1, step 4).
+pub const MIN_LINES: usize = 3;
+
+/// A feature point held on a camera's optical axis (the camera frame's z axis).
+///
+/// The residual of a row is `(x, y)` of `camera_from_point · 0`: the point's offset across the
+/// axis, in metres. Its norm is the mismatch of eqs. (39) and (42),
+/// `e = ‖(^P p_T^P − ^P p_E^P) × ^P z_E‖ / ‖^P z_E‖`.
+#[derive(Debug, Clone)]
+pub struct OpticalAxis {
+    /// The camera frame.
+    pub camera: FrameId,
+    /// The feature-point frame.
+    pub point: FrameId,
+    /// The camera frame's name.
+    pub camera_name: String,
+    /// The feature-point frame's name.
+    pub point_name: String,
+    /// How to simulate the data collection, if the scenario says.
+    pub simulation: Option<SimulationSettings>,
+}
+
+/// Which robots carry the camera and the feature point.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Structure {
+    /// The robot whose flange carries the camera (the paper's active robot).
+    pub camera_robot: RobotId,
+    /// The robot whose flange carries the feature point (the passive robot).
+    pub point_robot: RobotId,
+}
+
+impl OpticalAxis {
+    /// Builds the constraint from its scenario block.
+    pub fn from_spec(spec: &toml::Table, ctx: &BuildContext<'_>) -> Result<Self, SpecError> {
+        let (raw, simulation) = spec::parse(spec, ctx)?;
+        let graph = &ctx.system.graph;
+        let camera = graph.frame(&raw.camera).map_err(|e| SpecError::at("camera", e.to_string()))?;
+        let point = graph.frame(&raw.point).map_err(|e| SpecError::at("point", e.to_string()))?;
+        if camera == point {
+            return Err(SpecError::at("point", "the feature point must be a different frame from the camera"));
+        }
+        Ok(OpticalAxis { camera, point, camera_name: raw.camera, point_name: raw.point, simulation })
+    }
+
+    /// The robots carrying the camera and the point; an error if either is not on a robot or
+    /// both are on the same one.
+    pub fn structure(&self, system: &System) -> Result<Structure, String> {
+        let camera_robot = system
+            .robot_carrying(self.camera)
+            .ok_or_else(|| format!("camera frame `{}` is not carried by any robot's flange", self.camera_name))?;
+        let point_robot = system
+            .robot_carrying(self.point)
+            .ok_or_else(|| format!("feature point `{}` is not carried by any robot's flange", self.point_name))?;
+        if camera_robot.id == point_robot.id {
+            return Err(format!(
+                "camera `{}` and point `{}` are both on robot `{}`; the optical-axis method needs two robots",
+                self.camera_name, self.point_name, camera_robot.name
+            ));
+        }
+        Ok(Structure { camera_robot: camera_robot.id, point_robot: point_robot.id })
+    }
+}
+
+impl Constraint for OpticalAxis {
+    fn kind(&self) -> &'static str {
+        crate::KIND
+    }
+
+    fn label(&self) -> String {
+        format!("optical_axis({} → {})", self.camera_name, self.point_name)
+    }
+
+    fn residual_dim(&self) -> usize {
+        2
+    }
+
+    fn check(&self, _system: &System, data: &Dataset) -> Result<(), DataError> {
+        let groups = data.groups();
+        if groups.len() < MIN_LINES {
+            return Err(DataError::TooFew {
+                what: "virtual constraints (distinct values of column `constraint`)".into(),
+                needed: MIN_LINES,
+                got: groups.len(),
+            });
+        }
+        for (id, rows) in &groups {
+            if rows.len() < 2 {
+                return Err(DataError::TooFew {
+                    what: format!("feature-point positions on virtual constraint {id} ({})", data.locate(rows[0])),
+                    needed: 2,
+                    got: rows.len(),
+                });
+            }
+        }
+        Ok(())
+    }
+
+    fn residual(&self, system: &System, values: &Values, row: &Row, out: &mut [f64]) -> Result<(), GraphError> {
+        let camera_from_point = system.graph.transform(self.camera, self.point, values, &row.sample)?;
+        let point_in_camera = camera_from_point.translation.vector;
+        out[0] = point_in_camera.x;
+        out[1] = point_in_camera.y;
+        Ok(())
+    }
+
+    fn unobservable(&self, system: &System) -> Vec<Unobservable> {
+        let Some(x) = system.unknown_at(self.camera) else { return Vec::new() };
+        vec![
+            Unobservable::along(
+                &x.name,
+                &x.parent_name,
+                DirectionKind::Rotation,
+                [0.0, 0.0, 1.0],
+                "rotation of the camera about its own optical axis: a line has no roll",
+            ),
+            Unobservable::along(
+                &x.name,
+                &x.parent_name,
+                DirectionKind::Translation,
+                [0.0, 0.0, 1.0],
+                "camera position along its own optical axis: the point's depth is not measured",
+            ),
+        ]
+    }
+
+    fn simulate(
+        &self,
+        system: &System,
+        truth: &Values,
+        plan: &SimPlan,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<SimOutput, SimError> {
+        crate::simulate::simulate(self, system, truth, plan, rng)
+    }
+
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+}

@@ -1,0 +1,213 @@
+//! Simulation of the paper's data collection (section 4.1, steps 1–4).
+//!
+//! 1. A random camera-robot (active) pose, drawn uniformly in a joint box; the camera's TRUE
+//!    optical axis then fixes the line.
+//! 2. Feature-point positions on the true axis at `L_i = L_min + i·L_step`, `i = 0..m−1`,
+//!    `L_step = (L_max − L_min)/(m − 1)` (eq. 15, corrected per ERRATA 6), moved across the
+//!    axis by the alignment error (eqs. 17–18).
+//! 3. A plate orientation for each point satisfying the angle constraint C1 (eq. 13): the plate
+//!    normal (the point frame's z axis) tilted from facing the camera by |α − 90°|, α uniform in
+//!    `[α_min, α_max]`, in a random direction, with a random roll about the normal. The
+//!    distance constraint C2 (eq. 14) holds by construction.
+//! 4. Point-robot (passive) joint angles by IK on the TRUE system. A camera pose for which a
+//!    point is unreachable is rejected and counted; the loop repeats until `n` lines are found.
+//!
+//! The logged joint angles are then the true ones plus optional joint noise.
+
+use armcal_geometry::{Iso3, Unit, UnitQuaternion, Vector3, s2};
+use armcal_graph::{RobotId, Sample, Values};
+use armcal_kinematics::{Chain, IkOptions};
+use armcal_problem::{Dataset, Row, SimError, SimOutput, SimPlan, System};
+use armcal_sim::{normal3, uniform};
+use nalgebra::Translation3;
+use rand::RngCore;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::{AlignmentNoise, OpticalAxis};
+
+/// Runs the simulation; see the module documentation.
+pub fn simulate(
+    constraint: &OpticalAxis,
+    system: &System,
+    truth: &Values,
+    plan: &SimPlan,
+    rng: &mut dyn RngCore,
+) -> Result<SimOutput, SimError> {
+    let settings = constraint.simulation.as_ref().ok_or_else(|| {
+        SimError::Structure(format!(
+            "constraint {} has no [constraints.simulation] block: nothing says how to simulate it",
+            constraint.camera_name
+        ))
+    })?;
+    let structure = constraint.structure(system).map_err(SimError::Structure)?;
+    let (active, passive) = (structure.camera_robot, structure.point_robot);
+    let passive_robot = &system.robots[passive.0];
+    let active_chain = &truth.chains[active.0];
+    let passive_chain = &truth.chains[passive.0];
+    let box_active = sampling_box(active_chain, settings.camera_robot_joints.as_deref())
+        .map_err(SimError::Structure)?;
+    let box_passive = sampling_box(passive_chain, None).map_err(SimError::Structure)?;
+    let m = plan.points_per_constraint;
+    if m < 2 {
+        return Err(SimError::Structure(format!("points_per_constraint must be at least 2, got {m}")));
+    }
+
+    let zeros: Vec<Vec<f64>> = truth.chains.iter().map(|c| vec![0.0; c.dof()]).collect();
+    let fixed = Sample { joints: zeros.clone(), measured: Vec::new() };
+    let point_from_flange = system.graph.transform(constraint.point, passive_robot.flange, truth, &fixed)?;
+    let reach = reach_bound(passive_chain) + point_from_flange.translation.vector.norm();
+    let ik = IkOptions::default();
+
+    let mut rows = Vec::with_capacity(plan.constraints * m);
+    let (mut found, mut attempts, mut rejected) = (0usize, 0usize, 0usize);
+    while found < plan.constraints {
+        if attempts >= plan.max_attempts {
+            return Err(SimError::Infeasible {
+                found,
+                wanted: plan.constraints,
+                attempts,
+                reason: "the camera robot's sampled poses rarely aim the axis into the point robot's workspace; \
+                         narrow camera_robot_joints or the distance range"
+                    .into(),
+            });
+        }
+        attempts += 1;
+        let q_active: Vec<f64> = box_active.iter().map(|[lo, hi]| uniform(rng, *lo, *hi)).collect();
+        let mut sample = Sample { joints: zeros.clone(), measured: Vec::new() };
+        sample.joints[active.0] = q_active.clone();
+        // Step 1: the true axis in the point robot's base frame.
+        let base_from_camera = system.graph.transform(passive_robot.base, constraint.camera, truth, &sample)?;
+        let origin = base_from_camera.translation.vector;
+        let axis = base_from_camera.rotation * Vector3::z_axis();
+        let across = [base_from_camera.rotation * Vector3::x(), base_from_camera.rotation * Vector3::y()];
+
+        let step = (settings.distance[1] - settings.distance[0]) / (m - 1) as f64;
+        let mut line_rows = Vec::with_capacity(m);
+        let mut seed = mid_range(&box_passive);
+        for i in 0..m {
+            // Step 2 (eq. 15) with the alignment error across the axis.
+            let depth = settings.distance[0] + step * i as f64;
+            let (ex, ey) = alignment_error(&settings.alignment, depth, rng);
+            let point = origin + axis.into_inner() * depth + across[0] * ex + across[1] * ey;
+            if (point - passive_shoulder(passive_chain)).norm() > reach {
+                break;
+            }
+            // Steps 3–4: an orientation satisfying C1 that the point robot can reach.
+            let solution = (0..settings.orientation_tries).find_map(|_| {
+                let rotation = plate_orientation(&axis, settings.plate_angle, rng);
+                let base_from_point = Iso3::from_parts(Translation3::from(point), rotation);
+                let target = base_from_point * point_from_flange;
+                let mut restart = || box_passive.iter().map(|[lo, hi]| uniform(rng, *lo, *hi)).collect();
+                passive_chain.inverse_with_restarts(&target, &seed, &ik, settings.ik_restarts, &mut restart).ok()
+            });
+            let Some(solution) = solution else { break };
+            seed.clone_from(&solution.q);
+            line_rows.push(solution.q);
+        }
+        if line_rows.len() < m {
+            rejected += 1;
+            continue;
+        }
+        let id = plan.first_id + found as u32;
+        for q_passive in line_rows {
+            let mut joints = zeros.clone();
+            joints[active.0] = with_noise(&q_active, plan.joint_noise_rad, rng);
+            joints[passive.0] = with_noise(&q_passive, plan.joint_noise_rad, rng);
+            rows.push(Row { line: id, sample: Sample { joints, measured: Vec::new() }, source_line: 0 });
+        }
+        found += 1;
+    }
+    Ok(SimOutput { dataset: Dataset { rows, source: None }, rejected })
+}
+
+/// The joint box to sample: the given ranges, else the joint limits, else ±π.
+fn sampling_box(chain: &Chain, ranges: Option<&[[f64; 2]]>) -> Result<Vec<[f64; 2]>, String> {
+    match ranges {
+        Some(r) if r.len() != chain.dof() => {
+            Err(format!("camera_robot_joints has {} ranges; the robot has {} joints", r.len(), chain.dof()))
+        }
+        Some(r) => Ok(r.to_vec()),
+        None => Ok(chain
+            .joint_limits()
+            .into_iter()
+            .map(|l| l.unwrap_or([-std::f64::consts::PI, std::f64::consts::PI]))
+            .collect()),
+    }
+}
+
+fn mid_range(b: &[[f64; 2]]) -> Vec<f64> {
+    b.iter().map(|[lo, hi]| 0.5 * (lo + hi)).collect()
+}
+
+/// An upper bound on how far the flange can be from the first joint's frame.
+fn reach_bound(chain: &Chain) -> f64 {
+    chain.links.iter().skip(1).map(|l| l.a.abs() + l.d.abs()).sum()
+}
+
+/// The origin of the first link's frame at zero joint angle: where the reach bound is measured
+/// from (the first joint rotates about the base z axis, so its position does not change).
+fn passive_shoulder(chain: &Chain) -> Vector3<f64> {
+    chain.links.first().map(|l| l.transform(0.0).translation.vector).unwrap_or_else(Vector3::zeros)
+}
+
+/// The point frame's rotation in the point robot's base: its z axis (the plate normal) faces
+/// back along the axis, tilted by |α − 90°| in a random direction, with a random roll.
+fn plate_orientation(axis: &Unit<Vector3<f64>>, angle: [f64; 2], rng: &mut dyn RngCore) -> UnitQuaternion<f64> {
+    let facing = Unit::new_unchecked(-axis.into_inner());
+    let alpha = uniform(rng, angle[0], angle[1]);
+    let tilt = alpha - std::f64::consts::FRAC_PI_2;
+    let basis = s2::tangent_basis(&facing);
+    let azimuth = uniform(rng, 0.0, std::f64::consts::PI);
+    let tilt_axis = basis.column(0) * azimuth.cos() + basis.column(1) * azimuth.sin();
+    let normal = UnitQuaternion::from_scaled_axis(tilt_axis * tilt) * facing;
+    let roll = uniform(rng, -std::f64::consts::PI, std::f64::consts::PI);
+    s2::minimal_rotation(&Vector3::z_axis(), &normal) * UnitQuaternion::from_scaled_axis(Vector3::z() * roll)
+}
+
+/// The alignment error `(x, y)` across the axis at depth `z1` (m).
+fn alignment_error(noise: &AlignmentNoise, z1: f64, rng: &mut dyn RngCore) -> (f64, f64) {
+    match *noise {
+        AlignmentNoise::None => (0.0, 0.0),
+        AlignmentNoise::Gaussian { sigma_m, max_m } => loop {
+            let v = normal3(rng) * sigma_m;
+            if max_m.is_none_or(|m| v.x.hypot(v.y) <= m) {
+                return (v.x, v.y);
+            }
+        },
+        AlignmentNoise::Pixel { du_max, dv_max, kx, ky } => {
+            // Eq. (17): the pixel threshold at depth z1, in the camera's x and y.
+            let (x_max, y_max) = (du_max * z1 / kx, dv_max * z1 / ky);
+            (truncated_normal(x_max, rng), truncated_normal(y_max, rng))
+        }
+    }
+}
+
+/// A Gaussian with σ = bound/3, truncated to ±bound.
+fn truncated_normal(bound: f64, rng: &mut dyn RngCore) -> f64 {
+    if bound <= 0.0 {
+        return 0.0;
+    }
+    loop {
+        let x: f64 = StandardNormal.sample(rng);
+        if x.abs() <= 3.0 {
+            return x * bound / 3.0;
+        }
+    }
+}
+
+fn with_noise(q: &[f64], sigma: f64, rng: &mut dyn RngCore) -> Vec<f64> {
+    if sigma == 0.0 {
+        return q.to_vec();
+    }
+    q.iter()
+        .map(|v| {
+            let n: f64 = StandardNormal.sample(rng);
+            v + sigma * n
+        })
+        .collect()
+}
+
+/// The robot whose chain a row's joints belong to, for callers that want to inspect rows.
+pub fn joints_of(row: &Row, robot: RobotId) -> &[f64] {
+    &row.sample.joints[robot.0]
+}
