@@ -1,1 +1,39 @@
-//! armcal facade
+//! armcal: calibration of systems of two or more robot arms.
+//!
+//! This facade re-exports the workspace's crates under short names; the `armcal` program
+//! lives in `crates/cli`. See `docs/architecture.md` for the layout:
+//!
+//! | module | crate | responsibility |
+//! |---|---|---|
+//! | [`geometry`] | armcal-geometry | SO(3), SE(3), S², poses |
+//! | [`kinematics`] | armcal-kinematics | serial chains, FK, Jacobians, IK |
+//! | [`graph`] | armcal-graph | frames and links, path composition |
+//! | [`problem`] | armcal-problem | systems, data, the Constraint and Solver traits, registry |
+//! | [`sim`] | armcal-sim | truth from nominal ∘ perturbation, seeded streams |
+//! | [`metrics`] | armcal-metrics | validation mismatch, errors against the truth |
+//! | [`scenario`] | armcal-scenario | TOML scenarios, CSV and JSON data |
+//! | [`optical_axis`] | armcal-optical-axis (plugin) | the optical-axis virtual constraint |
+//! | [`zhu2019`] | armcal-zhu2019 (plugin) | the paper's rotation + SVD solver |
+//!
+//! ```
+//! let registry = armcal::default_registry().unwrap();
+//! assert!(registry.solver("zhu2019").is_ok());
+//! assert!(registry.constraint("optical_axis").is_ok());
+//! ```
+
+pub use armcal_geometry as geometry;
+pub use armcal_graph as graph;
+pub use armcal_kinematics as kinematics;
+pub use armcal_metrics as metrics;
+pub use armcal_optical_axis as optical_axis;
+pub use armcal_problem as problem;
+pub use armcal_scenario as scenario;
+pub use armcal_sim as sim;
+pub use armcal_zhu2019 as zhu2019;
+
+/// A registry with the plugins this workspace ships, registered explicitly in this order.
+pub fn default_registry() -> Result<problem::Registry, problem::RegistryError> {
+    let mut registry = problem::Registry::new();
+    registry.add_plugin(&optical_axis::OpticalAxisPlugin)?.add_plugin(&zhu2019::Zhu2019Plugin)?;
+    Ok(registry)
+}

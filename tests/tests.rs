@@ -1,1 +1,7 @@
-//! integration tests
+//! armcal's integration tests: one binary (ripgrep's layout), one module per concern.
+
+mod bad_input;
+mod common;
+mod custom_constraint;
+mod errata;
+mod reference;

@@ -8,14 +8,16 @@ use std::path::Path;
 use armcal_geometry::{Iso3, Matrix4, Vector3, pose, s2};
 use armcal_kinematics::{Chain, JointKind, Link as KinLink};
 use armcal_problem::{
-    BuildContext, FrameGraph, GraphError, Link, Problem, Registry, Robot, RobotId, SimPlan, SpecError, System,
-    Unknown, UnknownId, Units, Values,
+    BuildContext, FrameGraph, GraphError, Link, Problem, Registry, Robot, RobotId, SimPlan,
+    SpecError, System, Units, Unknown, UnknownId, Values,
 };
 use armcal_sim::Perturbation;
 use toml::de::{DeTable, DeValue};
 
 use crate::error::{Location, ScenarioError};
-use crate::raw::{RawFrame, RawJoint, RawLink, RawModel, RawPose, RawRobot, RawScenario, RawSimulation, RawTruth};
+use crate::raw::{
+    RawFrame, RawJoint, RawLink, RawModel, RawPose, RawRobot, RawScenario, RawSimulation, RawTruth,
+};
 use crate::span::{SpanIndex, quote_key};
 use crate::{DataFiles, Scenario, Simulation, SolverEntry};
 
@@ -32,15 +34,22 @@ pub(crate) fn scenario(text: &str, path: &Path, registry: &Registry) -> Result<S
     let root = DeTable::parse(text).map_err(|e| {
         let (line, column) = crate::span::line_col(text, e.span().map_or(0, |s| s.start));
         ScenarioError::Syntax {
-            at: Location { file: path.to_path_buf(), line: Some(line), column: Some(column) },
+            at: Location {
+                file: path.to_path_buf(),
+                line: Some(line),
+                column: Some(column),
+            },
             message: e.message().trim().to_string(),
         }
     })?;
-    let cx = Cx { file: path, index: SpanIndex::new(text, root.clone()) };
+    let cx = Cx {
+        file: path,
+        index: SpanIndex::new(text, root.clone()),
+    };
     // Before anything else: a newer schema may have keys this version does not know.
     cx.check_schema_version(root.get_ref())?;
-    let raw: RawScenario =
-        serde_path_to_error::deserialize(toml::Deserializer::from(root)).map_err(|e| cx.serde_error(e))?;
+    let raw: RawScenario = serde_path_to_error::deserialize(toml::Deserializer::from(root))
+        .map_err(|e| cx.serde_error(e))?;
     cx.build(raw, registry)
 }
 
@@ -53,7 +62,11 @@ struct Cx<'a> {
 impl Cx<'_> {
     fn location_of(&self, span: &Range<usize>) -> Location {
         let (line, column) = self.index.line_col(span.start);
-        Location { file: self.file.to_path_buf(), line: Some(line), column: Some(column) }
+        Location {
+            file: self.file.to_path_buf(),
+            line: Some(line),
+            column: Some(column),
+        }
     }
 
     /// Where a key path is written: the key itself, or the closest enclosing entry that is
@@ -61,20 +74,32 @@ impl Cx<'_> {
     fn at(&self, key: &str) -> Location {
         let resolved = self.index.resolve(key);
         if resolved.matched == 0 {
-            return Location { file: self.file.to_path_buf(), line: None, column: None };
+            return Location {
+                file: self.file.to_path_buf(),
+                line: None,
+                column: None,
+            };
         }
         self.location_of(&resolved.span)
     }
 
     fn invalid(&self, key: impl Into<String>, message: impl Into<String>) -> ScenarioError {
         let key = key.into();
-        ScenarioError::Invalid { at: self.at(&key), key: Some(key), message: message.into() }
+        ScenarioError::Invalid {
+            at: self.at(&key),
+            key: Some(key),
+            message: message.into(),
+        }
     }
 
     fn graph_error(&self, key: Option<String>, error: GraphError) -> ScenarioError {
         let at = match &key {
             Some(k) => self.at(k),
-            None => Location { file: self.file.to_path_buf(), line: None, column: None },
+            None => Location {
+                file: self.file.to_path_buf(),
+                line: None,
+                column: None,
+            },
         };
         ScenarioError::Graph { at, key, error }
     }
@@ -101,7 +126,7 @@ impl Cx<'_> {
         let path = e.path().to_string();
         let inner = e.into_inner();
         let message = inner.message().to_string();
-        let mut key = (path != ".").then_some(path);
+        let mut key = (path != ".").then(|| self.index.resolve(&path).canonical);
         // serde reports a missing field at its table; name the field itself.
         if let Some(field) = quoted_after(&message, "missing field `") {
             key = Some(join_key(key.as_deref(), &field));
@@ -109,7 +134,11 @@ impl Cx<'_> {
         let at = match (inner.span(), &key) {
             (Some(span), _) => self.location_of(&span),
             (None, Some(k)) => self.at(k),
-            (None, None) => Location { file: self.file.to_path_buf(), line: None, column: None },
+            (None, None) => Location {
+                file: self.file.to_path_buf(),
+                line: None,
+                column: None,
+            },
         };
         ScenarioError::Invalid { at, key, message }
     }
@@ -124,38 +153,61 @@ impl Cx<'_> {
                 match quoted_after(&error.message, "unknown field `") {
                     Some(field) if !self.index.resolve(&full).complete => {
                         let shorter = full.strip_suffix(&format!(".{field}")).unwrap_or(&full);
-                        if self.index.resolve(shorter).complete { shorter.to_string() } else { full }
+                        if self.index.resolve(shorter).complete {
+                            shorter.to_string()
+                        } else {
+                            full
+                        }
                     }
                     _ => full,
                 }
             }
             None => block.to_string(),
         };
-        ScenarioError::Spec { at: self.at(&key), key: Some(key), error }
+        let key = self.index.resolve(&key).canonical;
+        ScenarioError::Spec {
+            at: self.at(&key),
+            key: Some(key),
+            error,
+        }
     }
 
     fn build(&self, raw: RawScenario, registry: &Registry) -> Result<Scenario> {
         let units = raw.units;
         if raw.schema_version != SCHEMA_VERSION {
             // Normally caught before deserialising; kept so the raw value is never ignored.
-            return Err(self.invalid("schema_version", format!("expected schema_version = {SCHEMA_VERSION}")));
+            return Err(self.invalid(
+                "schema_version",
+                format!("expected schema_version = {SCHEMA_VERSION}"),
+            ));
         }
         if raw.name.trim().is_empty() {
             return Err(self.invalid("name", "expected a non-empty name"));
         }
         let system = self.system(&raw.robots, &raw.frames, &units)?;
 
-        let ctx = BuildContext { system: &system, units };
+        let ctx = BuildContext {
+            system: &system,
+            units,
+        };
         let mut constraints = Vec::with_capacity(raw.constraints.len());
         for (i, block) in raw.constraints.into_iter().enumerate() {
             let key = format!("constraints[{i}]");
-            let (kind_name, spec) =
-                self.plugin_name(&key, "type", block, || registry.constraint_names().collect())?;
+            let (kind_name, spec) = self.plugin_name(&key, "type", block, || {
+                registry.constraint_names().collect()
+            })?;
             let kind = registry.constraint(&kind_name).map_err(|error| {
                 let key = format!("{key}.type");
-                ScenarioError::Registry { at: self.at(&key), key: Some(key), error }
+                ScenarioError::Registry {
+                    at: self.at(&key),
+                    key: Some(key),
+                    error,
+                }
             })?;
-            constraints.push(kind.build(&spec, &ctx).map_err(|e| self.spec_error(&key, e))?);
+            constraints.push(
+                kind.build(&spec, &ctx)
+                    .map_err(|e| self.spec_error(&key, e))?,
+            );
         }
 
         let base = self.file.parent().unwrap_or_else(|| Path::new(""));
@@ -164,7 +216,10 @@ impl Cx<'_> {
             validation: d.validation.map(|v| base.join(v)),
         });
 
-        let simulation = raw.simulation.map(|s| self.simulation(&s, &system, &units)).transpose()?;
+        let simulation = raw
+            .simulation
+            .map(|s| self.simulation(&s, &system, &units))
+            .transpose()?;
 
         if raw.solvers.is_empty() {
             let known: Vec<&str> = registry.solver_names().collect();
@@ -179,12 +234,19 @@ impl Cx<'_> {
         let mut solvers = Vec::with_capacity(raw.solvers.len());
         for (i, block) in raw.solvers.into_iter().enumerate() {
             let key = format!("solvers[{i}]");
-            let (name, settings) = self.plugin_name(&key, "name", block, || registry.solver_names().collect())?;
+            let (name, settings) =
+                self.plugin_name(&key, "name", block, || registry.solver_names().collect())?;
             let kind = registry.solver(&name).map_err(|error| {
                 let key = format!("{key}.name");
-                ScenarioError::Registry { at: self.at(&key), key: Some(key), error }
+                ScenarioError::Registry {
+                    at: self.at(&key),
+                    key: Some(key),
+                    error,
+                }
             })?;
-            let solver = kind.build(&settings, &ctx).map_err(|e| self.spec_error(&key, e))?;
+            let solver = kind
+                .build(&settings, &ctx)
+                .map_err(|e| self.spec_error(&key, e))?;
             solvers.push(SolverEntry { name, solver });
         }
 
@@ -193,7 +255,10 @@ impl Cx<'_> {
             name: raw.name,
             description: raw.description,
             units,
-            problem: Problem { system, constraints },
+            problem: Problem {
+                system,
+                constraints,
+            },
             data,
             simulation,
             solvers,
@@ -213,9 +278,16 @@ impl Cx<'_> {
             Some(toml::Value::String(name)) => Ok((name, table)),
             Some(other) => Err(self.invalid(
                 key,
-                format!("invalid type: {}, expected a string (one of: {})", other.type_str(), known().join(", ")),
+                format!(
+                    "invalid type: {}, expected a string (one of: {})",
+                    other.type_str(),
+                    known().join(", ")
+                ),
             )),
-            None => Err(self.invalid(key, format!("missing field `{field}` (one of: {})", known().join(", ")))),
+            None => Err(self.invalid(
+                key,
+                format!("missing field `{field}` (one of: {})", known().join(", ")),
+            )),
         }
     }
 
@@ -226,10 +298,16 @@ impl Cx<'_> {
             let key = format!("robots[{i}]");
             check_robot_name(&robot.name).map_err(|m| self.invalid(format!("{key}.name"), m))?;
             if !robot_names.insert(robot.name.as_str()) {
-                return Err(self.invalid(format!("{key}.name"), format!("robot `{}` is declared twice", robot.name)));
+                return Err(self.invalid(
+                    format!("{key}.name"),
+                    format!("robot `{}` is declared twice", robot.name),
+                ));
             }
             if robot.links.is_empty() {
-                return Err(self.invalid(format!("{key}.links"), "expected at least one link (rows base → flange)"));
+                return Err(self.invalid(
+                    format!("{key}.links"),
+                    "expected at least one link (rows base → flange)",
+                ));
             }
             let links = robot
                 .links
@@ -242,22 +320,36 @@ impl Cx<'_> {
 
         // `<robot>.base` and `<robot>.flange` exist without a [[frames]] entry; an entry for one
         // of them only adds its parent.
-        let implied: BTreeSet<String> =
-            robots.iter().flat_map(|r| [base_name(&r.name), flange_name(&r.name)]).collect();
+        let implied: BTreeSet<String> = robots
+            .iter()
+            .flat_map(|r| [base_name(&r.name), flange_name(&r.name)])
+            .collect();
         let mut seen = BTreeSet::new();
         for (i, f) in frames.iter().enumerate() {
             if f.name.trim().is_empty() {
-                return Err(self.invalid(format!("frames[{i}].name"), "expected a non-empty frame name"));
+                return Err(self.invalid(
+                    format!("frames[{i}].name"),
+                    "expected a non-empty frame name",
+                ));
             }
             if !seen.insert(f.name.as_str()) {
-                return Err(self.graph_error(Some(format!("frames[{i}].name")), GraphError::DuplicateFrame(f.name.clone())));
+                return Err(self.graph_error(
+                    Some(format!("frames[{i}].name")),
+                    GraphError::DuplicateFrame(f.name.clone()),
+                ));
             }
         }
 
         let mut builder = FrameGraph::builder();
         for (i, r) in robots.iter().enumerate() {
-            builder.frame(base_name(&r.name)).frame(flange_name(&r.name));
-            builder.link(base_name(&r.name), flange_name(&r.name), Link::Chain(RobotId(i)));
+            builder
+                .frame(base_name(&r.name))
+                .frame(flange_name(&r.name));
+            builder.link(
+                base_name(&r.name),
+                flange_name(&r.name),
+                Link::Chain(RobotId(i)),
+            );
         }
         for f in frames.iter().filter(|f| !implied.contains(&f.name)) {
             builder.frame(f.name.clone());
@@ -276,7 +368,10 @@ impl Cx<'_> {
                 if f.pose.is_some() {
                     return Err(self.invalid(
                         format!("{key}.pose"),
-                        format!("frame `{}` has no parent: a pose is relative to a `parent`", f.name),
+                        format!(
+                            "frame `{}` has no parent: a pose is relative to a `parent`",
+                            f.name
+                        ),
                     ));
                 }
                 continue;
@@ -292,7 +387,9 @@ impl Cx<'_> {
             };
             builder.link(parent.clone(), f.name.clone(), link);
         }
-        let graph = builder.build().map_err(|e| self.graph_error(graph_error_key(&e, robots, frames), e))?;
+        let graph = builder
+            .build()
+            .map_err(|e| self.graph_error(graph_error_key(&e, robots, frames), e))?;
 
         let frame = |name: &str| graph.frame(name).map_err(|e| self.graph_error(None, e));
         let robots = robots
@@ -320,7 +417,15 @@ impl Cx<'_> {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
-        Ok(System { graph, robots, unknowns, nominal: Values { unknowns: nominal_unknowns, chains } })
+        Ok(System {
+            graph,
+            robots,
+            unknowns,
+            nominal: Values {
+                unknowns: nominal_unknowns,
+                chains,
+            },
+        })
     }
 
     fn link(&self, key: &str, raw: &RawLink, units: &Units) -> Result<KinLink> {
@@ -332,12 +437,18 @@ impl Cx<'_> {
         if forbidden.1.is_some() {
             return Err(self.invalid(
                 format!("{key}.{}", forbidden.0),
-                format!("a `{model}` link has no `{}`: it takes {takes}", forbidden.0),
+                format!(
+                    "a `{model}` link has no `{}`: it takes {takes}",
+                    forbidden.0
+                ),
             ));
         }
         let get = |name: &str, v: Option<f64>| -> Result<f64> {
             let v = v.ok_or_else(|| {
-                self.invalid(format!("{key}.{name}"), format!("missing field `{name}`: a `{model}` link takes {takes}"))
+                self.invalid(
+                    format!("{key}.{name}"),
+                    format!("missing field `{name}`: a `{model}` link takes {takes}"),
+                )
             })?;
             self.finite(&format!("{key}.{name}"), v)
         };
@@ -373,11 +484,16 @@ impl Cx<'_> {
             let to_si = match raw.joint {
                 RawJoint::Revolute => |u: &Units, x| u.angle_to_si(x),
                 RawJoint::Prismatic => |u: &Units, x| u.length_to_si(x),
-                RawJoint::Fixed => return Err(self.invalid(lkey, "a fixed link has no joint to limit")),
+                RawJoint::Fixed => {
+                    return Err(self.invalid(lkey, "a fixed link has no joint to limit"));
+                }
             };
             let (lo, hi) = (self.finite(&lkey, lo)?, self.finite(&lkey, hi)?);
             if lo > hi {
-                return Err(self.invalid(lkey, format!("expected [min, max] with min ≤ max, got [{lo}, {hi}]")));
+                return Err(self.invalid(
+                    lkey,
+                    format!("expected [min, max] with min ≤ max, got [{lo}, {hi}]"),
+                ));
             }
             link.limits = Some([to_si(units, lo), to_si(units, hi)]);
         }
@@ -385,13 +501,27 @@ impl Cx<'_> {
     }
 
     fn pose(&self, key: &str, raw: Option<&RawPose>, units: &Units) -> Result<Iso3> {
-        let Some(raw) = raw else { return Ok(Iso3::identity()) };
-        let finite = |k: &str, values: &[f64]| values.iter().try_for_each(|v| self.finite(&format!("{key}.{k}"), *v).map(drop));
+        let Some(raw) = raw else {
+            return Ok(Iso3::identity());
+        };
+        let finite = |k: &str, values: &[f64]| {
+            values
+                .iter()
+                .try_for_each(|v| self.finite(&format!("{key}.{k}"), *v).map(drop))
+        };
         finite("xyz", raw.xyz.as_ref().map_or(&[], |v| v.as_slice()))?;
         finite("rpy", raw.rpy.as_ref().map_or(&[], |v| v.as_slice()))?;
-        finite("quat_wxyz", raw.quat_wxyz.as_ref().map_or(&[], |v| v.as_slice()))?;
-        finite("matrix", raw.matrix.as_ref().map_or(&[], |m| m.as_flattened()))?;
-        let geometry = |k: &str, e: armcal_geometry::GeometryError| self.invalid(format!("{key}.{k}"), e.to_string());
+        finite(
+            "quat_wxyz",
+            raw.quat_wxyz.as_ref().map_or(&[], |v| v.as_slice()),
+        )?;
+        finite(
+            "matrix",
+            raw.matrix.as_ref().map_or(&[], |m| m.as_flattened()),
+        )?;
+        let geometry = |k: &str, e: armcal_geometry::GeometryError| {
+            self.invalid(format!("{key}.{k}"), e.to_string())
+        };
         if let Some(rows) = raw.matrix {
             if raw.xyz.is_some() || raw.rpy.is_some() || raw.quat_wxyz.is_some() {
                 return Err(self.invalid(
@@ -407,9 +537,10 @@ impl Cx<'_> {
         }
         let xyz = raw.xyz.unwrap_or([0.0; 3]).map(|v| units.length_to_si(v));
         match (raw.rpy, raw.quat_wxyz) {
-            (Some(_), Some(_)) => {
-                Err(self.invalid(format!("{key}.quat_wxyz"), "give either `rpy` or `quat_wxyz`, not both"))
-            }
+            (Some(_), Some(_)) => Err(self.invalid(
+                format!("{key}.quat_wxyz"),
+                "give either `rpy` or `quat_wxyz`, not both",
+            )),
             (_, Some(q)) => pose::from_xyz_quat_wxyz(xyz, q).map_err(|e| geometry("quat_wxyz", e)),
             (rpy, None) => {
                 let rpy = rpy.unwrap_or([0.0; 3]).map(|v| units.angle_to_si(v));
@@ -418,19 +549,37 @@ impl Cx<'_> {
         }
     }
 
-    fn simulation(&self, raw: &RawSimulation, system: &System, units: &Units) -> Result<Simulation> {
+    fn simulation(
+        &self,
+        raw: &RawSimulation,
+        system: &System,
+        units: &Units,
+    ) -> Result<Simulation> {
         let at_least_one = |key: &str, v: usize| {
-            if v == 0 { Err(self.invalid(key, "expected at least 1")) } else { Ok(v) }
+            if v == 0 {
+                Err(self.invalid(key, "expected at least 1"))
+            } else {
+                Ok(v)
+            }
         };
         let joint_noise = self.finite("simulation.joint_noise", raw.joint_noise.unwrap_or(0.0))?;
         if joint_noise < 0.0 {
-            return Err(self.invalid("simulation.joint_noise", "expected a standard deviation ≥ 0"));
+            return Err(self.invalid(
+                "simulation.joint_noise",
+                "expected a standard deviation ≥ 0",
+            ));
         }
         let joint_noise_rad = units.angle_to_si(joint_noise);
-        let max_attempts = at_least_one("simulation.max_attempts", raw.max_attempts.unwrap_or(DEFAULT_MAX_ATTEMPTS))?;
+        let max_attempts = at_least_one(
+            "simulation.max_attempts",
+            raw.max_attempts.unwrap_or(DEFAULT_MAX_ATTEMPTS),
+        )?;
         let plan = SimPlan {
             constraints: at_least_one("simulation.constraints", raw.constraints)?,
-            points_per_constraint: at_least_one("simulation.points_per_constraint", raw.points_per_constraint)?,
+            points_per_constraint: at_least_one(
+                "simulation.points_per_constraint",
+                raw.points_per_constraint,
+            )?,
             joint_noise_rad,
             first_id: 1,
             max_attempts,
@@ -467,24 +616,48 @@ impl Cx<'_> {
                     format!("{what}; a true value can only be given for an unknown frame: {}", unknowns.join(", ")),
                 )
             })?;
-            let nominal = system.nominal.unknowns.get(unknown.id.0).copied().unwrap_or_else(Iso3::identity);
+            let nominal = system
+                .nominal
+                .unknowns
+                .get(unknown.id.0)
+                .copied()
+                .unwrap_or_else(Iso3::identity);
             let perturbation = self.perturbation(&key, t, units, &nominal)?;
             if let Some(slot) = truth.unknowns.get_mut(unknown.id.0) {
                 *slot = perturbation.apply(&nominal);
             }
         }
-        Ok(Simulation { seed: raw.seed, plan, validation, truth })
+        Ok(Simulation {
+            seed: raw.seed,
+            plan,
+            validation,
+            truth,
+        })
     }
 
-    fn perturbation(&self, key: &str, raw: &RawTruth, units: &Units, nominal: &Iso3) -> Result<Perturbation> {
-        let angle_units = Units { angle: raw.angle_unit.unwrap_or(units.angle), ..*units };
-        let vector = |name: &str, v: Option<[f64; 3]>, scale: f64| -> Result<Option<Vector3<f64>>> {
-            v.map(|v| {
-                let k = format!("{key}.{name}");
-                Ok(Vector3::new(self.finite(&k, v[0])?, self.finite(&k, v[1])?, self.finite(&k, v[2])?) * scale)
-            })
-            .transpose()
+    fn perturbation(
+        &self,
+        key: &str,
+        raw: &RawTruth,
+        units: &Units,
+        nominal: &Iso3,
+    ) -> Result<Perturbation> {
+        let angle_units = Units {
+            angle: raw.angle_unit.unwrap_or(units.angle),
+            ..*units
         };
+        let vector =
+            |name: &str, v: Option<[f64; 3]>, scale: f64| -> Result<Option<Vector3<f64>>> {
+                v.map(|v| {
+                    let k = format!("{key}.{name}");
+                    Ok(Vector3::new(
+                        self.finite(&k, v[0])?,
+                        self.finite(&k, v[1])?,
+                        self.finite(&k, v[2])?,
+                    ) * scale)
+                })
+                .transpose()
+            };
         let p = Perturbation {
             rotation: vector("rotation", raw.rotation, angle_units.radians_per_angle())?,
             child_from_parent_rotation: vector(
@@ -497,16 +670,28 @@ impl Cx<'_> {
         };
         if let Some(dz) = p.z_axis {
             // `Perturbation::apply` would silently skip a Δz that cancels the axis.
-            let rotated = Perturbation { z_axis: None, translation: None, ..p }.apply(nominal);
+            let rotated = Perturbation {
+                z_axis: None,
+                translation: None,
+                ..p
+            }
+            .apply(nominal);
             if s2::direction(&(rotated.rotation * Vector3::z() + dz)).is_err() {
-                return Err(self.invalid(format!("{key}.z_axis"), "z + Δz is (nearly) zero: expected a small change of the z axis"));
+                return Err(self.invalid(
+                    format!("{key}.z_axis"),
+                    "z + Δz is (nearly) zero: expected a small change of the z axis",
+                ));
             }
         }
         Ok(p)
     }
 
     fn finite(&self, key: &str, v: f64) -> Result<f64> {
-        if v.is_finite() { Ok(v) } else { Err(self.invalid(key, format!("expected a finite number, got {v}"))) }
+        if v.is_finite() {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, format!("expected a finite number, got {v}")))
+        }
     }
 }
 
@@ -523,8 +708,13 @@ fn check_robot_name(name: &str) -> std::result::Result<(), String> {
     if name.is_empty() {
         return Err("expected a non-empty robot name".into());
     }
-    match name.chars().find(|c| c.is_whitespace() || c.is_control() || *c == ',' || *c == '"') {
-        Some(c) => Err(format!("robot name `{name}` contains {c:?}; it is used in CSV column names (`{name}.q1`)")),
+    match name
+        .chars()
+        .find(|c| c.is_whitespace() || c.is_control() || *c == ',' || *c == '"')
+    {
+        Some(c) => Err(format!(
+            "robot name `{name}` contains {c:?}; it is used in CSV column names (`{name}.q1`)"
+        )),
         None => Ok(()),
     }
 }
@@ -532,7 +722,10 @@ fn check_robot_name(name: &str) -> std::result::Result<(), String> {
 /// The [[frames]] (or [[robots]]) entry a graph error is about, as a key path.
 fn graph_error_key(e: &GraphError, robots: &[RawRobot], frames: &[RawFrame]) -> Option<String> {
     let entry = |pred: &dyn Fn(&RawFrame) -> bool, field: &str| {
-        frames.iter().position(pred).map(|i| format!("frames[{i}]{field}"))
+        frames
+            .iter()
+            .position(pred)
+            .map(|i| format!("frames[{i}]{field}"))
     };
     let robot_with = |name: &str| {
         robots
@@ -541,19 +734,22 @@ fn graph_error_key(e: &GraphError, robots: &[RawRobot], frames: &[RawFrame]) -> 
             .map(|i| format!("robots[{i}].name"))
     };
     match e {
-        GraphError::UnknownFrame { name, .. } => entry(&|f| f.parent.as_deref() == Some(name), ".parent"),
+        GraphError::UnknownFrame { name, .. } => {
+            entry(&|f| f.parent.as_deref() == Some(name), ".parent")
+        }
         GraphError::DuplicateFrame(name) => {
             entry(&|f| &f.name == name, ".name").or_else(|| robot_with(name))
         }
-        GraphError::TwoParents { child, second, .. } => {
-            entry(&|f| &f.name == child && f.parent.as_deref() == Some(second), ".parent")
-        }
-        GraphError::Cycle { frames: names } => {
-            entry(&|f| names.contains(&f.name) && f.parent.is_some(), ".parent")
-        }
-        GraphError::Disconnected { frames: names, .. } => {
-            entry(&|f| names.contains(&f.name), "").or_else(|| names.iter().find_map(|n| robot_with(n)))
-        }
+        GraphError::TwoParents { child, second, .. } => entry(
+            &|f| &f.name == child && f.parent.as_deref() == Some(second),
+            ".parent",
+        ),
+        GraphError::Cycle { frames: names } => entry(
+            &|f| names.contains(&f.name) && f.parent.is_some(),
+            ".parent",
+        ),
+        GraphError::Disconnected { frames: names, .. } => entry(&|f| names.contains(&f.name), "")
+            .or_else(|| names.iter().find_map(|n| robot_with(n))),
         _ => None,
     }
 }

@@ -128,13 +128,19 @@ struct JointColumn {
 fn joint_columns(system: &System) -> Vec<JointColumn> {
     let mut out = Vec::new();
     for robot in &system.robots {
-        let Some(chain) = system.nominal.chains.get(robot.id.0) else { continue };
+        let Some(chain) = system.nominal.chains.get(robot.id.0) else {
+            continue;
+        };
         let joints = chain.links.iter().filter(|l| l.is_joint());
         for (j, link) in joints.enumerate() {
             out.push(JointColumn {
                 name: format!("{}.q{}", robot.name, j + 1),
                 robot: robot.id.0,
-                unit: if link.joint == JointKind::Prismatic { "metres" } else { "radians" },
+                unit: if link.joint == JointKind::Prismatic {
+                    "metres"
+                } else {
+                    "radians"
+                },
             });
         }
     }
@@ -144,7 +150,9 @@ fn joint_columns(system: &System) -> Vec<JointColumn> {
 /// The columns a data file for `system` must have, in the order [`write_dataset`] writes
 /// them: `constraint`, then `<robot>.q1`, `<robot>.q2`, … for every robot in id order.
 pub fn expected_columns(system: &System) -> Vec<String> {
-    std::iter::once(CONSTRAINT_COLUMN.to_string()).chain(joint_columns(system).into_iter().map(|c| c.name)).collect()
+    std::iter::once(CONSTRAINT_COLUMN.to_string())
+        .chain(joint_columns(system).into_iter().map(|c| c.name))
+        .collect()
 }
 
 /// Reads a measurement CSV for `system`.
@@ -153,24 +161,35 @@ pub fn expected_columns(system: &System) -> Vec<String> {
 /// with `line` = the `constraint` cell, the joint values per robot (in [`armcal_problem::RobotId`]
 /// order) and `source_line` = its 1-based line in the file.
 pub fn read_dataset(path: &Path, system: &System) -> Result<Dataset, DataFileError> {
-    let file = std::fs::File::open(path).map_err(|error| DataFileError::Read { path: path.into(), error })?;
+    let bytes = std::fs::read(path).map_err(|error| DataFileError::Read {
+        path: path.into(),
+        error,
+    })?;
+    // The csv crate's line counter skips blank lines; count them from byte offsets instead.
+    let lines = Lines::new(&bytes);
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true) // short rows are reported below, with their line
         .trim(csv::Trim::All)
-        .from_reader(std::io::BufReader::new(file));
-    let csv_error = |e: csv::Error| csv_error(path, e);
+        .from_reader(bytes.as_slice());
+    let csv_error = |e: csv::Error| csv_error(path, &lines, e);
 
     let header = reader.headers().map_err(csv_error)?.clone();
     let joints = joint_columns(system);
     let expected = expected_columns(system);
     if header.is_empty() || (header.len() == 1 && header.get(0) == Some("")) {
-        return Err(DataFileError::Empty { path: path.into(), expected });
+        return Err(DataFileError::Empty {
+            path: path.into(),
+            expected,
+        });
     }
     let mut index: BTreeMap<&str, usize> = BTreeMap::new();
     for (i, name) in header.iter().enumerate() {
         if index.insert(name, i).is_some() && expected.iter().any(|e| e == name) {
-            return Err(DataFileError::DuplicateColumn { path: path.into(), column: name.to_string() });
+            return Err(DataFileError::DuplicateColumn {
+                path: path.into(),
+                column: name.to_string(),
+            });
         }
     }
     let mut columns = Vec::with_capacity(expected.len());
@@ -181,20 +200,30 @@ pub fn read_dataset(path: &Path, system: &System) -> Result<Dataset, DataFileErr
             None => missing.push(name.clone()),
         }
     }
-    let Some((&constraint_col, joint_cols)) = columns.split_first().filter(|_| missing.is_empty()) else {
-        return Err(DataFileError::MissingColumns { path: path.into(), missing, expected });
+    let Some((&constraint_col, joint_cols)) = columns.split_first().filter(|_| missing.is_empty())
+    else {
+        return Err(DataFileError::MissingColumns {
+            path: path.into(),
+            missing,
+            expected,
+        });
     };
 
     let mut rows = Vec::new();
     for record in reader.records() {
         let record = record.map_err(csv_error)?;
-        let line = record.position().map_or(0, |p| p.line() as usize);
+        let line = record.position().map_or(0, |p| lines.line(p));
         // A blank line reads as one empty cell; skip it rather than call it a short row.
         if record.len() == 1 && record.get(0) == Some("") {
             continue;
         }
         if record.len() < header.len() {
-            return Err(DataFileError::ShortRow { path: path.into(), line, cells: record.len(), expected: header.len() });
+            return Err(DataFileError::ShortRow {
+                path: path.into(),
+                line,
+                cells: record.len(),
+                expected: header.len(),
+            });
         }
         let cell = |i: usize| record.get(i).unwrap_or("");
         let bad = |column: &str, text: &str, expected: String| DataFileError::BadCell {
@@ -206,12 +235,25 @@ pub fn read_dataset(path: &Path, system: &System) -> Result<Dataset, DataFileErr
         };
         let text = cell(constraint_col);
         let id: u32 = text.parse().map_err(|_| {
-            bad(CONSTRAINT_COLUMN, text, "expected a non-negative integer (the id of the virtual constraint)".into())
+            bad(
+                CONSTRAINT_COLUMN,
+                text,
+                "expected a non-negative integer (the id of the virtual constraint)".into(),
+            )
         })?;
-        let mut sample = Sample { joints: vec![Vec::new(); system.robots.len()], measured: vec![] };
+        let mut sample = Sample {
+            joints: vec![Vec::new(); system.robots.len()],
+            measured: vec![],
+        };
         for (col, &i) in joints.iter().zip(joint_cols) {
             let text = cell(i);
-            let v: f64 = text.parse().map_err(|_| bad(&col.name, text, format!("expected a number in {}", col.unit)))?;
+            let v: f64 = text.parse().map_err(|_| {
+                bad(
+                    &col.name,
+                    text,
+                    format!("expected a number in {}", col.unit),
+                )
+            })?;
             if !v.is_finite() {
                 return Err(bad(&col.name, text, "expected a finite number".into()));
             }
@@ -219,20 +261,63 @@ pub fn read_dataset(path: &Path, system: &System) -> Result<Dataset, DataFileErr
                 robot.push(v);
             }
         }
-        rows.push(Row { line: id, sample, source_line: line });
+        rows.push(Row {
+            line: id,
+            sample,
+            source_line: line,
+        });
     }
     if rows.is_empty() {
         return Err(DataFileError::NoRows { path: path.into() });
     }
-    Ok(Dataset { rows, source: Some(path.to_path_buf()) })
+    Ok(Dataset {
+        rows,
+        source: Some(path.to_path_buf()),
+    })
 }
 
-fn csv_error(path: &Path, e: csv::Error) -> DataFileError {
-    let line = e.position().map(|p| p.line() as usize);
+/// 1-based line numbers of records.
+struct Lines<'a> {
+    bytes: &'a [u8],
+    newlines: Vec<usize>,
+}
+
+impl<'a> Lines<'a> {
+    fn new(bytes: &'a [u8]) -> Self {
+        let newlines = bytes
+            .iter()
+            .enumerate()
+            .filter(|(_, b)| **b == b'\n')
+            .map(|(i, _)| i)
+            .collect();
+        Lines { bytes, newlines }
+    }
+
+    /// A record's position is where the reader started, before any blank lines it skipped.
+    fn line(&self, p: &csv::Position) -> usize {
+        let mut offset = usize::try_from(p.byte())
+            .unwrap_or(usize::MAX)
+            .min(self.bytes.len());
+        while matches!(self.bytes.get(offset), Some(b'\n' | b'\r')) {
+            offset += 1;
+        }
+        self.newlines.partition_point(|&n| n < offset) + 1
+    }
+}
+
+fn csv_error(path: &Path, lines: &Lines<'_>, e: csv::Error) -> DataFileError {
+    let line = e.position().map(|p| lines.line(p));
     let message = e.to_string();
     match e.into_kind() {
-        csv::ErrorKind::Io(error) => DataFileError::Read { path: path.into(), error },
-        _ => DataFileError::Csv { path: path.into(), line, message },
+        csv::ErrorKind::Io(error) => DataFileError::Read {
+            path: path.into(),
+            error,
+        },
+        _ => DataFileError::Csv {
+            path: path.into(),
+            line,
+            message,
+        },
     }
 }
 
@@ -243,16 +328,31 @@ pub fn write_dataset(path: &Path, system: &System, data: &Dataset) -> Result<(),
     let joints = joint_columns(system);
     let mut records = Vec::with_capacity(data.rows.len());
     for (i, row) in data.rows.iter().enumerate() {
-        let bad = |message: String| DataFileError::BadRow { path: path.into(), row: i + 1, message };
+        let bad = |message: String| DataFileError::BadRow {
+            path: path.into(),
+            row: i + 1,
+            message,
+        };
         let mut record = vec![row.line.to_string()];
         for robot in &system.robots {
             let dof = joints.iter().filter(|c| c.robot == robot.id.0).count();
-            let q = row.sample.joints.get(robot.id.0).map_or(&[][..], Vec::as_slice);
+            let q = row
+                .sample
+                .joints
+                .get(robot.id.0)
+                .map_or(&[][..], Vec::as_slice);
             if q.len() != dof {
-                return Err(bad(format!("robot `{}` has {} joint values, expected {dof}", robot.name, q.len())));
+                return Err(bad(format!(
+                    "robot `{}` has {} joint values, expected {dof}",
+                    robot.name,
+                    q.len()
+                )));
             }
             if let Some(v) = q.iter().find(|v| !v.is_finite()) {
-                return Err(bad(format!("robot `{}` has a non-finite joint value {v}", robot.name)));
+                return Err(bad(format!(
+                    "robot `{}` has a non-finite joint value {v}",
+                    robot.name
+                )));
             }
             // `{:?}` is Rust's shortest round-trip formatting of an f64.
             record.extend(q.iter().map(|v| format!("{v:?}")));
@@ -265,12 +365,20 @@ pub fn write_dataset(path: &Path, system: &System, data: &Dataset) -> Result<(),
             csv::ErrorKind::Io(error) => error,
             _ => std::io::Error::other(message),
         };
-        DataFileError::Write { path: path.into(), error }
+        DataFileError::Write {
+            path: path.into(),
+            error,
+        }
     };
     let mut writer = csv::Writer::from_path(path).map_err(write_error)?;
-    writer.write_record(expected_columns(system)).map_err(write_error)?;
+    writer
+        .write_record(expected_columns(system))
+        .map_err(write_error)?;
     for record in &records {
         writer.write_record(record).map_err(write_error)?;
     }
-    writer.flush().map_err(|error| DataFileError::Write { path: path.into(), error })
+    writer.flush().map_err(|error| DataFileError::Write {
+        path: path.into(),
+        error,
+    })
 }

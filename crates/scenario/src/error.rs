@@ -30,7 +30,9 @@ impl fmt::Display for Location {
 }
 
 fn key_prefix(key: &Option<String>) -> String {
-    key.as_ref().map(|k| format!("key `{k}`: ")).unwrap_or_default()
+    key.as_ref()
+        .map(|k| format!("key `{k}`: "))
+        .unwrap_or_default()
 }
 
 /// A scenario that cannot be loaded.
@@ -137,7 +139,11 @@ mod tests {
 
     #[test]
     fn display_is_file_line_column_key_message() {
-        let at = Location { file: "scenarios/x.toml".into(), line: Some(12), column: Some(5) };
+        let at = Location {
+            file: "scenarios/x.toml".into(),
+            line: Some(12),
+            column: Some(5),
+        };
         let e = ScenarioError::Invalid {
             at,
             key: Some("robots[0].links[2].alpha".into()),
@@ -147,8 +153,16 @@ mod tests {
             e.to_string(),
             "scenarios/x.toml:12:5: key `robots[0].links[2].alpha`: invalid type: string \"a\", expected f64"
         );
-        let at = Location { file: "x.toml".into(), line: None, column: None };
-        let e = ScenarioError::Invalid { at, key: None, message: "m".into() };
+        let at = Location {
+            file: "x.toml".into(),
+            line: None,
+            column: None,
+        };
+        let e = ScenarioError::Invalid {
+            at,
+            key: None,
+            message: "m".into(),
+        };
         assert_eq!(e.to_string(), "x.toml: m");
     }
 }

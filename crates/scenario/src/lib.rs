@@ -112,8 +112,10 @@ pub struct SolverEntry {
 /// Reads and builds a scenario file. Relative data paths are resolved against the file's
 /// directory.
 pub fn load(path: &Path, registry: &Registry) -> Result<Scenario, ScenarioError> {
-    let text =
-        std::fs::read_to_string(path).map_err(|error| ScenarioError::Read { path: path.to_path_buf(), error })?;
+    let text = std::fs::read_to_string(path).map_err(|error| ScenarioError::Read {
+        path: path.to_path_buf(),
+        error,
+    })?;
     from_str(&text, path, registry)
 }
 

@@ -27,7 +27,8 @@ fn segments(path: &str) -> Vec<Segment> {
             }
             '[' => {
                 chars.next();
-                let digits: String = std::iter::from_fn(|| chars.next_if(|c| c.is_ascii_digit())).collect();
+                let digits: String =
+                    std::iter::from_fn(|| chars.next_if(|c| c.is_ascii_digit())).collect();
                 match (digits.parse(), chars.next()) {
                     (Ok(i), Some(']')) => out.push(Segment::Index(i)),
                     _ => break,
@@ -53,7 +54,8 @@ fn segments(path: &str) -> Vec<Segment> {
                 out.push(Segment::Key(key));
             }
             _ => {
-                let key: String = std::iter::from_fn(|| chars.next_if(|c| *c != '.' && *c != '[')).collect();
+                let key: String =
+                    std::iter::from_fn(|| chars.next_if(|c| *c != '.' && *c != '[')).collect();
                 out.push(Segment::Key(key));
             }
         }
@@ -64,8 +66,15 @@ fn segments(path: &str) -> Vec<Segment> {
 /// A key as written in a key path: bare if TOML would allow it bare, quoted otherwise
 /// (frame names such as `active.base` contain dots).
 pub(crate) fn quote_key(key: &str) -> String {
-    let bare = !key.is_empty() && key.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
-    if bare { key.to_string() } else { format!("{key:?}") }
+    let bare = !key.is_empty()
+        && key
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-');
+    if bare {
+        key.to_string()
+    } else {
+        format!("{key:?}")
+    }
 }
 
 /// The parsed document, kept for locating keys.
@@ -82,6 +91,9 @@ pub(crate) struct Resolved {
     pub matched: usize,
     /// Whether every segment was found.
     pub complete: bool,
+    /// The path as written canonically: keys found in the file are split where the file
+    /// splits them and quoted where they contain dots (`simulation.truth."active.base"`).
+    pub canonical: String,
 }
 
 impl<'i> SpanIndex<'i> {
@@ -93,8 +105,20 @@ impl<'i> SpanIndex<'i> {
     /// unquoted (serde's paths do not quote them), so several splits are tried.
     pub(crate) fn resolve(&self, path: &str) -> Resolved {
         let segs = segments(path);
-        let (matched, span) = resolve_table(self.root.get_ref(), &segs, self.root.span());
-        Resolved { span, matched, complete: matched == segs.len() }
+        let mut found = Vec::new();
+        let (matched, span) =
+            resolve_table(self.root.get_ref(), &segs, self.root.span(), &mut found);
+        let rest = segs[matched..].iter().map(|s| match s {
+            Segment::Key(k) => Segment::Key(k.clone()),
+            Segment::Index(i) => Segment::Index(*i),
+        });
+        let canonical = render(&found.into_iter().chain(rest).collect::<Vec<_>>());
+        Resolved {
+            span,
+            matched,
+            complete: matched == segs.len(),
+            canonical,
+        }
     }
 
     /// 1-based line and column (in characters) of a byte offset.
@@ -115,12 +139,38 @@ pub(crate) fn line_col(text: &str, offset: usize) -> (usize, usize) {
     (line, before[line_start..].chars().count() + 1)
 }
 
-/// Returns how many segments matched and the span of the deepest match (`own` if none).
-fn resolve_table(table: &DeTable<'_>, segs: &[Segment], own: Range<usize>) -> (usize, Range<usize>) {
+fn render(segs: &[Segment]) -> String {
+    let mut out = String::new();
+    for s in segs {
+        match s {
+            Segment::Key(k) => {
+                if !out.is_empty() {
+                    out.push('.');
+                }
+                out.push_str(&quote_key(k));
+            }
+            Segment::Index(i) => out.push_str(&format!("[{i}]")),
+        }
+    }
+    out
+}
+
+/// Returns how many segments matched and the span of the deepest match (`own` if none);
+/// `found` receives the matched path as the file's keys.
+fn resolve_table(
+    table: &DeTable<'_>,
+    segs: &[Segment],
+    own: Range<usize>,
+    found: &mut Vec<Segment>,
+) -> (usize, Range<usize>) {
     let mut best = (0, own);
+    let mut best_found = Vec::new();
     // Try `a`, then `a.b`, … as one key: a bare path cannot tell a dot inside a key from a
     // separator.
-    let keys = segs.iter().take_while(|s| matches!(s, Segment::Key(_))).count();
+    let keys = segs
+        .iter()
+        .take_while(|s| matches!(s, Segment::Key(_)))
+        .count();
     for j in 1..=keys {
         let joined: Vec<&str> = segs[..j]
             .iter()
@@ -129,26 +179,36 @@ fn resolve_table(table: &DeTable<'_>, segs: &[Segment], own: Range<usize>) -> (u
                 Segment::Index(_) => None,
             })
             .collect();
-        if let Some((key, value)) = table.get_key_value(joined.join(".").as_str()) {
-            let (m, span) = resolve_value(value, &segs[j..], key.span());
+        let key_name = joined.join(".");
+        if let Some((key, value)) = table.get_key_value(key_name.as_str()) {
+            let mut sub = vec![Segment::Key(key_name)];
+            let (m, span) = resolve_value(value, &segs[j..], key.span(), &mut sub);
             if j + m > best.0 {
                 best = (j + m, span);
+                best_found = sub;
             }
             if j + m == segs.len() {
                 break;
             }
         }
     }
+    found.extend(best_found);
     best
 }
 
-fn resolve_value(value: &Spanned<DeValue<'_>>, segs: &[Segment], own: Range<usize>) -> (usize, Range<usize>) {
+fn resolve_value(
+    value: &Spanned<DeValue<'_>>,
+    segs: &[Segment],
+    own: Range<usize>,
+    found: &mut Vec<Segment>,
+) -> (usize, Range<usize>) {
     match (value.get_ref(), segs.first()) {
         (_, None) => (0, own),
-        (DeValue::Table(t), Some(Segment::Key(_))) => resolve_table(t, segs, own),
+        (DeValue::Table(t), Some(Segment::Key(_))) => resolve_table(t, segs, own, found),
         (DeValue::Array(a), Some(Segment::Index(i))) => match a.get(*i) {
             Some(element) => {
-                let (m, span) = resolve_value(element, &segs[1..], element.span());
+                found.push(Segment::Index(*i));
+                let (m, span) = resolve_value(element, &segs[1..], element.span(), found);
                 (m + 1, span)
             }
             None => (0, own),
@@ -190,8 +250,10 @@ mod tests {
         assert_eq!(at("r[0].x.y[1]"), ((3, 15), true));
         assert_eq!(at("s.t.\"p.q\".z"), ((5, 1), true));
         assert_eq!(at("s.t.p.q.z"), ((5, 1), true));
+        assert_eq!(idx.resolve("s.t.p.q.z").canonical, "s.t.\"p.q\".z");
+        assert_eq!(idx.resolve("r[0].x.nope").canonical, "r[0].x.nope");
         assert_eq!(at("r[0].missing").1, false);
-        assert_eq!(at("r[0].missing").0 .0, 2);
+        assert_eq!(at("r[0].missing").0.0, 2);
     }
 
     #[test]

@@ -268,7 +268,10 @@ impl Zhu2019 {
                 return Ok(finish(r_p_a, z, Status::Diverged, "rotation_step", step, s.epsilon_r, history));
             }
             if step <= s.epsilon_r {
-                return Ok(finish(r_p_a, z, Status::Converged, "rotation_step", step, s.epsilon_r, history));
+                // A fixed point that fits the axes worse than the nominal values did is a
+                // spurious one (e.g. the printed eq. 29 settles near a half-turn): not a solution.
+                let status = if cost(&r_p_a, &z) > initial_cost { Status::Diverged } else { Status::Converged };
+                return Ok(finish(r_p_a, z, status, "rotation_step", step, s.epsilon_r, history));
             }
         }
         let last = history.last().map_or(f64::NAN, |h| h.step);

@@ -7,9 +7,9 @@ use std::any::Any;
 use std::path::{Path, PathBuf};
 
 use armcal_problem::{
-    BuildContext, Constraint, ConstraintKind, DataError, Dataset, FrameId, GraphError, Problem, Registry, Row,
-    SimError, SimOutput, SimPlan, SolveError, SolveReport, Solver, SolverKind, SpecError, System, Unsupported,
-    Values, parse_spec,
+    BuildContext, Constraint, ConstraintKind, DataError, Dataset, FrameId, GraphError, Problem,
+    Registry, Row, SimError, SimOutput, SimPlan, SolveError, SolveReport, Solver, SolverKind,
+    SpecError, System, Unsupported, Values, parse_spec,
 };
 use serde::Deserialize;
 
@@ -48,13 +48,25 @@ impl Constraint for TestLine {
     fn check(&self, _: &System, _: &Dataset) -> Result<(), DataError> {
         Ok(())
     }
-    fn residual(&self, s: &System, v: &Values, row: &Row, out: &mut [f64]) -> Result<(), GraphError> {
+    fn residual(
+        &self,
+        s: &System,
+        v: &Values,
+        row: &Row,
+        out: &mut [f64],
+    ) -> Result<(), GraphError> {
         let t = s.graph.transform(self.camera, self.point, v, &row.sample)?;
         out[0] = t.translation.vector.x;
         out[1] = t.translation.vector.y;
         Ok(())
     }
-    fn simulate(&self, _: &System, _: &Values, _: &SimPlan, _: &mut dyn rand::RngCore) -> Result<SimOutput, SimError> {
+    fn simulate(
+        &self,
+        _: &System,
+        _: &Values,
+        _: &SimPlan,
+        _: &mut dyn rand::RngCore,
+    ) -> Result<SimOutput, SimError> {
         Err(SimError::Structure("test_line does not simulate".into()))
     }
     fn as_any(&self) -> &dyn Any {
@@ -71,15 +83,24 @@ impl ConstraintKind for TestLineKind {
     fn summary(&self) -> &'static str {
         "test only"
     }
-    fn build(&self, spec: &toml::Table, ctx: &BuildContext<'_>) -> Result<Box<dyn Constraint>, SpecError> {
+    fn build(
+        &self,
+        spec: &toml::Table,
+        ctx: &BuildContext<'_>,
+    ) -> Result<Box<dyn Constraint>, SpecError> {
         let spec: LineSpec = parse_spec(spec)?;
         let frame = |key: &str, name: &str| {
-            ctx.system.graph.frame(name).map_err(|e| SpecError::at(key, e.to_string()))
+            ctx.system
+                .graph
+                .frame(name)
+                .map_err(|e| SpecError::at(key, e.to_string()))
         };
         Ok(Box::new(TestLine {
             camera: frame("camera", &spec.camera)?,
             point: frame("point", &spec.point)?,
-            distance: spec.simulation.map(|s| s.distance.map(|d| ctx.units.length_to_si(d))),
+            distance: spec
+                .simulation
+                .map(|s| s.distance.map(|d| ctx.units.length_to_si(d))),
         }))
     }
 }
@@ -104,7 +125,11 @@ impl Solver for TestSolver {
         Ok(())
     }
     fn solve(&self, _: &Problem, _: &Dataset, _: &Values) -> Result<SolveReport, SolveError> {
-        Err(Unsupported { solver: self.name.into(), reason: "test only".into() }.into())
+        Err(Unsupported {
+            solver: self.name.into(),
+            reason: "test only".into(),
+        }
+        .into())
     }
 }
 
@@ -117,9 +142,16 @@ impl SolverKind for TestSolverKind {
     fn summary(&self) -> &'static str {
         "test only"
     }
-    fn build(&self, settings: &toml::Table, _: &BuildContext<'_>) -> Result<Box<dyn Solver>, SpecError> {
+    fn build(
+        &self,
+        settings: &toml::Table,
+        _: &BuildContext<'_>,
+    ) -> Result<Box<dyn Solver>, SpecError> {
         let s: SolverSettings = parse_spec(settings)?;
-        Ok(Box::new(TestSolver { name: self.0, max_iterations: s.max_iterations.unwrap_or(10) }))
+        Ok(Box::new(TestSolver {
+            name: self.0,
+            max_iterations: s.max_iterations.unwrap_or(10),
+        }))
     }
 }
 
@@ -127,11 +159,15 @@ impl SolverKind for TestSolverKind {
 pub fn registry() -> Registry {
     let mut r = Registry::new();
     r.add_constraint(Box::new(TestLineKind)).unwrap();
-    r.add_solver(Box::new(TestSolverKind("test_solver"))).unwrap();
-    r.add_solver(Box::new(TestSolverKind("other_solver"))).unwrap();
+    r.add_solver(Box::new(TestSolverKind("test_solver")))
+        .unwrap();
+    r.add_solver(Box::new(TestSolverKind("other_solver")))
+        .unwrap();
     r
 }
 
 pub fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures")
+        .join(name)
 }

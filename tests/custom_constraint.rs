@@ -1,0 +1,130 @@
+//! A new constraint type needs no edit of the core: this one is written, registered and used
+//! from outside it.
+
+use std::any::Any;
+
+use armcal::problem::{
+    BuildContext, Constraint, ConstraintKind, DataError, Dataset, FrameId, GraphError, Row, SimError, SimOutput,
+    SimPlan, SpecError, System, Values,
+};
+
+/// The origin of `point` lies on the plane z = 0 of frame `plane`.
+#[derive(Debug)]
+struct PointOnPlane {
+    plane: FrameId,
+    point: FrameId,
+}
+
+impl Constraint for PointOnPlane {
+    fn kind(&self) -> &'static str {
+        "point_on_plane"
+    }
+    fn residual_dim(&self) -> usize {
+        1
+    }
+    fn check(&self, _: &System, data: &Dataset) -> Result<(), DataError> {
+        if data.rows.len() < 3 {
+            return Err(DataError::TooFew { what: "rows".into(), needed: 3, got: data.rows.len() });
+        }
+        Ok(())
+    }
+    fn residual(&self, system: &System, values: &Values, row: &Row, out: &mut [f64]) -> Result<(), GraphError> {
+        out[0] = system.graph.transform(self.plane, self.point, values, &row.sample)?.translation.vector.z;
+        Ok(())
+    }
+    fn simulate(&self, _: &System, _: &Values, _: &SimPlan, _: &mut dyn rand::RngCore) -> Result<SimOutput, SimError> {
+        Err(SimError::Structure("point_on_plane has no simulation".into()))
+    }
+    fn as_any(&self) -> &dyn Any {
+        self
+    }
+}
+
+struct PointOnPlaneKind;
+
+#[derive(serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Spec {
+    plane: String,
+    point: String,
+}
+
+impl ConstraintKind for PointOnPlaneKind {
+    fn name(&self) -> &'static str {
+        "point_on_plane"
+    }
+    fn summary(&self) -> &'static str {
+        "a point touching a plane"
+    }
+    fn build(&self, spec: &toml::Table, ctx: &BuildContext<'_>) -> Result<Box<dyn Constraint>, SpecError> {
+        let spec: Spec = armcal::problem::parse_spec(spec)?;
+        let frame = |key: &str, name: &str| ctx.system.graph.frame(name).map_err(|e| SpecError::at(key, e.to_string()));
+        Ok(Box::new(PointOnPlane { plane: frame("plane", &spec.plane)?, point: frame("point", &spec.point)? }))
+    }
+}
+
+const SCENARIO: &str = r#"
+schema_version = 1
+name = "probe on a table"
+[units]
+length = "mm"
+angle = "deg"
+[[robots]]
+name = "arm"
+links = [{ model = "dh", alpha = 0, a = 300, d = 0, theta = 0 }]
+[[frames]]
+name = "table"
+[[frames]]
+name = "arm.base"
+parent = "table"
+pose = { xyz = [0, 0, 100] }
+unknown = true
+[[frames]]
+name = "probe"
+parent = "arm.flange"
+pose = { xyz = [0, 0, -100] }
+[[constraints]]
+type = "point_on_plane"
+plane = "table"
+point = "probe"
+[[solvers]]
+name = "zhu2019"
+"#;
+
+fn registry() -> armcal::problem::Registry {
+    let mut registry = armcal::default_registry().unwrap();
+    registry.add_constraint(Box::new(PointOnPlaneKind)).unwrap();
+    registry
+}
+
+#[test]
+fn a_constraint_from_outside_the_core_loads_and_evaluates() {
+    let registry = registry();
+    assert!(registry.constraint_names().any(|n| n == "point_on_plane"));
+    let scenario = armcal::scenario::from_str(SCENARIO, "probe.toml".as_ref(), &registry).unwrap();
+    let c = &scenario.problem.constraints[0];
+    assert_eq!(c.kind(), "point_on_plane");
+    let row = Row { line: 1, sample: armcal::problem::Sample { joints: vec![vec![0.3]], measured: vec![] }, source_line: 0 };
+    let mut r = [f64::NAN];
+    c.residual(&scenario.problem.system, &scenario.problem.system.nominal, &row, &mut r).unwrap();
+    assert!(r[0].abs() < 1e-12, "probe tip at z = {}", r[0]);
+    // The specialised paper solver refuses it, and says why.
+    let err = scenario.solvers[0].solver.supports(&scenario.problem).unwrap_err();
+    assert!(err.to_string().contains("optical_axis"), "{err}");
+}
+
+#[test]
+fn its_unknown_keys_are_reported_with_their_line() {
+    let text = SCENARIO.replace("point = \"probe\"", "point = \"probe\"\nradius = 3");
+    let err = armcal::scenario::from_str(&text, "probe.toml".as_ref(), &registry()).unwrap_err().to_string();
+    let line = text.lines().position(|l| l.starts_with("radius")).unwrap() + 1;
+    assert!(err.contains("radius") && err.contains(&format!("probe.toml:{line}:")), "{err}");
+}
+
+#[test]
+fn an_unregistered_type_lists_the_registered_ones() {
+    let err = armcal::scenario::from_str(SCENARIO, "probe.toml".as_ref(), &armcal::default_registry().unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("point_on_plane") && err.contains("optical_axis"), "{err}");
+}
