@@ -34,6 +34,8 @@ pub use armcal_zhu2019 as zhu2019;
 /// A registry with the plugins this workspace ships, registered explicitly in this order.
 pub fn default_registry() -> Result<problem::Registry, problem::RegistryError> {
     let mut registry = problem::Registry::new();
-    registry.add_plugin(&optical_axis::OpticalAxisPlugin)?.add_plugin(&zhu2019::Zhu2019Plugin)?;
+    registry
+        .add_plugin(&optical_axis::OpticalAxisPlugin)?
+        .add_plugin(&zhu2019::Zhu2019Plugin)?;
     Ok(registry)
 }

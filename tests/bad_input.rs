@@ -5,33 +5,66 @@ use armcal::problem::{DataError, Dataset, SimPlan, SolveError, Solver};
 use crate::common::{reference_path, reference_table, scenario_from, simulate};
 
 fn load_text(text: &str) -> String {
-    armcal::scenario::from_str(text, &reference_path(), &armcal::default_registry().unwrap())
-        .map(|_| ())
-        .unwrap_err()
-        .to_string()
+    armcal::scenario::from_str(
+        text,
+        &reference_path(),
+        &armcal::default_registry().unwrap(),
+    )
+    .map(|_| ())
+    .unwrap_err()
+    .to_string()
 }
 
 #[test]
 fn malformed_toml_names_the_line() {
-    let text = std::fs::read_to_string(reference_path()).unwrap().replace("name = \"active\"", "name = \"active");
+    let text = std::fs::read_to_string(reference_path())
+        .unwrap()
+        .replace("name = \"active\"", "name = \"active");
     let err = load_text(&text);
-    assert!(err.starts_with(&format!("{}:", reference_path().display())), "{err}");
-    let line = text.lines().position(|l| l.contains("name = \"active")).unwrap() + 1;
-    assert!(err.contains(&format!(":{line}:")), "expected line {line}: {err}");
+    assert!(
+        err.starts_with(&format!("{}:", reference_path().display())),
+        "{err}"
+    );
+    let line = text
+        .lines()
+        .position(|l| l.contains("name = \"active"))
+        .unwrap()
+        + 1;
+    assert!(
+        err.contains(&format!(":{line}:")),
+        "expected line {line}: {err}"
+    );
 }
 
 #[test]
 fn unknown_keys_name_the_key_and_line() {
     let text = std::fs::read_to_string(reference_path()).unwrap();
-    let bad = text.replace("plate_angle = [45, 135]", "plate_angle = [45, 135]\nplate_angel = 3");
+    let bad = text.replace(
+        "plate_angle = [45, 135]",
+        "plate_angle = [45, 135]\nplate_angel = 3",
+    );
     let err = load_text(&bad);
-    let line = bad.lines().position(|l| l.starts_with("plate_angel")).unwrap() + 1;
-    assert!(err.contains("plate_angel") && err.contains(&format!(":{line}:")), "{err}");
+    let line = bad
+        .lines()
+        .position(|l| l.starts_with("plate_angel"))
+        .unwrap()
+        + 1;
+    assert!(
+        err.contains("plate_angel") && err.contains(&format!(":{line}:")),
+        "{err}"
+    );
 
     let bad = text.replace("epsilon_r = 1e-12", "epsilon = 1e-12");
     let err = load_text(&bad);
-    let line = bad.lines().position(|l| l.starts_with("epsilon =")).unwrap() + 1;
-    assert!(err.contains("epsilon") && err.contains(&format!(":{line}:")), "{err}");
+    let line = bad
+        .lines()
+        .position(|l| l.starts_with("epsilon ="))
+        .unwrap()
+        + 1;
+    assert!(
+        err.contains("epsilon") && err.contains(&format!(":{line}:")),
+        "{err}"
+    );
 
     let bad = text.replace("[units]", "colour = \"red\"\n[units]");
     assert!(load_text(&bad).contains("colour"));
@@ -40,32 +73,58 @@ fn unknown_keys_name_the_key_and_line() {
 #[test]
 fn fewer_than_three_virtual_constraints_is_an_error() {
     let scenario = scenario_from(&reference_table());
-    let plan = SimPlan { constraints: 2, ..scenario.simulation.as_ref().unwrap().plan.clone() };
+    let plan = SimPlan {
+        constraints: 2,
+        ..scenario.simulation.as_ref().unwrap().plan.clone()
+    };
     let data = simulate(&scenario, &plan, "measurements", 1).dataset;
-    let err = scenario.solvers[0].solver.solve(&scenario.problem, &data, &scenario.problem.system.nominal).unwrap_err();
-    assert!(matches!(err, SolveError::Data(DataError::TooFew { needed: 3, got: 2, .. })), "{err}");
+    let err = scenario.solvers[0]
+        .solver
+        .solve(&scenario.problem, &data, &scenario.problem.system.nominal)
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            SolveError::Data(DataError::TooFew {
+                needed: 3,
+                got: 2,
+                ..
+            })
+        ),
+        "{err}"
+    );
     assert!(err.to_string().contains("virtual constraints"), "{err}");
 }
 
 #[test]
 fn parallel_optical_axes_name_the_unobservable_parameters() {
     let scenario = scenario_from(&reference_table());
-    let plan = SimPlan { constraints: 1, ..scenario.simulation.as_ref().unwrap().plan.clone() };
+    let plan = SimPlan {
+        constraints: 1,
+        ..scenario.simulation.as_ref().unwrap().plan.clone()
+    };
     let one = simulate(&scenario, &plan, "measurements", 3).dataset;
     // Three virtual constraints along the same axis: every μ_k is parallel.
     let rows = (1..=3)
-        .flat_map(|id| one.rows.iter().cloned().map(move |mut r| {
-            r.line = id;
-            r
-        }))
+        .flat_map(|id| {
+            one.rows.iter().cloned().map(move |mut r| {
+                r.line = id;
+                r
+            })
+        })
         .collect();
     let data = Dataset { rows, source: None };
     let err = armcal::zhu2019::Zhu2019::new(Default::default())
         .unwrap()
         .solve(&scenario.problem, &data, &scenario.problem.system.nominal)
         .unwrap_err();
-    let SolveError::Degenerate { unobservable, .. } = &err else { panic!("expected degenerate data, got {err}") };
+    let SolveError::Degenerate { unobservable, .. } = &err else {
+        panic!("expected degenerate data, got {err}")
+    };
     let names: Vec<&str> = unobservable.iter().map(|u| u.parameter.as_str()).collect();
-    assert!(names.iter().any(|n| n.starts_with("active.base.rot")), "{names:?}");
+    assert!(
+        names.iter().any(|n| n.starts_with("active.base.rot")),
+        "{names:?}"
+    );
     assert!(err.to_string().contains("parallel"), "{err}");
 }

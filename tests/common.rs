@@ -22,22 +22,30 @@ pub fn reference_table() -> toml::Table {
 /// Builds a scenario from an edited table (relative paths resolve against `scenarios/`).
 pub fn scenario_from(table: &toml::Table) -> Scenario {
     let text = toml::to_string(table).unwrap();
-    armcal::scenario::from_str(&text, &reference_path(), &armcal::default_registry().unwrap()).unwrap()
+    armcal::scenario::from_str(
+        &text,
+        &reference_path(),
+        &armcal::default_registry().unwrap(),
+    )
+    .unwrap()
 }
 
 /// A sub-table by dotted path, for edits.
 pub fn table_at<'a>(table: &'a mut toml::Table, path: &[&str]) -> &'a mut toml::Table {
-    path.iter().fold(table, |t, key| match t.get_mut(*key).unwrap() {
-        toml::Value::Table(t) => t,
-        toml::Value::Array(a) => a[0].as_table_mut().unwrap(),
-        other => panic!("{key} is {other:?}"),
-    })
+    path.iter()
+        .fold(table, |t, key| match t.get_mut(*key).unwrap() {
+            toml::Value::Table(t) => t,
+            toml::Value::Array(a) => a[0].as_table_mut().unwrap(),
+            other => panic!("{key} is {other:?}"),
+        })
 }
 
 pub fn simulate(scenario: &Scenario, plan: &SimPlan, purpose: &str, seed: u64) -> SimOutput {
     let sim = scenario.simulation.as_ref().unwrap();
     let mut rng = armcal::sim::stream(seed, purpose);
-    scenario.problem.constraints[0].simulate(&scenario.problem.system, &sim.truth, plan, &mut rng).unwrap()
+    scenario.problem.constraints[0]
+        .simulate(&scenario.problem.system, &sim.truth, plan, &mut rng)
+        .unwrap()
 }
 
 /// Everything one run of a scenario gives.
@@ -51,12 +59,32 @@ pub struct Outcome {
 pub fn run(scenario: &Scenario, seed: u64) -> Outcome {
     let sim = scenario.simulation.as_ref().unwrap();
     let data = simulate(scenario, &sim.plan, "measurements", seed).dataset;
-    let validation = simulate(scenario, sim.validation.as_ref().unwrap(), "validation", seed).dataset;
+    let validation = simulate(
+        scenario,
+        sim.validation.as_ref().unwrap(),
+        "validation",
+        seed,
+    )
+    .dataset;
     let solver = scenario.default_solver().unwrap();
-    let report = solver.solver.solve(&scenario.problem, &data, &scenario.problem.system.nominal).unwrap();
-    let errors = truth_errors(&scenario.problem, &report.values, &sim.truth, &report.unobservable);
-    let mismatch = MismatchComparison::compute(&scenario.problem, &report.values, &validation).unwrap();
-    Outcome { report, errors, mismatch, data }
+    let report = solver
+        .solver
+        .solve(&scenario.problem, &data, &scenario.problem.system.nominal)
+        .unwrap();
+    let errors = truth_errors(
+        &scenario.problem,
+        &report.values,
+        &sim.truth,
+        &report.unobservable,
+    );
+    let mismatch =
+        MismatchComparison::compute(&scenario.problem, &report.values, &validation).unwrap();
+    Outcome {
+        report,
+        errors,
+        mismatch,
+        data,
+    }
 }
 
 pub fn error_of<'a>(errors: &'a [TransformError], frame: &str) -> &'a TransformError {

@@ -4,8 +4,8 @@
 use std::any::Any;
 
 use armcal::problem::{
-    BuildContext, Constraint, ConstraintKind, DataError, Dataset, FrameId, GraphError, Row, SimError, SimOutput,
-    SimPlan, SpecError, System, Values,
+    BuildContext, Constraint, ConstraintKind, DataError, Dataset, FrameId, GraphError, Row,
+    SimError, SimOutput, SimPlan, SpecError, System, Values,
 };
 
 /// The origin of `point` lies on the plane z = 0 of frame `plane`.
@@ -24,16 +24,39 @@ impl Constraint for PointOnPlane {
     }
     fn check(&self, _: &System, data: &Dataset) -> Result<(), DataError> {
         if data.rows.len() < 3 {
-            return Err(DataError::TooFew { what: "rows".into(), needed: 3, got: data.rows.len() });
+            return Err(DataError::TooFew {
+                what: "rows".into(),
+                needed: 3,
+                got: data.rows.len(),
+            });
         }
         Ok(())
     }
-    fn residual(&self, system: &System, values: &Values, row: &Row, out: &mut [f64]) -> Result<(), GraphError> {
-        out[0] = system.graph.transform(self.plane, self.point, values, &row.sample)?.translation.vector.z;
+    fn residual(
+        &self,
+        system: &System,
+        values: &Values,
+        row: &Row,
+        out: &mut [f64],
+    ) -> Result<(), GraphError> {
+        out[0] = system
+            .graph
+            .transform(self.plane, self.point, values, &row.sample)?
+            .translation
+            .vector
+            .z;
         Ok(())
     }
-    fn simulate(&self, _: &System, _: &Values, _: &SimPlan, _: &mut dyn rand::RngCore) -> Result<SimOutput, SimError> {
-        Err(SimError::Structure("point_on_plane has no simulation".into()))
+    fn simulate(
+        &self,
+        _: &System,
+        _: &Values,
+        _: &SimPlan,
+        _: &mut dyn rand::RngCore,
+    ) -> Result<SimOutput, SimError> {
+        Err(SimError::Structure(
+            "point_on_plane has no simulation".into(),
+        ))
     }
     fn as_any(&self) -> &dyn Any {
         self
@@ -56,10 +79,22 @@ impl ConstraintKind for PointOnPlaneKind {
     fn summary(&self) -> &'static str {
         "a point touching a plane"
     }
-    fn build(&self, spec: &toml::Table, ctx: &BuildContext<'_>) -> Result<Box<dyn Constraint>, SpecError> {
+    fn build(
+        &self,
+        spec: &toml::Table,
+        ctx: &BuildContext<'_>,
+    ) -> Result<Box<dyn Constraint>, SpecError> {
         let spec: Spec = armcal::problem::parse_spec(spec)?;
-        let frame = |key: &str, name: &str| ctx.system.graph.frame(name).map_err(|e| SpecError::at(key, e.to_string()));
-        Ok(Box::new(PointOnPlane { plane: frame("plane", &spec.plane)?, point: frame("point", &spec.point)? }))
+        let frame = |key: &str, name: &str| {
+            ctx.system
+                .graph
+                .frame(name)
+                .map_err(|e| SpecError::at(key, e.to_string()))
+        };
+        Ok(Box::new(PointOnPlane {
+            plane: frame("plane", &spec.plane)?,
+            point: frame("point", &spec.point)?,
+        }))
     }
 }
 
@@ -104,27 +139,55 @@ fn a_constraint_from_outside_the_core_loads_and_evaluates() {
     let scenario = armcal::scenario::from_str(SCENARIO, "probe.toml".as_ref(), &registry).unwrap();
     let c = &scenario.problem.constraints[0];
     assert_eq!(c.kind(), "point_on_plane");
-    let row = Row { line: 1, sample: armcal::problem::Sample { joints: vec![vec![0.3]], measured: vec![] }, source_line: 0 };
+    let row = Row {
+        line: 1,
+        sample: armcal::problem::Sample {
+            joints: vec![vec![0.3]],
+            measured: vec![],
+        },
+        source_line: 0,
+    };
     let mut r = [f64::NAN];
-    c.residual(&scenario.problem.system, &scenario.problem.system.nominal, &row, &mut r).unwrap();
+    c.residual(
+        &scenario.problem.system,
+        &scenario.problem.system.nominal,
+        &row,
+        &mut r,
+    )
+    .unwrap();
     assert!(r[0].abs() < 1e-12, "probe tip at z = {}", r[0]);
     // The specialised paper solver refuses it, and says why.
-    let err = scenario.solvers[0].solver.supports(&scenario.problem).unwrap_err();
+    let err = scenario.solvers[0]
+        .solver
+        .supports(&scenario.problem)
+        .unwrap_err();
     assert!(err.to_string().contains("optical_axis"), "{err}");
 }
 
 #[test]
 fn its_unknown_keys_are_reported_with_their_line() {
     let text = SCENARIO.replace("point = \"probe\"", "point = \"probe\"\nradius = 3");
-    let err = armcal::scenario::from_str(&text, "probe.toml".as_ref(), &registry()).unwrap_err().to_string();
+    let err = armcal::scenario::from_str(&text, "probe.toml".as_ref(), &registry())
+        .unwrap_err()
+        .to_string();
     let line = text.lines().position(|l| l.starts_with("radius")).unwrap() + 1;
-    assert!(err.contains("radius") && err.contains(&format!("probe.toml:{line}:")), "{err}");
+    assert!(
+        err.contains("radius") && err.contains(&format!("probe.toml:{line}:")),
+        "{err}"
+    );
 }
 
 #[test]
 fn an_unregistered_type_lists_the_registered_ones() {
-    let err = armcal::scenario::from_str(SCENARIO, "probe.toml".as_ref(), &armcal::default_registry().unwrap())
-        .unwrap_err()
-        .to_string();
-    assert!(err.contains("point_on_plane") && err.contains("optical_axis"), "{err}");
+    let err = armcal::scenario::from_str(
+        SCENARIO,
+        "probe.toml".as_ref(),
+        &armcal::default_registry().unwrap(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        err.contains("point_on_plane") && err.contains("optical_axis"),
+        "{err}"
+    );
 }

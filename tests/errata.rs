@@ -1,8 +1,8 @@
 //! Each printed equation that ERRATA.md corrects fails where the corrected form works.
 
+use armcal::problem::Solver;
 use armcal::problem::{SolveReport, Status};
 use armcal::zhu2019::{Settings, Zhu2019};
-use armcal::problem::Solver;
 
 use crate::common::{reference_table, scenario_from, simulate, truth};
 
@@ -10,9 +10,23 @@ fn solve_with(settings: Settings, seed: u64) -> (SolveReport, f64) {
     let scenario = scenario_from(&reference_table());
     let plan = scenario.simulation.as_ref().unwrap().plan.clone();
     let data = simulate(&scenario, &plan, "measurements", seed).dataset;
-    let report = Zhu2019::new(settings).unwrap().solve(&scenario.problem, &data, &scenario.problem.system.nominal).unwrap();
-    let errors = armcal::metrics::truth_errors(&scenario.problem, &report.values, truth(&scenario), &report.unobservable);
-    let base_rot_deg = errors.iter().find(|e| e.frame == "active.base").unwrap().rot_rad.unwrap().to_degrees();
+    let report = Zhu2019::new(settings)
+        .unwrap()
+        .solve(&scenario.problem, &data, &scenario.problem.system.nominal)
+        .unwrap();
+    let errors = armcal::metrics::truth_errors(
+        &scenario.problem,
+        &report.values,
+        truth(&scenario),
+        &report.unobservable,
+    );
+    let base_rot_deg = errors
+        .iter()
+        .find(|e| e.frame == "active.base")
+        .unwrap()
+        .rot_rad
+        .unwrap()
+        .to_degrees();
     (report, base_rot_deg)
 }
 
@@ -22,18 +36,44 @@ fn eq25_must_average_not_sum() {
         let (corrected, err) = solve_with(Settings::default(), seed);
         assert_eq!(corrected.status, Status::Converged);
         assert!(err < 0.05);
-        let (printed, _) = solve_with(Settings { printed_eq25: true, ..Settings::default() }, seed);
-        assert_ne!(printed.status, Status::Converged, "seed {seed}: the printed sum of eq. 25 converged");
+        let (printed, _) = solve_with(
+            Settings {
+                printed_eq25: true,
+                ..Settings::default()
+            },
+            seed,
+        );
+        assert_ne!(
+            printed.status,
+            Status::Converged,
+            "seed {seed}: the printed sum of eq. 25 converged"
+        );
         let last = printed.history.last().unwrap().step;
-        assert!(last > 1e-3, "seed {seed}: the printed eq. 25 still settles (last step {last:e})");
+        assert!(
+            last > 1e-3,
+            "seed {seed}: the printed eq. 25 still settles (last step {last:e})"
+        );
     }
 }
 
 #[test]
 fn eq29_needs_the_minus_sign() {
     for seed in [1, 2, 3] {
-        let (printed, err) = solve_with(Settings { printed_eq29: true, ..Settings::default() }, seed);
-        assert_eq!(printed.status, Status::Diverged, "seed {seed}: a wrong answer must not pass as converged");
-        assert!(err > 10.0, "seed {seed}: with the printed sign the base-base rotation error is only {err:.3}°");
+        let (printed, err) = solve_with(
+            Settings {
+                printed_eq29: true,
+                ..Settings::default()
+            },
+            seed,
+        );
+        assert_eq!(
+            printed.status,
+            Status::Diverged,
+            "seed {seed}: a wrong answer must not pass as converged"
+        );
+        assert!(
+            err > 10.0,
+            "seed {seed}: with the printed sign the base-base rotation error is only {err:.3}°"
+        );
     }
 }

@@ -7,7 +7,10 @@ use crate::common::{error_of, reference_table, run, scenario_from, table_at};
 fn noise_free() -> armcal::scenario::Scenario {
     let mut t = reference_table();
     let sim = table_at(&mut t, &["constraints", "simulation"]);
-    sim.insert("alignment".into(), toml::Value::Table(toml::from_str(r#"model = "none""#).unwrap()));
+    sim.insert(
+        "alignment".into(),
+        toml::Value::Table(toml::from_str(r#"model = "none""#).unwrap()),
+    );
     scenario_from(&t)
 }
 
@@ -18,11 +21,27 @@ fn noise_free_data_recover_every_observable_quantity() {
         let out = run(&scenario, seed);
         assert_eq!(out.report.status, Status::Converged);
         let base = error_of(&out.errors, "active.base");
-        assert!(base.rot_rad.unwrap() < 1e-6, "seed {seed}: base-base rotation error {:?}", base.rot_rad);
-        assert!(base.pos_m.unwrap() * 1e3 < 1e-4, "seed {seed}: base-base translation error {:?} m", base.pos_m);
+        assert!(
+            base.rot_rad.unwrap() < 1e-6,
+            "seed {seed}: base-base rotation error {:?}",
+            base.rot_rad
+        );
+        assert!(
+            base.pos_m.unwrap() * 1e3 < 1e-4,
+            "seed {seed}: base-base translation error {:?} m",
+            base.pos_m
+        );
         let camera = error_of(&out.errors, "camera");
-        assert!(camera.axis_rad.unwrap() < 1e-6, "seed {seed}: camera axis error {:?}", camera.axis_rad);
-        assert!(camera.perp_m.unwrap() * 1e3 < 1e-4, "seed {seed}: camera position error {:?} m", camera.perp_m);
+        assert!(
+            camera.axis_rad.unwrap() < 1e-6,
+            "seed {seed}: camera axis error {:?}",
+            camera.axis_rad
+        );
+        assert!(
+            camera.perp_m.unwrap() * 1e3 < 1e-4,
+            "seed {seed}: camera position error {:?} m",
+            camera.perp_m
+        );
         // Only the observable parts are compared for the camera.
         assert!(camera.rot_rad.is_none() && camera.pos_m.is_none());
         assert!(out.mismatch.after.max < 1e-9);
@@ -36,15 +55,33 @@ fn paper_noise_reduces_the_mismatch_by_99_percent_and_converges_fast() {
         let out = run(&scenario, seed);
         assert_eq!(out.report.status, Status::Converged, "seed {seed}");
         let reduction = out.mismatch.mean_reduction_percent();
-        assert!(reduction >= 99.0, "seed {seed}: mean mismatch reduced by only {reduction:.2}%");
-        let first_small = out.report.history.iter().position(|h| h.step < 0.01).unwrap() + 1;
-        assert!(first_small <= 10, "seed {seed}: rotation step below 0.01 only at iteration {first_small}");
+        assert!(
+            reduction >= 99.0,
+            "seed {seed}: mean mismatch reduced by only {reduction:.2}%"
+        );
+        let first_small = out
+            .report
+            .history
+            .iter()
+            .position(|h| h.step < 0.01)
+            .unwrap()
+            + 1;
+        assert!(
+            first_small <= 10,
+            "seed {seed}: rotation step below 0.01 only at iteration {first_small}"
+        );
         // Errors within what 0.087 mm of alignment noise on 28 points allows.
         let base = error_of(&out.errors, "active.base");
-        assert!(base.rot_rad.unwrap().to_degrees() < 0.05, "seed {seed}: {base:?}");
+        assert!(
+            base.rot_rad.unwrap().to_degrees() < 0.05,
+            "seed {seed}: {base:?}"
+        );
         assert!(base.pos_m.unwrap() < 0.5e-3, "seed {seed}: {base:?}");
         let camera = error_of(&out.errors, "camera");
-        assert!(camera.axis_rad.unwrap().to_degrees() < 0.05, "seed {seed}: {camera:?}");
+        assert!(
+            camera.axis_rad.unwrap().to_degrees() < 0.05,
+            "seed {seed}: {camera:?}"
+        );
         assert!(camera.perp_m.unwrap() < 0.5e-3, "seed {seed}: {camera:?}");
     }
 }
@@ -71,10 +108,18 @@ fn the_omega_convention_decides_the_mismatch_before_calibration() {
     truth.insert("rotation".into(), omega);
     let other = scenario_from(&t);
     let mean = |s: &armcal::scenario::Scenario| {
-        let means: Vec<f64> = (0..4).map(|seed| run(s, seed).mismatch.before.mean).collect();
+        let means: Vec<f64> = (0..4)
+            .map(|seed| run(s, seed).mismatch.before.mean)
+            .collect();
         means.iter().sum::<f64>() / means.len() as f64
     };
     let (ours, theirs) = (mean(&papers) * 1e3, mean(&other) * 1e3);
-    assert!((20.0..120.0).contains(&ours), "paper's convention: mean mismatch before {ours:.1} mm");
-    assert!(theirs > 150.0 && theirs > 3.0 * ours, "other convention: {theirs:.1} mm vs {ours:.1} mm");
+    assert!(
+        (20.0..120.0).contains(&ours),
+        "paper's convention: mean mismatch before {ours:.1} mm"
+    );
+    assert!(
+        theirs > 150.0 && theirs > 3.0 * ours,
+        "other convention: {theirs:.1} mm vs {ours:.1} mm"
+    );
 }

@@ -68,7 +68,9 @@ enum Command {
 /// The plugins this program ships, registered explicitly.
 fn registry() -> Result<Registry> {
     let mut registry = Registry::new();
-    registry.add_plugin(&armcal_optical_axis::OpticalAxisPlugin)?.add_plugin(&armcal_zhu2019::Zhu2019Plugin)?;
+    registry
+        .add_plugin(&armcal_optical_axis::OpticalAxisPlugin)?
+        .add_plugin(&armcal_zhu2019::Zhu2019Plugin)?;
     Ok(registry)
 }
 
@@ -86,37 +88,67 @@ fn run(cli: Cli) -> Result<()> {
     let registry = registry()?;
     match cli.command {
         Command::List => {
-            println!("constraint types: {}", registry.constraint_names().collect::<Vec<_>>().join(", "));
-            println!("solvers: {}", registry.solver_names().collect::<Vec<_>>().join(", "));
+            println!(
+                "constraint types: {}",
+                registry.constraint_names().collect::<Vec<_>>().join(", ")
+            );
+            println!(
+                "solvers: {}",
+                registry.solver_names().collect::<Vec<_>>().join(", ")
+            );
             Ok(())
         }
         Command::Simulate { scenario, out } => simulate_command(&load(&scenario, &registry)?, &out),
-        Command::Run { scenario, solver, json } => {
+        Command::Run {
+            scenario,
+            solver,
+            json,
+        } => {
             let scenario = load(&scenario, &registry)?;
             let solver = pick_solver(&scenario, &registry, solver.as_deref())?;
             let (data, validation, simulated) = match &scenario.data {
                 Some(files) => {
                     let data = read(&scenario, &files.measurements)?;
-                    let validation = files.validation.as_deref().map(|v| read(&scenario, v)).transpose()?;
+                    let validation = files
+                        .validation
+                        .as_deref()
+                        .map(|v| read(&scenario, v))
+                        .transpose()?;
                     (data, validation, None)
                 }
                 None => {
                     let sim = simulate(&scenario)?;
-                    (sim.measurements.dataset.clone(), sim.validation.as_ref().map(|v| v.dataset.clone()), Some(sim))
+                    (
+                        sim.measurements.dataset.clone(),
+                        sim.validation.as_ref().map(|v| v.dataset.clone()),
+                        Some(sim),
+                    )
                 }
             };
             let result = calibrate(&scenario, solver.as_ref(), &data, validation.as_ref())?;
             output::print_run(&scenario, simulated.as_ref(), &data, &result);
             if let Some(path) = json {
-                write_json(&path, &output::run_json(&scenario, simulated.as_ref(), &result))?;
+                write_json(
+                    &path,
+                    &output::run_json(&scenario, simulated.as_ref(), &result),
+                )?;
             }
             Ok(())
         }
-        Command::Calibrate { scenario, data, validation, solver, json } => {
+        Command::Calibrate {
+            scenario,
+            data,
+            validation,
+            solver,
+            json,
+        } => {
             let scenario = load(&scenario, &registry)?;
             let solver = pick_solver(&scenario, &registry, solver.as_deref())?;
             let data = read(&scenario, &data)?;
-            let validation = validation.as_deref().map(|v| read(&scenario, v)).transpose()?;
+            let validation = validation
+                .as_deref()
+                .map(|v| read(&scenario, v))
+                .transpose()?;
             let result = calibrate(&scenario, solver.as_ref(), &data, validation.as_ref())?;
             output::print_run(&scenario, None, &data, &result);
             if let Some(path) = json {
@@ -132,21 +164,34 @@ fn load(path: &Path, registry: &Registry) -> Result<Scenario> {
 }
 
 fn read(scenario: &Scenario, path: &Path) -> Result<Dataset> {
-    Ok(armcal_scenario::read_dataset(path, &scenario.problem.system)?)
+    Ok(armcal_scenario::read_dataset(
+        path,
+        &scenario.problem.system,
+    )?)
 }
 
 /// A solver from the scenario's list, or a registered one with its default settings.
-fn pick_solver<'a>(scenario: &'a Scenario, registry: &Registry, name: Option<&str>) -> Result<SolverRef<'a>> {
+fn pick_solver<'a>(
+    scenario: &'a Scenario,
+    registry: &Registry,
+    name: Option<&str>,
+) -> Result<SolverRef<'a>> {
     match name {
         None => match scenario.default_solver() {
             Some(entry) => Ok(SolverRef::Listed(entry.solver.as_ref())),
-            None => bail!("{}: the scenario lists no [[solvers]]", scenario.path.display()),
+            None => bail!(
+                "{}: the scenario lists no [[solvers]]",
+                scenario.path.display()
+            ),
         },
         Some(name) => match scenario.solver(name) {
             Some(entry) => Ok(SolverRef::Listed(entry.solver.as_ref())),
             None => {
                 let kind = registry.solver(name)?;
-                let ctx = BuildContext { system: &scenario.problem.system, units: scenario.units };
+                let ctx = BuildContext {
+                    system: &scenario.problem.system,
+                    units: scenario.units,
+                };
                 Ok(SolverRef::Built(kind.build(&toml::Table::new(), &ctx)?))
             }
         },
@@ -178,7 +223,10 @@ pub struct Simulated {
 
 fn simulate(scenario: &Scenario) -> Result<Simulated> {
     let Some(sim) = &scenario.simulation else {
-        bail!("{}: the scenario has neither [data] nor [simulation]; use `armcal calibrate --data FILE`", scenario.path.display());
+        bail!(
+            "{}: the scenario has neither [data] nor [simulation]; use `armcal calibrate --data FILE`",
+            scenario.path.display()
+        );
     };
     let run_plan = |plan: &SimPlan, purpose: &str| -> Result<SimOutput> {
         let mut rng = armcal_sim::stream(sim.seed, purpose);
@@ -186,7 +234,10 @@ fn simulate(scenario: &Scenario) -> Result<Simulated> {
         let mut rejected = 0;
         let mut next_id = plan.first_id;
         for c in &scenario.problem.constraints {
-            let plan = SimPlan { first_id: next_id, ..plan.clone() };
+            let plan = SimPlan {
+                first_id: next_id,
+                ..plan.clone()
+            };
             let out = c
                 .simulate(&scenario.problem.system, &sim.truth, &plan, &mut rng)
                 .with_context(|| format!("simulating {} ({purpose})", c.label()))?;
@@ -194,11 +245,24 @@ fn simulate(scenario: &Scenario) -> Result<Simulated> {
             rejected += out.rejected;
             rows.extend(out.dataset.rows);
         }
-        Ok(SimOutput { dataset: Dataset { rows, source: None }, rejected })
+        Ok(SimOutput {
+            dataset: Dataset { rows, source: None },
+            rejected,
+        })
     };
     let measurements = run_plan(&sim.plan, "measurements")?;
-    let validation = sim.validation.as_ref().map(|v| run_plan(v, "validation")).transpose()?;
-    Ok(Simulated { measurements, validation, seed: sim.seed, plan: sim.plan.clone(), truth: sim.truth.clone() })
+    let validation = sim
+        .validation
+        .as_ref()
+        .map(|v| run_plan(v, "validation"))
+        .transpose()?;
+    Ok(Simulated {
+        measurements,
+        validation,
+        seed: sim.seed,
+        plan: sim.plan.clone(),
+        truth: sim.truth.clone(),
+    })
 }
 
 fn simulate_command(scenario: &Scenario, out: &Path) -> Result<()> {
@@ -207,14 +271,22 @@ fn simulate_command(scenario: &Scenario, out: &Path) -> Result<()> {
     let system = &scenario.problem.system;
     let measurements = out.join("measurements.csv");
     armcal_scenario::write_dataset(&measurements, system, &sim.measurements.dataset)?;
-    println!("wrote {} ({} rows, {} candidate poses rejected)", measurements.display(), sim.measurements.dataset.rows.len(), sim.measurements.rejected);
+    println!(
+        "wrote {} ({} rows, {} candidate poses rejected)",
+        measurements.display(),
+        sim.measurements.dataset.rows.len(),
+        sim.measurements.rejected
+    );
     if let Some(v) = &sim.validation {
         let path = out.join("validation.csv");
         armcal_scenario::write_dataset(&path, system, &v.dataset)?;
         println!("wrote {} ({} rows)", path.display(), v.dataset.rows.len());
     }
     let truth = out.join("truth.json");
-    write_json(&truth, &armcal_scenario::truth_json(system, &sim.truth, &scenario.units))?;
+    write_json(
+        &truth,
+        &armcal_scenario::truth_json(system, &sim.truth, &scenario.units),
+    )?;
     println!("wrote {}", truth.display());
     Ok(())
 }
@@ -225,12 +297,25 @@ pub struct Calibration {
     pub mismatch: Option<armcal_metrics::MismatchComparison>,
 }
 
-fn calibrate(scenario: &Scenario, solver: &dyn Solver, data: &Dataset, validation: Option<&Dataset>) -> Result<Calibration> {
+fn calibrate(
+    scenario: &Scenario,
+    solver: &dyn Solver,
+    data: &Dataset,
+    validation: Option<&Dataset>,
+) -> Result<Calibration> {
     let problem = &scenario.problem;
     solver.supports(problem)?;
     let report = solver
         .solve(problem, data, &problem.system.nominal)
-        .with_context(|| format!("solver `{}` on {}", solver.name(), data.source.as_deref().map_or("simulated data".into(), |p| p.display().to_string())))?;
+        .with_context(|| {
+            format!(
+                "solver `{}` on {}",
+                solver.name(),
+                data.source
+                    .as_deref()
+                    .map_or("simulated data".into(), |p| p.display().to_string())
+            )
+        })?;
     let mismatch = validation
         .map(|v| armcal_metrics::MismatchComparison::compute(problem, &report.values, v))
         .transpose()?;

@@ -19,15 +19,33 @@ struct Change {
 
 fn change(nominal: &Iso3, value: &Iso3) -> Change {
     let omega = (nominal.rotation * value.rotation.inverse()).scaled_axis();
-    let (z0, z) = (nominal.rotation * Vector3::z(), value.rotation * Vector3::z());
-    Change { omega, delta_z: z / z.dot(&z0) - z0, delta_p: value.translation.vector - nominal.translation.vector }
+    let (z0, z) = (
+        nominal.rotation * Vector3::z(),
+        value.rotation * Vector3::z(),
+    );
+    Change {
+        omega,
+        delta_z: z / z.dot(&z0) - z0,
+        delta_p: value.translation.vector - nominal.translation.vector,
+    }
 }
 
 fn unobservable_along(unobservable: &[Unobservable], u: &Unknown, kind: DirectionKind) -> bool {
-    unobservable.iter().filter_map(|x| x.direction.as_ref()).any(|d| d.frame == u.name && d.kind == kind)
+    unobservable
+        .iter()
+        .filter_map(|x| x.direction.as_ref())
+        .any(|d| d.frame == u.name && d.kind == kind)
 }
 
-pub fn print_run(scenario: &Scenario, simulated: Option<&Simulated>, data: &Dataset, result: &Calibration) {
+/// One line of the Tables 3–4 comparison: label, estimate, truth.
+type TableRow<'a> = (&'a str, Vector3<f64>, Option<Vector3<f64>>);
+
+pub fn print_run(
+    scenario: &Scenario,
+    simulated: Option<&Simulated>,
+    data: &Dataset,
+    result: &Calibration,
+) {
     let units = &scenario.units;
     let len = units.length_name();
     let system = &scenario.problem.system;
@@ -36,10 +54,17 @@ pub fn print_run(scenario: &Scenario, simulated: Option<&Simulated>, data: &Data
     if let Some(sim) = simulated {
         println!(
             "simulated: {} virtual constraints × {} points (seed {}), {} candidate poses rejected as unreachable",
-            sim.plan.constraints, sim.plan.points_per_constraint, sim.seed, sim.measurements.rejected
+            sim.plan.constraints,
+            sim.plan.points_per_constraint,
+            sim.seed,
+            sim.measurements.rejected
         );
     }
-    println!("data: {} rows in {} virtual constraints", data.rows.len(), data.groups().len());
+    println!(
+        "data: {} rows in {} virtual constraints",
+        data.rows.len(),
+        data.groups().len()
+    );
     println!();
     println!(
         "solver `{}`: {} after {} iterations ({}), {:.3} ms",
@@ -59,25 +84,46 @@ pub fn print_run(scenario: &Scenario, simulated: Option<&Simulated>, data: &Data
         "x",
         "y",
         "z",
-        if truth.is_some() { "   |  true x     true y     true z" } else { "" }
+        if truth.is_some() {
+            "   |  true x     true y     true z"
+        } else {
+            ""
+        }
     );
     for u in &system.unknowns {
         let nominal = &system.nominal.unknowns[u.id.0];
         let est = change(nominal, &report.values.unknowns[u.id.0]);
         let tru = truth.map(|t| change(nominal, &t.unknowns[u.id.0]));
         let roll_free = unobservable_along(&report.unobservable, u, DirectionKind::Rotation);
-        let mut rows: Vec<(&str, Vector3<f64>, Option<Vector3<f64>>)> = Vec::new();
+        let mut rows: Vec<TableRow<'_>> = Vec::new();
         if roll_free {
-            rows.push(("Δz (z axis, parent frame)", est.delta_z, tru.as_ref().map(|t| t.delta_z)));
+            rows.push((
+                "Δz (z axis, parent frame)",
+                est.delta_z,
+                tru.as_ref().map(|t| t.delta_z),
+            ));
         } else {
-            rows.push(("ω (rad, R_cp·Exp(ω))", est.omega, tru.as_ref().map(|t| t.omega)));
+            rows.push((
+                "ω (rad, R_cp·Exp(ω))",
+                est.omega,
+                tru.as_ref().map(|t| t.omega),
+            ));
         }
         let to_len = |v: Vector3<f64>| v.map(|x| units.length_from_si(x));
         let p_label = format!("Δp ({len}, parent frame)");
-        rows.push((&p_label, to_len(est.delta_p), tru.as_ref().map(|t| to_len(t.delta_p))));
+        rows.push((
+            &p_label,
+            to_len(est.delta_p),
+            tru.as_ref().map(|t| to_len(t.delta_p)),
+        ));
         for (label, v, t) in rows {
-            let truth_cols = t.map_or(String::new(), |t| format!("   | {:>9.4} {:>10.4} {:>10.4}", t.x, t.y, t.z));
-            println!("  {:<16} {:<28} {:>10.4} {:>10.4} {:>10.4}{}", u.name, label, v.x, v.y, v.z, truth_cols);
+            let truth_cols = t.map_or(String::new(), |t| {
+                format!("   | {:>9.4} {:>10.4} {:>10.4}", t.x, t.y, t.z)
+            });
+            println!(
+                "  {:<16} {:<28} {:>10.4} {:>10.4} {:>10.4}{}",
+                u.name, label, v.x, v.y, v.z, truth_cols
+            );
         }
     }
     if !report.unobservable.is_empty() {
@@ -89,7 +135,9 @@ pub fn print_run(scenario: &Scenario, simulated: Option<&Simulated>, data: &Data
     }
     if let Some(m) = &result.mismatch {
         println!();
-        println!("Validation mismatch (distance of the feature point from the camera's axis, eqs. 39–42):");
+        println!(
+            "Validation mismatch (distance of the feature point from the camera's axis, eqs. 39–42):"
+        );
         println!(
             "  before: mean {:.3} {len}, max {:.3} {len}   after: mean {:.4} {len}, max {:.4} {len}   reduction of the mean: {:.2}%",
             units.length_from_si(m.before.mean),
@@ -102,7 +150,9 @@ pub fn print_run(scenario: &Scenario, simulated: Option<&Simulated>, data: &Data
     if let Some(t) = truth {
         println!();
         println!("Errors against the truth:");
-        for e in armcal_metrics::truth_errors(&scenario.problem, &report.values, t, &report.unobservable) {
+        for e in
+            armcal_metrics::truth_errors(&scenario.problem, &report.values, t, &report.unobservable)
+        {
             let mut parts = Vec::new();
             if let Some(r) = e.rot_rad {
                 parts.push(format!("rotation {:.3e}°", r.to_degrees()));
@@ -123,7 +173,12 @@ pub fn print_run(scenario: &Scenario, simulated: Option<&Simulated>, data: &Data
     println!("Convergence (rotation estimation, section 5.1):");
     println!("  {:>4} {:>14} {:>14}", "t", "‖R(t+1)−R(t)‖", "cost");
     for h in &report.history {
-        println!("  {:>4} {:>14.3e} {:>14.3e}", h.iteration, h.step, h.cost.unwrap_or(f64::NAN));
+        println!(
+            "  {:>4} {:>14.3e} {:>14.3e}",
+            h.iteration,
+            h.step,
+            h.cost.unwrap_or(f64::NAN)
+        );
     }
 }
 
@@ -144,7 +199,16 @@ pub fn calibrate_json(scenario: &Scenario, result: &Calibration) -> Value {
     let transforms: serde_json::Map<String, Value> = system
         .unknowns
         .iter()
-        .map(|u| (u.name.clone(), armcal_scenario::transform_json(&report.values.unknowns[u.id.0], &u.parent_name, units)))
+        .map(|u| {
+            (
+                u.name.clone(),
+                armcal_scenario::transform_json(
+                    &report.values.unknowns[u.id.0],
+                    &u.parent_name,
+                    units,
+                ),
+            )
+        })
         .collect();
     let mut out = json!({
         "solver": report.solver,
@@ -173,27 +237,31 @@ pub fn calibrate_json(scenario: &Scenario, result: &Calibration) -> Value {
 pub fn run_json(scenario: &Scenario, simulated: Option<&Simulated>, result: &Calibration) -> Value {
     let mut out = calibrate_json(scenario, result);
     if let Some(sim) = simulated {
-        let errors: serde_json::Map<String, Value> =
-            armcal_metrics::truth_errors(&scenario.problem, &result.report.values, &sim.truth, &result.report.unobservable)
-                .into_iter()
-                .map(|e| {
-                    let mut m = serde_json::Map::new();
-                    m.insert("parent".into(), json!(e.parent));
-                    if let Some(r) = e.rot_rad {
-                        m.insert("rot_deg".into(), json!(r.to_degrees()));
-                    }
-                    if let Some(p) = e.pos_m {
-                        m.insert("pos_mm".into(), json!(p * 1e3));
-                    }
-                    if let Some(a) = e.axis_rad {
-                        m.insert("axis_deg".into(), json!(a.to_degrees()));
-                    }
-                    if let Some(p) = e.perp_m {
-                        m.insert("perp_mm".into(), json!(p * 1e3));
-                    }
-                    (e.frame, Value::Object(m))
-                })
-                .collect();
+        let errors: serde_json::Map<String, Value> = armcal_metrics::truth_errors(
+            &scenario.problem,
+            &result.report.values,
+            &sim.truth,
+            &result.report.unobservable,
+        )
+        .into_iter()
+        .map(|e| {
+            let mut m = serde_json::Map::new();
+            m.insert("parent".into(), json!(e.parent));
+            if let Some(r) = e.rot_rad {
+                m.insert("rot_deg".into(), json!(r.to_degrees()));
+            }
+            if let Some(p) = e.pos_m {
+                m.insert("pos_mm".into(), json!(p * 1e3));
+            }
+            if let Some(a) = e.axis_rad {
+                m.insert("axis_deg".into(), json!(a.to_degrees()));
+            }
+            if let Some(p) = e.perp_m {
+                m.insert("perp_mm".into(), json!(p * 1e3));
+            }
+            (e.frame, Value::Object(m))
+        })
+        .collect();
         out["truth_errors"] = Value::Object(errors);
         out["simulation"] = json!({
             "seed": sim.seed,

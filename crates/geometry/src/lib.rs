@@ -42,7 +42,9 @@ pub fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
 #[non_exhaustive]
 pub enum GeometryError {
     /// A 3×3 block that should be a rotation is not orthonormal with determinant +1.
-    #[error("not a rotation matrix: ‖RᵀR − I‖ = {orthogonality_error:.3e}, det = {determinant:.6} (expected ‖RᵀR − I‖ < {tolerance:.0e} and det = +1)")]
+    #[error(
+        "not a rotation matrix: ‖RᵀR − I‖ = {orthogonality_error:.3e}, det = {determinant:.6} (expected ‖RᵀR − I‖ < {tolerance:.0e} and det = +1)"
+    )]
     NotARotation {
         orthogonality_error: f64,
         determinant: f64,

@@ -51,12 +51,19 @@ pub fn rotation_from_matrix(m: &Matrix3<f64>) -> Result<Rotation3<f64>, Geometry
 pub fn from_matrix(m: &Matrix4<f64>) -> Result<Iso3, GeometryError> {
     check_finite(m.iter())?;
     let last = [m[(3, 0)], m[(3, 1)], m[(3, 2)], m[(3, 3)]];
-    if last[0].abs() > 1e-9 || last[1].abs() > 1e-9 || last[2].abs() > 1e-9 || (last[3] - 1.0).abs() > 1e-9 {
+    if last[0].abs() > 1e-9
+        || last[1].abs() > 1e-9
+        || last[2].abs() > 1e-9
+        || (last[3] - 1.0).abs() > 1e-9
+    {
         return Err(GeometryError::BadLastRow(last));
     }
     let r = rotation_from_matrix(&m.fixed_view::<3, 3>(0, 0).into_owned())?;
     let t = Vector3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]);
-    Ok(Iso3::from_parts(Translation3::from(t), UnitQuaternion::from_rotation_matrix(&r)))
+    Ok(Iso3::from_parts(
+        Translation3::from(t),
+        UnitQuaternion::from_rotation_matrix(&r),
+    ))
 }
 
 /// A pose from 16 numbers in row-major order.
@@ -115,10 +122,16 @@ mod tests {
     fn non_orthonormal_is_rejected() {
         let mut m = Matrix4::identity();
         m[(0, 1)] = 0.1;
-        assert!(matches!(from_matrix(&m), Err(GeometryError::NotARotation { .. })));
+        assert!(matches!(
+            from_matrix(&m),
+            Err(GeometryError::NotARotation { .. })
+        ));
         let mut m = Matrix4::identity();
         m[(0, 0)] = -1.0;
-        assert!(matches!(from_matrix(&m), Err(GeometryError::NotARotation { .. })));
+        assert!(matches!(
+            from_matrix(&m),
+            Err(GeometryError::NotARotation { .. })
+        ));
         let mut m = Matrix4::identity();
         m[(3, 0)] = 1.0;
         assert!(matches!(from_matrix(&m), Err(GeometryError::BadLastRow(_))));

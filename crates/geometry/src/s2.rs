@@ -89,7 +89,13 @@ mod tests {
 
     #[test]
     fn zero_direction_is_an_error() {
-        assert!(matches!(direction(&Vector3::zeros()), Err(GeometryError::ZeroDirection(_))));
-        assert!(matches!(direction(&Vector3::new(f64::NAN, 0.0, 1.0)), Err(GeometryError::NonFinite(_))));
+        assert!(matches!(
+            direction(&Vector3::zeros()),
+            Err(GeometryError::ZeroDirection(_))
+        ));
+        assert!(matches!(
+            direction(&Vector3::new(f64::NAN, 0.0, 1.0)),
+            Err(GeometryError::NonFinite(_))
+        ));
     }
 }

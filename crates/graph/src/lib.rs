@@ -89,8 +89,14 @@ pub enum GraphError {
     #[error("frame `{0}` is declared twice")]
     DuplicateFrame(String),
     /// A frame is the child of two links.
-    #[error("frame `{child}` has two parents, `{first}` and `{second}`; a frame has at most one parent")]
-    TwoParents { child: String, first: String, second: String },
+    #[error(
+        "frame `{child}` has two parents, `{first}` and `{second}`; a frame has at most one parent"
+    )]
+    TwoParents {
+        child: String,
+        first: String,
+        second: String,
+    },
     /// A link from a frame to itself, or a loop of parent links.
     #[error("frames {} form a loop of parent links", frames.join(" → "))]
     Cycle { frames: Vec<String> },
@@ -102,7 +108,11 @@ pub enum GraphError {
     NoPath { from: String, to: String },
     /// A link refers to a robot, unknown or series the values or sample do not have.
     #[error("link `{parent}` → `{child}` needs {what}, which the values/sample do not provide")]
-    MissingValue { parent: String, child: String, what: String },
+    MissingValue {
+        parent: String,
+        child: String,
+        what: String,
+    },
     /// Kinematic evaluation failed (e.g. wrong number of joint values).
     #[error("robot chain `{parent}` → `{child}`: {source}")]
     Kinematics {
@@ -128,7 +138,12 @@ impl GraphBuilder {
     }
 
     /// Declares a link `parent → child` storing `parent_from_child`.
-    pub fn link(&mut self, parent: impl Into<String>, child: impl Into<String>, link: Link) -> &mut Self {
+    pub fn link(
+        &mut self,
+        parent: impl Into<String>,
+        child: impl Into<String>,
+        link: Link,
+    ) -> &mut Self {
         self.links.push((parent.into(), child.into(), link));
         self
     }
@@ -145,15 +160,20 @@ impl GraphBuilder {
             by_name.insert(name.clone(), graph.add_node(name.clone()));
         }
         let lookup = |name: &str| {
-            by_name.get(name).copied().ok_or_else(|| GraphError::UnknownFrame {
-                name: name.to_string(),
-                known: self.frames.clone(),
-            })
+            by_name
+                .get(name)
+                .copied()
+                .ok_or_else(|| GraphError::UnknownFrame {
+                    name: name.to_string(),
+                    known: self.frames.clone(),
+                })
         };
         for (parent, child, link) in &self.links {
             let (p, c) = (lookup(parent)?, lookup(child)?);
             if p == c {
-                return Err(GraphError::Cycle { frames: vec![parent.clone(), child.clone()] });
+                return Err(GraphError::Cycle {
+                    frames: vec![parent.clone(), child.clone()],
+                });
             }
             if let Some(existing) = graph.edges_directed(c, Direction::Incoming).next() {
                 return Err(GraphError::TwoParents {
@@ -205,10 +225,13 @@ impl FrameGraph {
 
     /// The frame with this name.
     pub fn frame(&self, name: &str) -> Result<FrameId, GraphError> {
-        self.by_name.get(name).map(|n| FrameId(*n)).ok_or_else(|| GraphError::UnknownFrame {
-            name: name.to_string(),
-            known: self.by_name.keys().cloned().collect(),
-        })
+        self.by_name
+            .get(name)
+            .map(|n| FrameId(*n))
+            .ok_or_else(|| GraphError::UnknownFrame {
+                name: name.to_string(),
+                known: self.by_name.keys().cloned().collect(),
+            })
     }
 
     /// The name of a frame.
@@ -231,23 +254,32 @@ impl FrameGraph {
 
     /// The link stored on an edge, with its parent and child frames.
     pub fn edge(&self, edge: EdgeIndex) -> (FrameId, FrameId, &Link) {
-        let (p, c) = self.graph.edge_endpoints(edge).expect("edges of a FrameGraph are never removed");
+        let (p, c) = self
+            .graph
+            .edge_endpoints(edge)
+            .expect("edges of a FrameGraph are never removed");
         (FrameId(p), FrameId(c), &self.graph[edge])
     }
 
     /// All links as `(parent, child, link)`.
     pub fn links(&self) -> impl Iterator<Item = (FrameId, FrameId, &Link)> {
-        self.graph.edge_references().map(|e| (FrameId(e.source()), FrameId(e.target()), e.weight()))
+        self.graph
+            .edge_references()
+            .map(|e| (FrameId(e.source()), FrameId(e.target()), e.weight()))
     }
 
     /// The link whose value is unknown `id`, as `(parent, child)`.
     pub fn unknown_link(&self, id: UnknownId) -> Option<(FrameId, FrameId)> {
-        self.links().find(|(_, _, l)| **l == Link::Unknown(id)).map(|(p, c, _)| (p, c))
+        self.links()
+            .find(|(_, _, l)| **l == Link::Unknown(id))
+            .map(|(p, c, _)| (p, c))
     }
 
     /// The frame whose parent link is the chain of `robot`: its flange.
     pub fn chain_link(&self, robot: RobotId) -> Option<(FrameId, FrameId)> {
-        self.links().find(|(_, _, l)| **l == Link::Chain(robot)).map(|(p, c, _)| (p, c))
+        self.links()
+            .find(|(_, _, l)| **l == Link::Chain(robot))
+            .map(|(p, c, _)| (p, c))
     }
 
     /// The ancestors of a frame, starting with the frame itself and ending at its root.
@@ -265,20 +297,32 @@ impl FrameGraph {
     pub fn path(&self, from: FrameId, to: FrameId) -> Result<FramePath, GraphError> {
         let up_from = self.ancestors(from);
         let up_to = self.ancestors(to);
-        let common = up_from.iter().position(|f| up_to.contains(f)).ok_or_else(|| GraphError::NoPath {
-            from: self.name(from).to_string(),
-            to: self.name(to).to_string(),
-        })?;
+        let common = up_from
+            .iter()
+            .position(|f| up_to.contains(f))
+            .ok_or_else(|| GraphError::NoPath {
+                from: self.name(from).to_string(),
+                to: self.name(to).to_string(),
+            })?;
         let lca = up_from[common];
         let mut steps = Vec::new();
         // Climb from `from` to the common ancestor: each edge walked child → parent.
         for f in &up_from[..common] {
-            steps.push(Step { edge: self.parent_edge(*f), forward: false });
+            steps.push(Step {
+                edge: self.parent_edge(*f),
+                forward: false,
+            });
         }
         // Descend from the common ancestor to `to`.
-        let down = up_to.iter().position(|f| *f == lca).expect("lca is an ancestor of `to`");
+        let down = up_to
+            .iter()
+            .position(|f| *f == lca)
+            .expect("lca is an ancestor of `to`");
         for f in up_to[..down].iter().rev() {
-            steps.push(Step { edge: self.parent_edge(*f), forward: true });
+            steps.push(Step {
+                edge: self.parent_edge(*f),
+                forward: true,
+            });
         }
         Ok(FramePath { from, to, steps })
     }
@@ -292,7 +336,12 @@ impl FrameGraph {
     }
 
     /// `parent_from_child` of one edge, for given values and sample.
-    pub fn evaluate_edge(&self, edge: EdgeIndex, values: &Values, sample: &Sample) -> Result<Iso3, GraphError> {
+    pub fn evaluate_edge(
+        &self,
+        edge: EdgeIndex,
+        values: &Values,
+        sample: &Sample,
+    ) -> Result<Iso3, GraphError> {
         let (p, c, link) = self.edge(edge);
         let missing = |what: String| GraphError::MissingValue {
             parent: self.name(p).to_string(),
@@ -301,11 +350,25 @@ impl FrameGraph {
         };
         match link {
             Link::Fixed(t) => Ok(*t),
-            Link::Unknown(id) => values.unknowns.get(id.0).copied().ok_or_else(|| missing(format!("unknown #{}", id.0))),
-            Link::Measured(s) => sample.measured.get(s.0).copied().ok_or_else(|| missing(format!("measured series #{}", s.0))),
+            Link::Unknown(id) => values
+                .unknowns
+                .get(id.0)
+                .copied()
+                .ok_or_else(|| missing(format!("unknown #{}", id.0))),
+            Link::Measured(s) => sample
+                .measured
+                .get(s.0)
+                .copied()
+                .ok_or_else(|| missing(format!("measured series #{}", s.0))),
             Link::Chain(r) => {
-                let chain = values.chains.get(r.0).ok_or_else(|| missing(format!("the chain of robot #{}", r.0)))?;
-                let q = sample.joints.get(r.0).ok_or_else(|| missing(format!("joint values of robot #{}", r.0)))?;
+                let chain = values
+                    .chains
+                    .get(r.0)
+                    .ok_or_else(|| missing(format!("the chain of robot #{}", r.0)))?;
+                let q = sample
+                    .joints
+                    .get(r.0)
+                    .ok_or_else(|| missing(format!("joint values of robot #{}", r.0)))?;
                 chain.forward(q).map_err(|source| GraphError::Kinematics {
                     parent: self.name(p).to_string(),
                     child: self.name(c).to_string(),
@@ -316,15 +379,30 @@ impl FrameGraph {
     }
 
     /// Composes a path into `from_from_to`.
-    pub fn compose(&self, path: &FramePath, values: &Values, sample: &Sample) -> Result<Iso3, GraphError> {
+    pub fn compose(
+        &self,
+        path: &FramePath,
+        values: &Values,
+        sample: &Sample,
+    ) -> Result<Iso3, GraphError> {
         path.steps.iter().try_fold(Iso3::identity(), |acc, step| {
             let t = self.evaluate_edge(step.edge, values, sample)?;
-            Ok(if step.forward { acc * t } else { acc * t.inverse() })
+            Ok(if step.forward {
+                acc * t
+            } else {
+                acc * t.inverse()
+            })
         })
     }
 
     /// `from_from_to` for one sample.
-    pub fn transform(&self, from: FrameId, to: FrameId, values: &Values, sample: &Sample) -> Result<Iso3, GraphError> {
+    pub fn transform(
+        &self,
+        from: FrameId,
+        to: FrameId,
+        values: &Values,
+        sample: &Sample,
+    ) -> Result<Iso3, GraphError> {
         self.compose(&self.path(from, to)?, values, sample)
     }
 
@@ -335,7 +413,8 @@ impl FrameGraph {
                 let mut current = start;
                 loop {
                     if let Some(pos) = seen.iter().position(|n| *n == current) {
-                        let mut frames: Vec<String> = seen[pos..].iter().map(|n| self.graph[*n].clone()).collect();
+                        let mut frames: Vec<String> =
+                            seen[pos..].iter().map(|n| self.graph[*n].clone()).collect();
                         frames.reverse();
                         frames.push(frames[0].clone());
                         return Err(GraphError::Cycle { frames });
@@ -362,11 +441,18 @@ impl FrameGraph {
         if trees.len() <= 1 {
             return Ok(());
         }
-        trees.sort_by_key(|(root, members)| (std::cmp::Reverse(members.len()), self.graph[*root].clone()));
-        let mut frames: Vec<String> =
-            trees[1..].iter().flat_map(|(_, m)| m.iter().map(|n| self.graph[*n].clone())).collect();
+        trees.sort_by_key(|(root, members)| {
+            (std::cmp::Reverse(members.len()), self.graph[*root].clone())
+        });
+        let mut frames: Vec<String> = trees[1..]
+            .iter()
+            .flat_map(|(_, m)| m.iter().map(|n| self.graph[*n].clone()))
+            .collect();
         frames.sort();
-        Err(GraphError::Disconnected { root: self.graph[trees[0].0].clone(), frames })
+        Err(GraphError::Disconnected {
+            root: self.graph[trees[0].0].clone(),
+            frames,
+        })
     }
 }
 
@@ -377,64 +463,118 @@ mod tests {
 
     fn sample_graph() -> FrameGraph {
         let mut b = FrameGraph::builder();
-        b.frame("p.base").frame("a.base").frame("a.flange").frame("camera").frame("p.flange").frame("target");
+        b.frame("p.base")
+            .frame("a.base")
+            .frame("a.flange")
+            .frame("camera")
+            .frame("p.flange")
+            .frame("target");
         b.link("p.base", "a.base", Link::Unknown(UnknownId(0)))
-            .link("a.base", "a.flange", Link::Fixed(Iso3::translation(0.0, 0.0, 1.0)))
+            .link(
+                "a.base",
+                "a.flange",
+                Link::Fixed(Iso3::translation(0.0, 0.0, 1.0)),
+            )
             .link("a.flange", "camera", Link::Unknown(UnknownId(1)))
             .link("p.base", "p.flange", Link::Measured(SeriesId(0)))
-            .link("p.flange", "target", Link::Fixed(Iso3::translation(0.0, 0.0, 0.05)));
+            .link(
+                "p.flange",
+                "target",
+                Link::Fixed(Iso3::translation(0.0, 0.0, 0.05)),
+            );
         b.build().unwrap()
     }
 
     #[test]
     fn transform_composes_through_the_common_ancestor() {
         let g = sample_graph();
-        let rot = nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(0.0, 0.0, std::f64::consts::PI));
+        let rot = nalgebra::UnitQuaternion::from_scaled_axis(Vector3::new(
+            0.0,
+            0.0,
+            std::f64::consts::PI,
+        ));
         let values = Values {
-            unknowns: vec![Iso3::from_parts(Vector3::new(1.2, 0.0, 0.0).into(), rot), Iso3::translation(0.1, 0.0, 0.0)],
+            unknowns: vec![
+                Iso3::from_parts(Vector3::new(1.2, 0.0, 0.0).into(), rot),
+                Iso3::translation(0.1, 0.0, 0.0),
+            ],
             chains: vec![],
         };
-        let sample = Sample { joints: vec![], measured: vec![Iso3::translation(0.5, 0.0, 0.3)] };
+        let sample = Sample {
+            joints: vec![],
+            measured: vec![Iso3::translation(0.5, 0.0, 0.3)],
+        };
         let (cam, tgt) = (g.frame("camera").unwrap(), g.frame("target").unwrap());
         let camera_from_target = g.transform(cam, tgt, &values, &sample).unwrap();
-        let expected = (values.unknowns[0] * Iso3::translation(0.0, 0.0, 1.0) * values.unknowns[1]).inverse()
+        let expected = (values.unknowns[0] * Iso3::translation(0.0, 0.0, 1.0) * values.unknowns[1])
+            .inverse()
             * sample.measured[0]
             * Iso3::translation(0.0, 0.0, 0.05);
         assert!((camera_from_target.to_homogeneous() - expected.to_homogeneous()).norm() < 1e-12);
         let back = g.transform(tgt, cam, &values, &sample).unwrap();
         assert!((back * camera_from_target).translation.vector.norm() < 1e-12);
-        assert_eq!(g.transform(cam, cam, &values, &sample).unwrap(), Iso3::identity());
+        assert_eq!(
+            g.transform(cam, cam, &values, &sample).unwrap(),
+            Iso3::identity()
+        );
     }
 
     #[test]
     fn validation_names_the_frames() {
         let mut b = FrameGraph::builder();
-        b.frame("a").frame("b").link("a", "c", Link::Fixed(Iso3::identity()));
+        b.frame("a")
+            .frame("b")
+            .link("a", "c", Link::Fixed(Iso3::identity()));
         assert!(matches!(b.build(), Err(GraphError::UnknownFrame { name, .. }) if name == "c"));
 
         let mut b = FrameGraph::builder();
         b.frame("a").frame("a");
-        assert_eq!(b.build().unwrap_err(), GraphError::DuplicateFrame("a".into()));
+        assert_eq!(
+            b.build().unwrap_err(),
+            GraphError::DuplicateFrame("a".into())
+        );
 
         let mut b = FrameGraph::builder();
         b.frame("a").frame("b").frame("c");
-        b.link("a", "c", Link::Fixed(Iso3::identity())).link("b", "c", Link::Fixed(Iso3::identity()));
+        b.link("a", "c", Link::Fixed(Iso3::identity())).link(
+            "b",
+            "c",
+            Link::Fixed(Iso3::identity()),
+        );
         let err = b.build().unwrap_err();
-        assert_eq!(err, GraphError::TwoParents { child: "c".into(), first: "a".into(), second: "b".into() });
+        assert_eq!(
+            err,
+            GraphError::TwoParents {
+                child: "c".into(),
+                first: "a".into(),
+                second: "b".into()
+            }
+        );
         assert!(err.to_string().contains("two parents"));
 
         let mut b = FrameGraph::builder();
         b.frame("a").frame("b").frame("c").frame("d").frame("e");
-        b.link("a", "b", Link::Fixed(Iso3::identity())).link("a", "c", Link::Fixed(Iso3::identity()));
+        b.link("a", "b", Link::Fixed(Iso3::identity())).link(
+            "a",
+            "c",
+            Link::Fixed(Iso3::identity()),
+        );
         b.link("d", "e", Link::Fixed(Iso3::identity()));
         assert_eq!(
             b.build().unwrap_err(),
-            GraphError::Disconnected { root: "a".into(), frames: vec!["d".into(), "e".into()] }
+            GraphError::Disconnected {
+                root: "a".into(),
+                frames: vec!["d".into(), "e".into()]
+            }
         );
 
         let mut b = FrameGraph::builder();
         b.frame("root").frame("x").frame("y");
-        b.link("x", "y", Link::Fixed(Iso3::identity())).link("y", "x", Link::Fixed(Iso3::identity()));
+        b.link("x", "y", Link::Fixed(Iso3::identity())).link(
+            "y",
+            "x",
+            Link::Fixed(Iso3::identity()),
+        );
         assert!(matches!(b.build(), Err(GraphError::Cycle { .. })));
     }
 
@@ -442,7 +582,12 @@ mod tests {
     fn missing_values_are_errors_not_panics() {
         let g = sample_graph();
         let err = g
-            .transform(g.frame("camera").unwrap(), g.frame("target").unwrap(), &Values::default(), &Sample::default())
+            .transform(
+                g.frame("camera").unwrap(),
+                g.frame("target").unwrap(),
+                &Values::default(),
+                &Sample::default(),
+            )
             .unwrap_err();
         assert!(matches!(err, GraphError::MissingValue { .. }), "{err}");
     }

@@ -66,7 +66,10 @@ pub fn reinovo_table2() -> Chain {
         dh_deg_mm(91.21, 1.0, 0.7, -91.35),
         dh_deg_mm(0.0, 60.4, 133.8, -0.48),
     ];
-    let mut links: Vec<Link> = joints.into_iter().map(|l| l.with_limits(-limit, limit)).collect();
+    let mut links: Vec<Link> = joints
+        .into_iter()
+        .map(|l| l.with_limits(-limit, limit))
+        .collect();
     links.push(dh_deg_mm(0.0, 0.5, 2.8, -90.0).fixed());
     Chain::new(links)
 }

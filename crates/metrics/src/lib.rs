@@ -35,7 +35,12 @@ impl Summary {
     /// ```
     pub fn of(values: &[f64]) -> Summary {
         if values.is_empty() {
-            return Summary { count: 0, mean: 0.0, max: 0.0, rms: 0.0 };
+            return Summary {
+                count: 0,
+                mean: 0.0,
+                max: 0.0,
+                rms: 0.0,
+            };
         }
         let n = values.len() as f64;
         Summary {
@@ -48,7 +53,11 @@ impl Summary {
 }
 
 /// The mismatch of every row under every constraint (m), in row order.
-pub fn mismatches(problem: &Problem, values: &Values, data: &Dataset) -> Result<Vec<f64>, GraphError> {
+pub fn mismatches(
+    problem: &Problem,
+    values: &Values,
+    data: &Dataset,
+) -> Result<Vec<f64>, GraphError> {
     let mut out = Vec::with_capacity(data.rows.len() * problem.constraints.len());
     for c in &problem.constraints {
         for row in &data.rows {
@@ -69,7 +78,11 @@ pub struct MismatchComparison {
 
 impl MismatchComparison {
     /// Computes both.
-    pub fn compute(problem: &Problem, estimate: &Values, validation: &Dataset) -> Result<Self, GraphError> {
+    pub fn compute(
+        problem: &Problem,
+        estimate: &Values,
+        validation: &Dataset,
+    ) -> Result<Self, GraphError> {
         Ok(MismatchComparison {
             before: Summary::of(&mismatches(problem, &problem.system.nominal, validation)?),
             after: Summary::of(&mismatches(problem, estimate, validation)?),
@@ -102,7 +115,12 @@ pub struct TransformError {
 }
 
 /// Errors of every unknown transform of `estimate` against `truth`.
-pub fn truth_errors(problem: &Problem, estimate: &Values, truth: &Values, unobservable: &[Unobservable]) -> Vec<TransformError> {
+pub fn truth_errors(
+    problem: &Problem,
+    estimate: &Values,
+    truth: &Values,
+    unobservable: &[Unobservable],
+) -> Vec<TransformError> {
     problem
         .system
         .unknowns
@@ -112,12 +130,19 @@ pub fn truth_errors(problem: &Problem, estimate: &Values, truth: &Values, unobse
             let mut e = TransformError {
                 frame: u.name.clone(),
                 parent: u.parent_name.clone(),
-                rot_rad: Some(so3::angle_between(&est.rotation.to_rotation_matrix(), &tru.rotation.to_rotation_matrix())),
+                rot_rad: Some(so3::angle_between(
+                    &est.rotation.to_rotation_matrix(),
+                    &tru.rotation.to_rotation_matrix(),
+                )),
                 pos_m: Some((est.translation.vector - tru.translation.vector).norm()),
                 axis_rad: None,
                 perp_m: None,
             };
-            for d in unobservable.iter().filter_map(|x| x.direction.as_ref()).filter(|d| d.frame == u.name) {
+            for d in unobservable
+                .iter()
+                .filter_map(|x| x.direction.as_ref())
+                .filter(|d| d.frame == u.name)
+            {
                 let axis = Vector3::from(d.axis);
                 match d.kind {
                     DirectionKind::Rotation => {

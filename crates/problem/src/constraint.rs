@@ -37,8 +37,15 @@ pub struct SimOutput {
 #[non_exhaustive]
 pub enum SimError {
     /// Not enough feasible poses were found.
-    #[error("found only {found} of {wanted} feasible virtual constraints after {attempts} attempts ({reason})")]
-    Infeasible { found: usize, wanted: usize, attempts: usize, reason: String },
+    #[error(
+        "found only {found} of {wanted} feasible virtual constraints after {attempts} attempts ({reason})"
+    )]
+    Infeasible {
+        found: usize,
+        wanted: usize,
+        attempts: usize,
+        reason: String,
+    },
     /// The system does not have the structure this constraint needs.
     #[error("{0}")]
     Structure(String),
@@ -92,7 +99,13 @@ pub trait Constraint: Send + Sync + Debug + Any {
     fn check(&self, system: &System, data: &Dataset) -> Result<(), DataError>;
 
     /// The residual of one row, in SI units, written to `out` (`residual_dim` entries).
-    fn residual(&self, system: &System, values: &Values, row: &Row, out: &mut [f64]) -> Result<(), GraphError>;
+    fn residual(
+        &self,
+        system: &System,
+        values: &Values,
+        row: &Row,
+        out: &mut [f64],
+    ) -> Result<(), GraphError>;
 
     /// The mismatch of one row (m): the size of its residual as a physical distance. For the
     /// optical axis, the distance of the feature point from the camera's axis (eqs. 39, 42).

@@ -50,7 +50,11 @@ impl Dataset {
 pub enum DataError {
     /// Too few virtual constraints (or samples) for the unknowns.
     #[error("{what}: need at least {needed}, got {got}")]
-    TooFew { what: String, needed: usize, got: usize },
+    TooFew {
+        what: String,
+        needed: usize,
+        got: usize,
+    },
     /// A row that a constraint cannot use.
     #[error("{location}: {message}")]
     BadRow { location: String, message: String },

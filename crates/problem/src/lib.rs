@@ -21,7 +21,8 @@ mod units;
 pub use constraint::{Constraint, SimError, SimOutput, SimPlan};
 pub use data::{DataError, Dataset, Row};
 pub use registry::{
-    BuildContext, ConstraintKind, Plugin, Registry, RegistryError, SolverKind, SpecError, parse_spec,
+    BuildContext, ConstraintKind, Plugin, Registry, RegistryError, SolverKind, SpecError,
+    parse_spec,
 };
 pub use report::{
     DirectionKind, FrameDirection, Iteration, SolveError, SolveReport, Solver, Status, Termination,
@@ -30,4 +31,6 @@ pub use report::{
 pub use system::{Problem, Robot, System, Unknown};
 pub use units::{AngleUnit, LengthUnit, Units};
 
-pub use armcal_graph::{FrameGraph, FrameId, GraphError, Link, RobotId, Sample, SeriesId, UnknownId, Values};
+pub use armcal_graph::{
+    FrameGraph, FrameId, GraphError, Link, RobotId, Sample, SeriesId, UnknownId, Values,
+};

@@ -29,7 +29,10 @@ pub struct SpecError {
 impl SpecError {
     /// An error about one key.
     pub fn at(key: impl Into<String>, message: impl Into<String>) -> Self {
-        SpecError { key: Some(key.into()), message: message.into() }
+        SpecError {
+            key: Some(key.into()),
+            message: message.into(),
+        }
     }
 }
 
@@ -43,27 +46,21 @@ impl SpecError {
 /// let table: toml::Table = toml::from_str("camera = 3").unwrap();
 /// let err = armcal_problem::parse_spec::<Spec>(&table).unwrap_err();
 /// assert_eq!(err.key.as_deref(), Some("camera"));
+/// let table: toml::Table = toml::from_str("camera = \"c\"\ncamra = 1").unwrap();
+/// let err = armcal_problem::parse_spec::<Spec>(&table).unwrap_err();
+/// assert_eq!(err.key.as_deref(), Some("camra"));
 /// ```
 pub fn parse_spec<T: DeserializeOwned>(table: &toml::Table) -> Result<T, SpecError> {
     let value = toml::Value::Table(table.clone());
     serde_path_to_error::deserialize(value).map_err(|e| {
+        // The path already ends in the offending key, unknown fields included.
         let path = e.path().to_string();
-        let inner = e.into_inner();
-        let message = inner.message().to_string();
-        // serde reports an unknown field at its parent's path; name the field itself.
-        let key = match unknown_field(&message) {
-            Some(field) if path == "." => Some(field),
-            Some(field) => Some(format!("{path}.{field}")),
-            None if path == "." => None,
-            None => Some(path),
-        };
-        SpecError { key, message }
+        let key = (path != ".").then_some(path);
+        SpecError {
+            key,
+            message: e.into_inner().message().to_string(),
+        }
     })
-}
-
-fn unknown_field(message: &str) -> Option<String> {
-    let rest = message.strip_prefix("unknown field `")?;
-    Some(rest[..rest.find('`')?].to_string())
 }
 
 /// Builds constraints of one kind from scenario blocks `[[constraints]] type = "<name>"`.
@@ -73,7 +70,11 @@ pub trait ConstraintKind: Send + Sync {
     /// One line for `--help` and error messages.
     fn summary(&self) -> &'static str;
     /// Builds a constraint from its block (without the `type` key).
-    fn build(&self, spec: &toml::Table, ctx: &BuildContext<'_>) -> Result<Box<dyn Constraint>, SpecError>;
+    fn build(
+        &self,
+        spec: &toml::Table,
+        ctx: &BuildContext<'_>,
+    ) -> Result<Box<dyn Constraint>, SpecError>;
 }
 
 /// Builds solvers from scenario blocks `[[solvers]] name = "<name>"`.
@@ -83,7 +84,11 @@ pub trait SolverKind: Send + Sync {
     /// One line for `--help` and error messages.
     fn summary(&self) -> &'static str;
     /// Builds a solver from its settings (an empty table means defaults).
-    fn build(&self, settings: &toml::Table, ctx: &BuildContext<'_>) -> Result<Box<dyn Solver>, SpecError>;
+    fn build(
+        &self,
+        settings: &toml::Table,
+        ctx: &BuildContext<'_>,
+    ) -> Result<Box<dyn Solver>, SpecError>;
 }
 
 /// A bundle of constraint kinds and solvers, registered explicitly by the program.
@@ -103,7 +108,11 @@ pub enum RegistryError {
     Duplicate { what: &'static str, name: String },
     /// A scenario or command line names something not registered.
     #[error("unknown {what} `{name}`; registered: {}", known.join(", "))]
-    Unknown { what: &'static str, name: String, known: Vec<String> },
+    Unknown {
+        what: &'static str,
+        name: String,
+        known: Vec<String>,
+    },
 }
 
 /// Constraint kinds and solvers by name.
@@ -135,10 +144,16 @@ impl Registry {
     }
 
     /// Registers a constraint kind.
-    pub fn add_constraint(&mut self, kind: Box<dyn ConstraintKind>) -> Result<&mut Self, RegistryError> {
+    pub fn add_constraint(
+        &mut self,
+        kind: Box<dyn ConstraintKind>,
+    ) -> Result<&mut Self, RegistryError> {
         let name = kind.name();
         if self.constraints.insert(name, kind).is_some() {
-            return Err(RegistryError::Duplicate { what: "constraint type", name: name.into() });
+            return Err(RegistryError::Duplicate {
+                what: "constraint type",
+                name: name.into(),
+            });
         }
         Ok(self)
     }
@@ -147,27 +162,36 @@ impl Registry {
     pub fn add_solver(&mut self, kind: Box<dyn SolverKind>) -> Result<&mut Self, RegistryError> {
         let name = kind.name();
         if self.solvers.insert(name, kind).is_some() {
-            return Err(RegistryError::Duplicate { what: "solver", name: name.into() });
+            return Err(RegistryError::Duplicate {
+                what: "solver",
+                name: name.into(),
+            });
         }
         Ok(self)
     }
 
     /// The constraint kind with this name.
     pub fn constraint(&self, name: &str) -> Result<&dyn ConstraintKind, RegistryError> {
-        self.constraints.get(name).map(|k| k.as_ref()).ok_or_else(|| RegistryError::Unknown {
-            what: "constraint type",
-            name: name.into(),
-            known: self.constraint_names().map(String::from).collect(),
-        })
+        self.constraints
+            .get(name)
+            .map(|k| k.as_ref())
+            .ok_or_else(|| RegistryError::Unknown {
+                what: "constraint type",
+                name: name.into(),
+                known: self.constraint_names().map(String::from).collect(),
+            })
     }
 
     /// The solver with this name.
     pub fn solver(&self, name: &str) -> Result<&dyn SolverKind, RegistryError> {
-        self.solvers.get(name).map(|k| k.as_ref()).ok_or_else(|| RegistryError::Unknown {
-            what: "solver",
-            name: name.into(),
-            known: self.solver_names().map(String::from).collect(),
-        })
+        self.solvers
+            .get(name)
+            .map(|k| k.as_ref())
+            .ok_or_else(|| RegistryError::Unknown {
+                what: "solver",
+                name: name.into(),
+                known: self.solver_names().map(String::from).collect(),
+            })
     }
 
     /// Registered constraint kinds, sorted.

@@ -42,7 +42,11 @@ pub struct Termination {
 
 impl fmt::Display for Termination {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "{}: {:.3e} (threshold {:.3e})", self.reason, self.value, self.threshold)
+        write!(
+            f,
+            "{}: {:.3e} (threshold {:.3e})",
+            self.reason, self.value, self.threshold
+        )
     }
 }
 
@@ -98,7 +102,13 @@ pub struct Unobservable {
 
 impl Unobservable {
     /// A direction of one unknown transform, named from its axis.
-    pub fn along(frame: &str, parent: &str, kind: DirectionKind, axis: [f64; 3], description: impl Into<String>) -> Self {
+    pub fn along(
+        frame: &str,
+        parent: &str,
+        kind: DirectionKind,
+        axis: [f64; 3],
+        description: impl Into<String>,
+    ) -> Self {
         let prefix = match kind {
             DirectionKind::Rotation => "rot",
             DirectionKind::Translation => "pos",
@@ -108,12 +118,21 @@ impl Unobservable {
             .enumerate()
             .find(|(i, _)| (axis[*i].abs() - 1.0).abs() < 1e-9)
             .map(|(_, n)| format!("{frame}.{prefix}_{n}"));
-        let parameter =
-            named.unwrap_or_else(|| format!("{frame}.{prefix}[{:.3},{:.3},{:.3}]", axis[0], axis[1], axis[2]));
+        let parameter = named.unwrap_or_else(|| {
+            format!(
+                "{frame}.{prefix}[{:.3},{:.3},{:.3}]",
+                axis[0], axis[1], axis[2]
+            )
+        });
         Unobservable {
             parameter,
             description: description.into(),
-            direction: Some(FrameDirection { frame: frame.into(), parent: parent.into(), kind, axis }),
+            direction: Some(FrameDirection {
+                frame: frame.into(),
+                parent: parent.into(),
+                kind,
+                axis,
+            }),
         }
     }
 }
@@ -182,5 +201,10 @@ pub trait Solver: Send + Sync + fmt::Debug {
     fn supports(&self, problem: &Problem) -> Result<(), Unsupported>;
 
     /// Solves from `init`.
-    fn solve(&self, problem: &Problem, data: &Dataset, init: &Values) -> Result<SolveReport, SolveError>;
+    fn solve(
+        &self,
+        problem: &Problem,
+        data: &Dataset,
+        init: &Values,
+    ) -> Result<SolveReport, SolveError>;
 }

@@ -64,7 +64,10 @@ impl System {
     /// The robot whose chain ends at (or above) `frame`, if any: the closest robot flange among
     /// the frame's ancestors.
     pub fn robot_carrying(&self, frame: FrameId) -> Option<&Robot> {
-        self.graph.ancestors(frame).into_iter().find_map(|f| self.robots.iter().find(|r| r.flange == f))
+        self.graph
+            .ancestors(frame)
+            .into_iter()
+            .find_map(|f| self.robots.iter().find(|r| r.flange == f))
     }
 }
 

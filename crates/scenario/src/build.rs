@@ -60,6 +60,15 @@ struct Cx<'a> {
 }
 
 impl Cx<'_> {
+    /// For errors with no place in the file (a required block that is missing).
+    fn whole_file(&self) -> Location {
+        Location {
+            file: self.file.to_path_buf(),
+            line: None,
+            column: None,
+        }
+    }
+
     fn location_of(&self, span: &Range<usize>) -> Location {
         let (line, column) = self.index.line_col(span.start);
         Location {
@@ -74,11 +83,7 @@ impl Cx<'_> {
     fn at(&self, key: &str) -> Location {
         let resolved = self.index.resolve(key);
         if resolved.matched == 0 {
-            return Location {
-                file: self.file.to_path_buf(),
-                line: None,
-                column: None,
-            };
+            return self.whole_file();
         }
         self.location_of(&resolved.span)
     }
@@ -95,13 +100,13 @@ impl Cx<'_> {
     fn graph_error(&self, key: Option<String>, error: GraphError) -> ScenarioError {
         let at = match &key {
             Some(k) => self.at(k),
-            None => Location {
-                file: self.file.to_path_buf(),
-                line: None,
-                column: None,
-            },
+            None => self.whole_file(),
         };
-        ScenarioError::Graph { at, key, error }
+        ScenarioError::Graph {
+            at,
+            key,
+            error: Box::new(error),
+        }
     }
 
     fn check_schema_version(&self, root: &DeTable<'_>) -> Result<()> {
@@ -109,7 +114,11 @@ impl Cx<'_> {
             return Ok(()); // reported as a missing field by serde, with the other keys
         };
         match value.get_ref() {
-            DeValue::Integer(i) if i.as_str().parse::<i64>() == Ok(SCHEMA_VERSION) => Ok(()),
+            DeValue::Integer(i)
+                if i64::from_str_radix(&i.as_str().replace('_', ""), i.radix()) == Ok(SCHEMA_VERSION) =>
+            {
+                Ok(())
+            }
             DeValue::Integer(i) => Err(self.invalid(
                 "schema_version",
                 format!(
@@ -134,11 +143,7 @@ impl Cx<'_> {
         let at = match (inner.span(), &key) {
             (Some(span), _) => self.location_of(&span),
             (None, Some(k)) => self.at(k),
-            (None, None) => Location {
-                file: self.file.to_path_buf(),
-                line: None,
-                column: None,
-            },
+            (None, None) => self.whole_file(),
         };
         ScenarioError::Invalid { at, key, message }
     }
@@ -168,7 +173,7 @@ impl Cx<'_> {
         ScenarioError::Spec {
             at: self.at(&key),
             key: Some(key),
-            error,
+            error: Box::new(error),
         }
     }
 
@@ -201,7 +206,7 @@ impl Cx<'_> {
                 ScenarioError::Registry {
                     at: self.at(&key),
                     key: Some(key),
-                    error,
+                    error: Box::new(error),
                 }
             })?;
             constraints.push(
@@ -241,7 +246,7 @@ impl Cx<'_> {
                 ScenarioError::Registry {
                     at: self.at(&key),
                     key: Some(key),
-                    error,
+                    error: Box::new(error),
                 }
             })?;
             let solver = kind
@@ -291,7 +296,8 @@ impl Cx<'_> {
         }
     }
 
-    fn system(&self, robots: &[RawRobot], frames: &[RawFrame], units: &Units) -> Result<System> {
+    /// The robots' kinematic chains, in SI.
+    fn chains(&self, robots: &[RawRobot], units: &Units) -> Result<Vec<Chain>> {
         let mut chains = Vec::with_capacity(robots.len());
         let mut robot_names = BTreeSet::new();
         for (i, robot) in robots.iter().enumerate() {
@@ -317,6 +323,12 @@ impl Cx<'_> {
                 .collect::<Result<Vec<_>>>()?;
             chains.push(Chain::new(links));
         }
+        Ok(chains)
+    }
+
+    /// The frame graph, robots and unknowns with their nominal values.
+    fn system(&self, robots: &[RawRobot], frames: &[RawFrame], units: &Units) -> Result<System> {
+        let chains = self.chains(robots, units)?;
 
         // `<robot>.base` and `<robot>.flange` exist without a [[frames]] entry; an entry for one
         // of them only adds its parent.
@@ -754,7 +766,7 @@ fn graph_error_key(e: &GraphError, robots: &[RawRobot], frames: &[RawFrame]) -> 
     }
 }
 
-/// The text between `prefix` and the next backtick: the field of `missing field `x``.
+/// The text between `prefix` and the next backtick: the field of ``missing field `x` ``.
 fn quoted_after(message: &str, prefix: &str) -> Option<String> {
     let rest = message.strip_prefix(prefix)?;
     Some(rest[..rest.find('`')?].to_string())
@@ -764,5 +776,37 @@ fn join_key(parent: Option<&str>, key: &str) -> String {
     match parent {
         Some(p) => format!("{p}.{}", quote_key(key)),
         None => quote_key(key),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec_key(text: &str, rel: &str) -> (String, Option<usize>) {
+        let cx = Cx {
+            file: Path::new("x.toml"),
+            index: SpanIndex::new(text, DeTable::parse(text).unwrap()),
+        };
+        let field = rel.rsplit('.').next().unwrap();
+        let e = cx.spec_error(
+            "constraints[0]",
+            SpecError::at(rel, format!("unknown field `{field}`, expected `d`")),
+        );
+        (e.key().unwrap().to_string(), e.location().unwrap().line)
+    }
+
+    #[test]
+    fn plugin_keys_are_located_with_or_without_a_repeated_unknown_field() {
+        let text = "[[constraints]]\ntype = \"t\"\n[constraints.simulation]\ndistanse = 1\n";
+        let want = ("constraints[0].simulation.distanse".to_string(), Some(4));
+        assert_eq!(spec_key(text, "simulation.distanse"), want);
+        assert_eq!(spec_key(text, "simulation.distanse.distanse"), want);
+        // A key that really repeats its table's name is kept.
+        let text = "[[constraints]]\ntype = \"t\"\n[constraints.simulation]\nsimulation = 1\n";
+        assert_eq!(
+            spec_key(text, "simulation.simulation").0,
+            "constraints[0].simulation.simulation"
+        );
     }
 }

@@ -11,8 +11,8 @@ use armcal_problem::{Dataset, Row, Sample, System};
 pub const CONSTRAINT_COLUMN: &str = "constraint";
 
 /// A data file that cannot be read or written. Messages name the file and, for a bad cell,
-/// its line and column: `data/m.csv:4: column `active.q3`: cannot read "abc": expected a
-/// number in radians`.
+/// its line and column:
+/// ``data/m.csv:4: column `active.q3`: cannot read "abc": expected a number in radians``.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum DataFileError {

@@ -37,9 +37,9 @@ fn key_prefix(key: &Option<String>) -> String {
 
 /// A scenario that cannot be loaded.
 ///
-/// Every variant displays as `file:line:column: key `path`: message` (the key and position are
-/// left out where they do not apply), e.g.
-/// `scenarios/x.toml:12:5: key `robots[0].links[2].alpha`: invalid type: string "a", expected f64`.
+/// Every variant displays as ``file:line:column: key `path`: message`` (the key and position
+/// are left out where they do not apply), e.g.
+/// ``scenarios/x.toml:12:5: key `robots[0].links[2].alpha`: invalid type: string "a", expected f64``.
 /// Key paths use `.` between keys, `[i]` for array elements (0-based) and quote keys that
 /// contain dots (`simulation.truth."active.base"`).
 ///
@@ -82,8 +82,8 @@ pub enum ScenarioError {
         at: Location,
         /// Its key path.
         key: Option<String>,
-        /// The graph builder's error.
-        error: GraphError,
+        /// The graph builder's error (boxed to keep `Result`s small).
+        error: Box<GraphError>,
     },
     /// An unregistered constraint type or solver name.
     #[error("{at}: {}{error}", key_prefix(key))]
@@ -93,7 +93,7 @@ pub enum ScenarioError {
         /// Its key path (`constraints[0].type`, `solvers[1].name`).
         key: Option<String>,
         /// The registry's error, listing the registered names.
-        error: RegistryError,
+        error: Box<RegistryError>,
     },
     /// A constraint or solver plugin rejected its block.
     #[error("{at}: {}{}", key_prefix(key), error.message)]
@@ -104,7 +104,7 @@ pub enum ScenarioError {
         /// (`constraints[0].simulation.distance`).
         key: Option<String>,
         /// The plugin's error; its `key` is relative to the block.
-        error: SpecError,
+        error: Box<SpecError>,
     },
 }
 

@@ -252,7 +252,7 @@ mod tests {
         assert_eq!(at("s.t.p.q.z"), ((5, 1), true));
         assert_eq!(idx.resolve("s.t.p.q.z").canonical, "s.t.\"p.q\".z");
         assert_eq!(idx.resolve("r[0].x.nope").canonical, "r[0].x.nope");
-        assert_eq!(at("r[0].missing").1, false);
+        assert!(!at("r[0].missing").1);
         assert_eq!(at("r[0].missing").0.0, 2);
     }
 

@@ -297,6 +297,13 @@ fn replace(old: &str, new: &str) -> String {
     BASE.replacen(old, new, 1)
 }
 
+fn graph_error(e: &ScenarioError) -> &GraphError {
+    match e {
+        ScenarioError::Graph { error, .. } => error,
+        _ => panic!("not a graph error: {e}"),
+    }
+}
+
 /// Asserts the message starts with `scenarios/x.toml:<line>:` and names `key`.
 fn assert_at(e: &ScenarioError, line: usize, key: &str) {
     let msg = e.to_string();
@@ -481,13 +488,7 @@ fn unknown_constraint_type_lists_the_registered_ones() {
     let e = load_err(&text);
     assert_at(&e, line_of(&text, "laser_line", 0), "constraints[0].type");
     assert!(
-        matches!(
-            &e,
-            ScenarioError::Registry {
-                error: RegistryError::Unknown { .. },
-                ..
-            }
-        ),
+        matches!(&e, ScenarioError::Registry { error, .. } if matches!(**error, RegistryError::Unknown { .. })),
         "{e}"
     );
     assert!(
@@ -541,7 +542,7 @@ fn duplicate_frame() {
     );
     let e = load_err(&text);
     assert!(
-        matches!(&e, ScenarioError::Graph { error: GraphError::DuplicateFrame(f), .. } if f == "camera"),
+        *graph_error(&e) == GraphError::DuplicateFrame("camera".into()),
         "{e}"
     );
     assert_at(&e, line_of(&text, "name = \"camera\"", 1), "frames[2].name");
@@ -552,13 +553,7 @@ fn missing_parent_frame() {
     let text = replace("parent = \"passive.flange\"", "parent = \"nowhere\"");
     let e = load_err(&text);
     assert!(
-        matches!(
-            &e,
-            ScenarioError::Graph {
-                error: GraphError::UnknownFrame { .. },
-                ..
-            }
-        ),
+        matches!(graph_error(&e), GraphError::UnknownFrame { .. }),
         "{e}"
     );
     assert_at(&e, line_of(&text, "nowhere", 0), "frames[2].parent");
@@ -570,13 +565,7 @@ fn frame_with_two_parents() {
     let text = format!("{BASE}\n[[frames]]\nname = \"active.flange\"\nparent = \"target\"\n");
     let e = load_err(&text);
     assert!(
-        matches!(
-            &e,
-            ScenarioError::Graph {
-                error: GraphError::TwoParents { .. },
-                ..
-            }
-        ),
+        matches!(graph_error(&e), GraphError::TwoParents { .. }),
         "{e}"
     );
     assert_at(
@@ -592,13 +581,7 @@ fn disconnected_frame() {
     let text = format!("{BASE}\n[[frames]]\nname = \"island\"\n");
     let e = load_err(&text);
     assert!(
-        matches!(
-            &e,
-            ScenarioError::Graph {
-                error: GraphError::Disconnected { .. },
-                ..
-            }
-        ),
+        matches!(graph_error(&e), GraphError::Disconnected { .. }),
         "{e}"
     );
     assert_at(&e, line_of(&text, "name = \"island\"", 0) - 1, "frames[3]");
@@ -609,16 +592,7 @@ fn disconnected_frame() {
 fn frame_loop() {
     let text = replace("parent = \"passive.base\"", "parent = \"active.flange\"");
     let e = load_err(&text);
-    assert!(
-        matches!(
-            &e,
-            ScenarioError::Graph {
-                error: GraphError::Cycle { .. },
-                ..
-            }
-        ),
-        "{e}"
-    );
+    assert!(matches!(graph_error(&e), GraphError::Cycle { .. }), "{e}");
     assert_at(
         &e,
         line_of(&text, "parent = \"active.flange\"", 0),

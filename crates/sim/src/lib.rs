@@ -18,7 +18,9 @@ pub type SimRng = ChaCha8Rng;
 /// scenario's seed so that adding a validation set does not change the measurements.
 pub fn stream(seed: u64, purpose: &str) -> SimRng {
     // FNV-1a of the purpose, mixed into the seed.
-    let h = purpose.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3));
+    let h = purpose.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x100_0000_01b3)
+    });
     ChaCha8Rng::seed_from_u64(seed ^ h.rotate_left(17))
 }
 
@@ -78,12 +80,19 @@ pub fn unit_vector<R: Rng + ?Sized>(rng: &mut R) -> Vector3<f64> {
 
 /// A uniformly random value in `[lo, hi]` (`lo` when the interval is empty).
 pub fn uniform<R: Rng + ?Sized>(rng: &mut R, lo: f64, hi: f64) -> f64 {
-    if hi > lo { rng.random_range(lo..=hi) } else { lo }
+    if hi > lo {
+        rng.random_range(lo..=hi)
+    } else {
+        lo
+    }
 }
 
 /// The angle between two rotations, re-exported for simulations that check poses.
 pub fn rotation_angle(a: &Iso3, b: &Iso3) -> f64 {
-    so3::angle_between(&a.rotation.to_rotation_matrix(), &b.rotation.to_rotation_matrix())
+    so3::angle_between(
+        &a.rotation.to_rotation_matrix(),
+        &b.rotation.to_rotation_matrix(),
+    )
 }
 
 #[cfg(test)]
@@ -98,7 +107,10 @@ mod tests {
             UnitQuaternion::from_scaled_axis(Vector3::z() * std::f64::consts::PI),
         );
         let w = Vector3::new(-0.0122, 0.0805, -0.1579);
-        let p = Perturbation { child_from_parent_rotation: Some(w), ..Default::default() };
+        let p = Perturbation {
+            child_from_parent_rotation: Some(w),
+            ..Default::default()
+        };
         let truth = p.apply(&nominal);
         let r_pa_nominal = nominal.rotation.inverse();
         let r_pa_true = truth.rotation.inverse();
@@ -108,7 +120,10 @@ mod tests {
 
     #[test]
     fn z_axis_delta_is_normalised_and_minimal() {
-        let p = Perturbation { z_axis: Some(Vector3::new(-0.0978, -0.0076, -0.0001)), ..Default::default() };
+        let p = Perturbation {
+            z_axis: Some(Vector3::new(-0.0978, -0.0076, -0.0001)),
+            ..Default::default()
+        };
         let truth = p.apply(&Iso3::identity());
         let z = truth.rotation * Vector3::z();
         let expected = Vector3::new(-0.0978, -0.0076, 0.9999).normalize();

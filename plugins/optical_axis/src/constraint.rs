@@ -4,8 +4,8 @@ use std::any::Any;
 
 use armcal_graph::{FrameId, GraphError, RobotId, Values};
 use armcal_problem::{
-    BuildContext, Constraint, DataError, Dataset, DirectionKind, Row, SimError, SimOutput, SimPlan, SpecError, System,
-    Unobservable,
+    BuildContext, Constraint, DataError, Dataset, DirectionKind, Row, SimError, SimOutput, SimPlan,
+    SpecError, System, Unobservable,
 };
 
 use crate::spec::{self, SimulationSettings};
@@ -47,30 +47,52 @@ impl OpticalAxis {
     pub fn from_spec(spec: &toml::Table, ctx: &BuildContext<'_>) -> Result<Self, SpecError> {
         let (raw, simulation) = spec::parse(spec, ctx)?;
         let graph = &ctx.system.graph;
-        let camera = graph.frame(&raw.camera).map_err(|e| SpecError::at("camera", e.to_string()))?;
-        let point = graph.frame(&raw.point).map_err(|e| SpecError::at("point", e.to_string()))?;
+        let camera = graph
+            .frame(&raw.camera)
+            .map_err(|e| SpecError::at("camera", e.to_string()))?;
+        let point = graph
+            .frame(&raw.point)
+            .map_err(|e| SpecError::at("point", e.to_string()))?;
         if camera == point {
-            return Err(SpecError::at("point", "the feature point must be a different frame from the camera"));
+            return Err(SpecError::at(
+                "point",
+                "the feature point must be a different frame from the camera",
+            ));
         }
-        Ok(OpticalAxis { camera, point, camera_name: raw.camera, point_name: raw.point, simulation })
+        Ok(OpticalAxis {
+            camera,
+            point,
+            camera_name: raw.camera,
+            point_name: raw.point,
+            simulation,
+        })
     }
 
     /// The robots carrying the camera and the point; an error if either is not on a robot or
     /// both are on the same one.
     pub fn structure(&self, system: &System) -> Result<Structure, String> {
-        let camera_robot = system
-            .robot_carrying(self.camera)
-            .ok_or_else(|| format!("camera frame `{}` is not carried by any robot's flange", self.camera_name))?;
-        let point_robot = system
-            .robot_carrying(self.point)
-            .ok_or_else(|| format!("feature point `{}` is not carried by any robot's flange", self.point_name))?;
+        let camera_robot = system.robot_carrying(self.camera).ok_or_else(|| {
+            format!(
+                "camera frame `{}` is not carried by any robot's flange",
+                self.camera_name
+            )
+        })?;
+        let point_robot = system.robot_carrying(self.point).ok_or_else(|| {
+            format!(
+                "feature point `{}` is not carried by any robot's flange",
+                self.point_name
+            )
+        })?;
         if camera_robot.id == point_robot.id {
             return Err(format!(
                 "camera `{}` and point `{}` are both on robot `{}`; the optical-axis method needs two robots",
                 self.camera_name, self.point_name, camera_robot.name
             ));
         }
-        Ok(Structure { camera_robot: camera_robot.id, point_robot: point_robot.id })
+        Ok(Structure {
+            camera_robot: camera_robot.id,
+            point_robot: point_robot.id,
+        })
     }
 }
 
@@ -99,7 +121,10 @@ impl Constraint for OpticalAxis {
         for (id, rows) in &groups {
             if rows.len() < 2 {
                 return Err(DataError::TooFew {
-                    what: format!("feature-point positions on virtual constraint {id} ({})", data.locate(rows[0])),
+                    what: format!(
+                        "feature-point positions on virtual constraint {id} ({})",
+                        data.locate(rows[0])
+                    ),
                     needed: 2,
                     got: rows.len(),
                 });
@@ -108,8 +133,17 @@ impl Constraint for OpticalAxis {
         Ok(())
     }
 
-    fn residual(&self, system: &System, values: &Values, row: &Row, out: &mut [f64]) -> Result<(), GraphError> {
-        let camera_from_point = system.graph.transform(self.camera, self.point, values, &row.sample)?;
+    fn residual(
+        &self,
+        system: &System,
+        values: &Values,
+        row: &Row,
+        out: &mut [f64],
+    ) -> Result<(), GraphError> {
+        let camera_from_point =
+            system
+                .graph
+                .transform(self.camera, self.point, values, &row.sample)?;
         let point_in_camera = camera_from_point.translation.vector;
         out[0] = point_in_camera.x;
         out[1] = point_in_camera.y;
@@ -117,7 +151,9 @@ impl Constraint for OpticalAxis {
     }
 
     fn unobservable(&self, system: &System) -> Vec<Unobservable> {
-        let Some(x) = system.unknown_at(self.camera) else { return Vec::new() };
+        let Some(x) = system.unknown_at(self.camera) else {
+            return Vec::new();
+        };
         vec![
             Unobservable::along(
                 &x.name,

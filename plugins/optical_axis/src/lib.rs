@@ -22,7 +22,9 @@ pub use constraint::{OpticalAxis, Structure};
 pub use line::{Line, fit_line};
 pub use spec::{AlignmentNoise, SimulationSettings};
 
-use armcal_problem::{BuildContext, Constraint, ConstraintKind, Plugin, Registry, RegistryError, SpecError};
+use armcal_problem::{
+    BuildContext, Constraint, ConstraintKind, Plugin, Registry, RegistryError, SpecError,
+};
 
 /// The registry name of the optical-axis constraint.
 pub const KIND: &str = "optical_axis";
@@ -53,7 +55,11 @@ impl ConstraintKind for OpticalAxisKind {
         "a feature point held on a camera's optical axis at several depths (Zhu, Xie & Li 2019)"
     }
 
-    fn build(&self, spec: &toml::Table, ctx: &BuildContext<'_>) -> Result<Box<dyn Constraint>, SpecError> {
+    fn build(
+        &self,
+        spec: &toml::Table,
+        ctx: &BuildContext<'_>,
+    ) -> Result<Box<dyn Constraint>, SpecError> {
         Ok(Box::new(OpticalAxis::from_spec(spec, ctx)?))
     }
 }

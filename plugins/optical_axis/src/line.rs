@@ -47,7 +47,12 @@ pub fn fit_line(points: &[Vector3<f64>], camera: &Vector3<f64>) -> Option<Line> 
     }
     let rms = ((s[1] * s[1] + s[2] * s[2]) / n).sqrt();
     let spread = s[0] / n.sqrt();
-    Some(Line { centroid, direction, rms, spread })
+    Some(Line {
+        centroid,
+        direction,
+        rms,
+        spread,
+    })
 }
 
 #[cfg(test)]

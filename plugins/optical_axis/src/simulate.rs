@@ -49,12 +49,20 @@ pub fn simulate(
     let box_passive = sampling_box(passive_chain, None).map_err(SimError::Structure)?;
     let m = plan.points_per_constraint;
     if m < 2 {
-        return Err(SimError::Structure(format!("points_per_constraint must be at least 2, got {m}")));
+        return Err(SimError::Structure(format!(
+            "points_per_constraint must be at least 2, got {m}"
+        )));
     }
 
     let zeros: Vec<Vec<f64>> = truth.chains.iter().map(|c| vec![0.0; c.dof()]).collect();
-    let fixed = Sample { joints: zeros.clone(), measured: Vec::new() };
-    let point_from_flange = system.graph.transform(constraint.point, passive_robot.flange, truth, &fixed)?;
+    let fixed = Sample {
+        joints: zeros.clone(),
+        measured: Vec::new(),
+    };
+    let point_from_flange =
+        system
+            .graph
+            .transform(constraint.point, passive_robot.flange, truth, &fixed)?;
     let reach = reach_bound(passive_chain) + point_from_flange.translation.vector.norm();
     let ik = IkOptions::default();
 
@@ -72,14 +80,26 @@ pub fn simulate(
             });
         }
         attempts += 1;
-        let q_active: Vec<f64> = box_active.iter().map(|[lo, hi]| uniform(rng, *lo, *hi)).collect();
-        let mut sample = Sample { joints: zeros.clone(), measured: Vec::new() };
+        let q_active: Vec<f64> = box_active
+            .iter()
+            .map(|[lo, hi]| uniform(rng, *lo, *hi))
+            .collect();
+        let mut sample = Sample {
+            joints: zeros.clone(),
+            measured: Vec::new(),
+        };
         sample.joints[active.0] = q_active.clone();
         // Step 1: the true axis in the point robot's base frame.
-        let base_from_camera = system.graph.transform(passive_robot.base, constraint.camera, truth, &sample)?;
+        let base_from_camera =
+            system
+                .graph
+                .transform(passive_robot.base, constraint.camera, truth, &sample)?;
         let origin = base_from_camera.translation.vector;
         let axis = base_from_camera.rotation * Vector3::z_axis();
-        let across = [base_from_camera.rotation * Vector3::x(), base_from_camera.rotation * Vector3::y()];
+        let across = [
+            base_from_camera.rotation * Vector3::x(),
+            base_from_camera.rotation * Vector3::y(),
+        ];
 
         let step = (settings.distance[1] - settings.distance[0]) / (m - 1) as f64;
         let mut line_rows = Vec::with_capacity(m);
@@ -97,8 +117,15 @@ pub fn simulate(
                 let rotation = plate_orientation(&axis, settings.plate_angle, rng);
                 let base_from_point = Iso3::from_parts(Translation3::from(point), rotation);
                 let target = base_from_point * point_from_flange;
-                let mut restart = || box_passive.iter().map(|[lo, hi]| uniform(rng, *lo, *hi)).collect();
-                passive_chain.inverse_with_restarts(&target, &seed, &ik, settings.ik_restarts, &mut restart).ok()
+                let mut restart = || {
+                    box_passive
+                        .iter()
+                        .map(|[lo, hi]| uniform(rng, *lo, *hi))
+                        .collect()
+                };
+                passive_chain
+                    .inverse_with_restarts(&target, &seed, &ik, settings.ik_restarts, &mut restart)
+                    .ok()
             });
             let Some(solution) = solution else { break };
             seed.clone_from(&solution.q);
@@ -113,19 +140,31 @@ pub fn simulate(
             let mut joints = zeros.clone();
             joints[active.0] = with_noise(&q_active, plan.joint_noise_rad, rng);
             joints[passive.0] = with_noise(&q_passive, plan.joint_noise_rad, rng);
-            rows.push(Row { line: id, sample: Sample { joints, measured: Vec::new() }, source_line: 0 });
+            rows.push(Row {
+                line: id,
+                sample: Sample {
+                    joints,
+                    measured: Vec::new(),
+                },
+                source_line: 0,
+            });
         }
         found += 1;
     }
-    Ok(SimOutput { dataset: Dataset { rows, source: None }, rejected })
+    Ok(SimOutput {
+        dataset: Dataset { rows, source: None },
+        rejected,
+    })
 }
 
 /// The joint box to sample: the given ranges, else the joint limits, else ±π.
 fn sampling_box(chain: &Chain, ranges: Option<&[[f64; 2]]>) -> Result<Vec<[f64; 2]>, String> {
     match ranges {
-        Some(r) if r.len() != chain.dof() => {
-            Err(format!("camera_robot_joints has {} ranges; the robot has {} joints", r.len(), chain.dof()))
-        }
+        Some(r) if r.len() != chain.dof() => Err(format!(
+            "camera_robot_joints has {} ranges; the robot has {} joints",
+            r.len(),
+            chain.dof()
+        )),
         Some(r) => Ok(r.to_vec()),
         None => Ok(chain
             .joint_limits()
@@ -141,18 +180,31 @@ fn mid_range(b: &[[f64; 2]]) -> Vec<f64> {
 
 /// An upper bound on how far the flange can be from the first joint's frame.
 fn reach_bound(chain: &Chain) -> f64 {
-    chain.links.iter().skip(1).map(|l| l.a.abs() + l.d.abs()).sum()
+    chain
+        .links
+        .iter()
+        .skip(1)
+        .map(|l| l.a.abs() + l.d.abs())
+        .sum()
 }
 
 /// The origin of the first link's frame at zero joint angle: where the reach bound is measured
 /// from (the first joint rotates about the base z axis, so its position does not change).
 fn passive_shoulder(chain: &Chain) -> Vector3<f64> {
-    chain.links.first().map(|l| l.transform(0.0).translation.vector).unwrap_or_else(Vector3::zeros)
+    chain
+        .links
+        .first()
+        .map(|l| l.transform(0.0).translation.vector)
+        .unwrap_or_else(Vector3::zeros)
 }
 
 /// The point frame's rotation in the point robot's base: its z axis (the plate normal) faces
 /// back along the axis, tilted by |α − 90°| in a random direction, with a random roll.
-fn plate_orientation(axis: &Unit<Vector3<f64>>, angle: [f64; 2], rng: &mut dyn RngCore) -> UnitQuaternion<f64> {
+fn plate_orientation(
+    axis: &Unit<Vector3<f64>>,
+    angle: [f64; 2],
+    rng: &mut dyn RngCore,
+) -> UnitQuaternion<f64> {
     let facing = Unit::new_unchecked(-axis.into_inner());
     let alpha = uniform(rng, angle[0], angle[1]);
     let tilt = alpha - std::f64::consts::FRAC_PI_2;
@@ -161,7 +213,8 @@ fn plate_orientation(axis: &Unit<Vector3<f64>>, angle: [f64; 2], rng: &mut dyn R
     let tilt_axis = basis.column(0) * azimuth.cos() + basis.column(1) * azimuth.sin();
     let normal = UnitQuaternion::from_scaled_axis(tilt_axis * tilt) * facing;
     let roll = uniform(rng, -std::f64::consts::PI, std::f64::consts::PI);
-    s2::minimal_rotation(&Vector3::z_axis(), &normal) * UnitQuaternion::from_scaled_axis(Vector3::z() * roll)
+    s2::minimal_rotation(&Vector3::z_axis(), &normal)
+        * UnitQuaternion::from_scaled_axis(Vector3::z() * roll)
 }
 
 /// The alignment error `(x, y)` across the axis at depth `z1` (m).
@@ -174,7 +227,12 @@ fn alignment_error(noise: &AlignmentNoise, z1: f64, rng: &mut dyn RngCore) -> (f
                 return (v.x, v.y);
             }
         },
-        AlignmentNoise::Pixel { du_max, dv_max, kx, ky } => {
+        AlignmentNoise::Pixel {
+            du_max,
+            dv_max,
+            kx,
+            ky,
+        } => {
             // Eq. (17): the pixel threshold at depth z1, in the camera's x and y.
             let (x_max, y_max) = (du_max * z1 / kx, dv_max * z1 / ky);
             (truncated_normal(x_max, rng), truncated_normal(y_max, rng))

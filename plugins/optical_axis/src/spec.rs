@@ -60,7 +60,12 @@ pub(crate) enum RawAlignment {
     /// The paper's eqs. (17–18): alignment stops when the pixel difference is below
     /// `(du_max, dv_max)`; at depth z₁ that is `x₁max = du_max·z₁/kx`, `y₁max = dv_max·z₁/ky`.
     /// The error is Gaussian per axis with σ = max/3, truncated at the max.
-    Pixel { du_max: f64, dv_max: f64, kx: f64, ky: f64 },
+    Pixel {
+        du_max: f64,
+        dv_max: f64,
+        kx: f64,
+        ky: f64,
+    },
 }
 
 /// Alignment error of the feature point across the optical axis (SI units).
@@ -72,7 +77,12 @@ pub enum AlignmentNoise {
     /// `max_m`.
     Gaussian { sigma_m: f64, max_m: Option<f64> },
     /// Eqs. (17–18): per-axis bounds proportional to the depth.
-    Pixel { du_max: f64, dv_max: f64, kx: f64, ky: f64 },
+    Pixel {
+        du_max: f64,
+        dv_max: f64,
+        kx: f64,
+        ky: f64,
+    },
 }
 
 impl AlignmentNoise {
@@ -81,9 +91,12 @@ impl AlignmentNoise {
         match *self {
             AlignmentNoise::None => Some(0.0),
             AlignmentNoise::Gaussian { max_m, .. } => max_m,
-            AlignmentNoise::Pixel { du_max, dv_max, kx, ky } => {
-                Some(((du_max * z1_m / kx).powi(2) + (dv_max * z1_m / ky).powi(2)).sqrt())
-            }
+            AlignmentNoise::Pixel {
+                du_max,
+                dv_max,
+                kx,
+                ky,
+            } => Some(((du_max * z1_m / kx).powi(2) + (dv_max * z1_m / ky).powi(2)).sqrt()),
         }
     }
 }
@@ -116,7 +129,8 @@ impl RawSimulation {
         }
         let [a0, a1] = self.plate_angle;
         let (a0, a1) = (units.angle_to_si(a0), units.angle_to_si(a1));
-        if !(a0.is_finite() && a1.is_finite() && a0 > 0.0 && a1 >= a0 && a1 < std::f64::consts::PI) {
+        if !(a0.is_finite() && a1.is_finite() && a0 > 0.0 && a1 >= a0 && a1 < std::f64::consts::PI)
+        {
             return Err(SpecError::at(
                 "simulation.plate_angle",
                 "expected [α_min, α_max] with 0 < α_min <= α_max < 180°".to_string(),
@@ -125,12 +139,25 @@ impl RawSimulation {
         let alignment = match self.alignment {
             RawAlignment::None => AlignmentNoise::None,
             RawAlignment::Gaussian { sigma, max } => {
-                if !(sigma.is_finite() && sigma >= 0.0) || max.is_some_and(|m| !(m.is_finite() && m > 0.0)) {
-                    return Err(SpecError::at("simulation.alignment", "expected sigma >= 0 and max > 0"));
+                if !(sigma.is_finite() && sigma >= 0.0)
+                    || max.is_some_and(|m| !(m.is_finite() && m > 0.0))
+                {
+                    return Err(SpecError::at(
+                        "simulation.alignment",
+                        "expected sigma >= 0 and max > 0",
+                    ));
                 }
-                AlignmentNoise::Gaussian { sigma_m: units.length_to_si(sigma), max_m: max.map(|m| units.length_to_si(m)) }
+                AlignmentNoise::Gaussian {
+                    sigma_m: units.length_to_si(sigma),
+                    max_m: max.map(|m| units.length_to_si(m)),
+                }
             }
-            RawAlignment::Pixel { du_max, dv_max, kx, ky } => {
+            RawAlignment::Pixel {
+                du_max,
+                dv_max,
+                kx,
+                ky,
+            } => {
                 let ok = [du_max, dv_max].iter().all(|v| v.is_finite() && *v >= 0.0)
                     && [kx, ky].iter().all(|v| v.is_finite() && *v > 0.0);
                 if !ok {
@@ -139,25 +166,38 @@ impl RawSimulation {
                         "expected du_max, dv_max >= 0 (pixels) and kx, ky > 0 (pixels)",
                     ));
                 }
-                AlignmentNoise::Pixel { du_max, dv_max, kx, ky }
+                AlignmentNoise::Pixel {
+                    du_max,
+                    dv_max,
+                    kx,
+                    ky,
+                }
             }
         };
         Ok(SimulationSettings {
             distance: [units.length_to_si(l0), units.length_to_si(l1)],
             plate_angle: [a0, a1],
             alignment,
-            camera_robot_joints: self
-                .camera_robot_joints
-                .as_ref()
-                .map(|r| r.iter().map(|[lo, hi]| [units.angle_to_si(*lo), units.angle_to_si(*hi)]).collect()),
+            camera_robot_joints: self.camera_robot_joints.as_ref().map(|r| {
+                r.iter()
+                    .map(|[lo, hi]| [units.angle_to_si(*lo), units.angle_to_si(*hi)])
+                    .collect()
+            }),
             ik_restarts: self.ik_restarts,
             orientation_tries: self.orientation_tries.max(1),
         })
     }
 }
 
-pub(crate) fn parse(spec: &toml::Table, ctx: &BuildContext<'_>) -> Result<(RawSpec, Option<SimulationSettings>), SpecError> {
+pub(crate) fn parse(
+    spec: &toml::Table,
+    ctx: &BuildContext<'_>,
+) -> Result<(RawSpec, Option<SimulationSettings>), SpecError> {
     let raw: RawSpec = armcal_problem::parse_spec(spec)?;
-    let sim = raw.simulation.as_ref().map(|s| s.resolve(&ctx.units)).transpose()?;
+    let sim = raw
+        .simulation
+        .as_ref()
+        .map(|s| s.resolve(&ctx.units))
+        .transpose()?;
     Ok((raw, sim))
 }

@@ -26,7 +26,10 @@ pub struct Layout {
 impl Layout {
     /// Finds the layout, or says why the problem does not have the paper's shape.
     pub fn find(problem: &Problem, solver: &str) -> Result<Layout, Unsupported> {
-        let refuse = |reason: String| Unsupported { solver: solver.to_string(), reason };
+        let refuse = |reason: String| Unsupported {
+            solver: solver.to_string(),
+            reason,
+        };
         let system = &problem.system;
         let graph = &system.graph;
         let mut axes = problem
@@ -34,15 +37,23 @@ impl Layout {
             .iter()
             .enumerate()
             .filter_map(|(i, c)| c.as_any().downcast_ref::<OpticalAxis>().map(|o| (i, o)));
-        let (constraint, axis) =
-            axes.next().ok_or_else(|| refuse("it needs an `optical_axis` constraint".into()))?;
+        let (constraint, axis) = axes
+            .next()
+            .ok_or_else(|| refuse("it needs an `optical_axis` constraint".into()))?;
         if axes.next().is_some() || problem.constraints.len() > 1 {
-            return Err(refuse("it handles exactly one constraint block, of type `optical_axis`".into()));
+            return Err(refuse(
+                "it handles exactly one constraint block, of type `optical_axis`".into(),
+            ));
         }
         let x = system.unknown_at(axis.camera).ok_or_else(|| {
-            refuse(format!("the camera frame `{}` must be an unknown transform (the hand-eye T_E^H)", axis.camera_name))
+            refuse(format!(
+                "the camera frame `{}` must be an unknown transform (the hand-eye T_E^H)",
+                axis.camera_name
+            ))
         })?;
-        let path = graph.path(axis.camera, axis.point).map_err(|e| refuse(e.to_string()))?;
+        let path = graph
+            .path(axis.camera, axis.point)
+            .map_err(|e| refuse(e.to_string()))?;
         let unknowns: Vec<_> = path
             .steps
             .iter()
@@ -62,13 +73,24 @@ impl Layout {
         };
         // Walking camera → point, an edge walked backwards (child → parent) has the camera on
         // its child side: then it is stored as P_from_A, the paper's T_A^P.
-        let (p, a, y_reversed) = if *forward { (*yc, *yp, true) } else { (*yp, *yc, false) };
+        let (p, a, y_reversed) = if *forward {
+            (*yc, *yp, true)
+        } else {
+            (*yp, *yc, false)
+        };
         let structure = axis.structure(system).map_err(refuse)?;
         let camera_robot = &system.robots[structure.camera_robot.0];
         let point_robot = &system.robots[structure.point_robot.0];
-        let on_path = |from: FrameId, to: FrameId, robot: &armcal_problem::Robot| -> Result<(), Unsupported> {
+        let on_path = |from: FrameId,
+                       to: FrameId,
+                       robot: &armcal_problem::Robot|
+         -> Result<(), Unsupported> {
             let sub = graph.path(from, to).map_err(|e| refuse(e.to_string()))?;
-            if !sub.steps.iter().any(|s| *graph.edge(s.edge).2 == Link::Chain(robot.id)) {
+            if !sub
+                .steps
+                .iter()
+                .any(|s| *graph.edge(s.edge).2 == Link::Chain(robot.id))
+            {
                 return Err(refuse(format!(
                     "robot `{}`'s chain must lie between `{}` and `{}`",
                     robot.name,
@@ -80,6 +102,14 @@ impl Layout {
         };
         on_path(a, x.parent, camera_robot)?;
         on_path(p, axis.point, point_robot)?;
-        Ok(Layout { constraint, y: *y, y_reversed, p, a, x: x.id, h: x.parent })
+        Ok(Layout {
+            constraint,
+            y: *y,
+            y_reversed,
+            p,
+            a,
+            x: x.id,
+            h: x.parent,
+        })
     }
 }

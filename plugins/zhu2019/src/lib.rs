@@ -17,7 +17,9 @@ mod solver;
 pub use layout::Layout;
 pub use solver::{Settings, Zhu2019};
 
-use armcal_problem::{BuildContext, Plugin, Registry, RegistryError, Solver, SolverKind, SpecError};
+use armcal_problem::{
+    BuildContext, Plugin, Registry, RegistryError, Solver, SolverKind, SpecError,
+};
 
 /// The registry name of the solver.
 pub const NAME: &str = "zhu2019";
@@ -48,7 +50,11 @@ impl SolverKind for Zhu2019Kind {
         "iterative rotation estimation + SVD translation estimation (Zhu, Xie & Li 2019)"
     }
 
-    fn build(&self, settings: &toml::Table, _ctx: &BuildContext<'_>) -> Result<Box<dyn Solver>, SpecError> {
+    fn build(
+        &self,
+        settings: &toml::Table,
+        _ctx: &BuildContext<'_>,
+    ) -> Result<Box<dyn Solver>, SpecError> {
         let settings: Settings = armcal_problem::parse_spec(settings)?;
         Ok(Box::new(Zhu2019::new(settings)?))
     }

@@ -6,8 +6,8 @@ use armcal_geometry::{Iso3, Matrix3, Unit, Vector3, s2, skew, so3};
 use armcal_graph::{Sample, Values};
 use armcal_optical_axis::{OpticalAxis, fit_line};
 use armcal_problem::{
-    DirectionKind, Dataset, Iteration, Problem, SolveError, SolveReport, Solver, SpecError, Status, Termination,
-    Unobservable, Unsupported,
+    Dataset, DirectionKind, Iteration, Problem, SolveError, SolveReport, Solver, SpecError, Status,
+    Termination, Unobservable, Unsupported,
 };
 use nalgebra::{Rotation3, Translation3, UnitQuaternion};
 use serde::Deserialize;
@@ -34,15 +34,23 @@ pub struct Settings {
 
 impl Default for Settings {
     fn default() -> Self {
-        Settings { epsilon_r: 1e-12, max_iterations: 100, rank_tolerance: 1e-6, printed_eq25: false, printed_eq29: false }
+        Settings {
+            epsilon_r: 1e-12,
+            max_iterations: 100,
+            rank_tolerance: 1e-6,
+            printed_eq25: false,
+            printed_eq29: false,
+        }
     }
 }
 
 /// The paper's two-stage solver.
 ///
-/// ```no_run
+/// ```
 /// use armcal_zhu2019::{Settings, Zhu2019};
 /// let solver = Zhu2019::new(Settings { epsilon_r: 1e-10, ..Settings::default() }).unwrap();
+/// assert_eq!(solver.settings().max_iterations, 100);
+/// assert!(Zhu2019::new(Settings { epsilon_r: -1.0, ..Settings::default() }).is_err());
 /// ```
 #[derive(Debug, Clone)]
 pub struct Zhu2019 {
@@ -53,13 +61,19 @@ impl Zhu2019 {
     /// A solver with checked settings.
     pub fn new(settings: Settings) -> Result<Self, SpecError> {
         if !(settings.epsilon_r.is_finite() && settings.epsilon_r > 0.0) {
-            return Err(SpecError::at("epsilon_r", format!("expected a positive number, got {}", settings.epsilon_r)));
+            return Err(SpecError::at(
+                "epsilon_r",
+                format!("expected a positive number, got {}", settings.epsilon_r),
+            ));
         }
         if settings.max_iterations == 0 {
             return Err(SpecError::at("max_iterations", "expected at least 1"));
         }
         if !(settings.rank_tolerance > 0.0 && settings.rank_tolerance < 1.0) {
-            return Err(SpecError::at("rank_tolerance", "expected a number in (0, 1)"));
+            return Err(SpecError::at(
+                "rank_tolerance",
+                "expected a number in (0, 1)",
+            ));
         }
         Ok(Zhu2019 { settings })
     }
@@ -98,17 +112,29 @@ impl Solver for Zhu2019 {
         Layout::find(problem, NAME).map(|_| ())
     }
 
-    fn solve(&self, problem: &Problem, data: &Dataset, init: &Values) -> Result<SolveReport, SolveError> {
+    fn solve(
+        &self,
+        problem: &Problem,
+        data: &Dataset,
+        init: &Values,
+    ) -> Result<SolveReport, SolveError> {
         let started = Instant::now();
         let layout = Layout::find(problem, NAME)?;
         let constraint = &problem.constraints[layout.constraint];
         constraint.check(&problem.system, data)?;
-        let axis = constraint.as_any().downcast_ref::<OpticalAxis>().expect("layout found an optical axis");
+        let axis = constraint
+            .as_any()
+            .downcast_ref::<OpticalAxis>()
+            .expect("layout found an optical axis");
         let system = &problem.system;
 
         // Nominal T_A^P and T_E^H, oriented as the paper writes them.
         let y_init = init.unknowns[layout.y.0];
-        let p_from_a_init = if layout.y_reversed { y_init.inverse() } else { y_init };
+        let p_from_a_init = if layout.y_reversed {
+            y_init.inverse()
+        } else {
+            y_init
+        };
         let x_init = init.unknowns[layout.x.0];
 
         // The known parts of each row: the point in P, the flange in A.
@@ -124,7 +150,12 @@ impl Solver for Zhu2019 {
                 let r_a_h = a_from_h.rotation.to_rotation_matrix().into_inner();
                 r_sum += r_a_h;
                 in_p.push(p_from_point.translation.vector);
-                points.push(PointData { line: k, point: p_from_point.translation.vector, r_a_h, p_a_h: a_from_h.translation.vector });
+                points.push(PointData {
+                    line: k,
+                    point: p_from_point.translation.vector,
+                    r_a_h,
+                    p_a_h: a_from_h.translation.vector,
+                });
             }
             // The camera as the nominal values place it orients the fitted line (away from it).
             let first = &points[points.len() - rows.len()];
@@ -142,12 +173,23 @@ impl Solver for Zhu2019 {
             let r_a_h = so3::project_to_rotation(&(r_sum / rows.len() as f64))
                 .map(|r| r.into_inner())
                 .unwrap_or(first.r_a_h);
-            lines.push(LineData { mu: line.direction, r_a_h });
+            lines.push(LineData {
+                mu: line.direction,
+                r_a_h,
+            });
         }
 
-        let rotation = self.estimate_rotations(&lines, &p_from_a_init, &x_init, &layout, problem)?;
-        let translation =
-            self.estimate_translations(&points, &lines, &rotation, &p_from_a_init, &x_init, &layout, problem)?;
+        let rotation =
+            self.estimate_rotations(&lines, &p_from_a_init, &x_init, &layout, problem)?;
+        let translation = self.estimate_translations(
+            &points,
+            &lines,
+            &rotation,
+            &p_from_a_init,
+            &x_init,
+            &layout,
+            problem,
+        )?;
 
         // Assemble the estimate, leaving unobservable directions at their nominal values.
         let r_p_a = Rotation3::from_matrix_unchecked(rotation.r_p_a);
@@ -156,10 +198,18 @@ impl Solver for Zhu2019 {
             UnitQuaternion::from_rotation_matrix(&r_p_a.inverse()),
         );
         let z_nominal = x_init.rotation * Vector3::z_axis();
-        let x_rotation = s2::minimal_rotation(&z_nominal, &Unit::new_normalize(rotation.z)) * x_init.rotation;
-        let x = Iso3::from_parts(Translation3::from(x_init.translation.vector + translation.delta_p_e), x_rotation);
+        let x_rotation =
+            s2::minimal_rotation(&z_nominal, &Unit::new_normalize(rotation.z)) * x_init.rotation;
+        let x = Iso3::from_parts(
+            Translation3::from(x_init.translation.vector + translation.delta_p_e),
+            x_rotation,
+        );
         let mut values = init.clone();
-        values.unknowns[layout.y.0] = if layout.y_reversed { p_from_a.inverse() } else { p_from_a };
+        values.unknowns[layout.y.0] = if layout.y_reversed {
+            p_from_a.inverse()
+        } else {
+            p_from_a
+        };
         values.unknowns[layout.x.0] = x;
 
         Ok(SolveReport {
@@ -205,13 +255,21 @@ impl Zhu2019 {
         let s = &self.settings;
         let n = lines.len() as f64;
         // Step 1: t = 0, ΔR = 0; start from the nominal R̄_P^A = (R̄_A^P)ᵀ and ^H z̄_E.
-        let mut r_p_a = p_from_a.rotation.inverse().to_rotation_matrix().into_inner();
+        let mut r_p_a = p_from_a
+            .rotation
+            .inverse()
+            .to_rotation_matrix()
+            .into_inner();
         let mut z = x.rotation * Vector3::z();
 
         // J_R is constant (eq. 29, corrected sign: S(w)·z = −[z×]·w).
         let sign = if s.printed_eq29 { 1.0 } else { -1.0 };
-        let j_r = faer::Mat::<f64>::from_fn(3 * lines.len(), 3, |r, c| sign * skew(&lines[r / 3].mu)[(r % 3, c)]);
-        let svd = j_r.thin_svd().map_err(|_| degenerate("the SVD of J_R did not converge", vec![]))?;
+        let j_r = faer::Mat::<f64>::from_fn(3 * lines.len(), 3, |r, c| {
+            sign * skew(&lines[r / 3].mu)[(r % 3, c)]
+        });
+        let svd = j_r
+            .thin_svd()
+            .map_err(|_| degenerate("the SVD of J_R did not converge", vec![]))?;
         let sv = svd.S().column_vector();
         if sv[2] <= s.rank_tolerance * sv[0] {
             let w = Vector3::new(svd.V()[(0, 2)], svd.V()[(1, 2)], svd.V()[(2, 2)]);
@@ -228,7 +286,10 @@ impl Zhu2019 {
             w
         };
         let cost = |r_p_a: &Matrix3<f64>, z: &Vector3<f64>| -> f64 {
-            lines.iter().map(|l| (r_p_a.transpose() * l.r_a_h * z - l.mu).norm_squared()).sum()
+            lines
+                .iter()
+                .map(|l| (r_p_a.transpose() * l.r_a_h * z - l.mu).norm_squared())
+                .sum()
         };
         let initial_cost = cost(&r_p_a, &z);
 
@@ -236,7 +297,10 @@ impl Zhu2019 {
         let mut rho = vec![0.0; 3 * lines.len()];
         for t in 1..=s.max_iterations {
             // Step 2, eq. (24): Δ^H z_E^(k) = (R_H^A)ᵀ·(R̄_P^A·^P z_E^(k) − R_H^A·^H z̄_E).
-            let dz_sum: Vector3<f64> = lines.iter().map(|l| l.r_a_h.transpose() * (r_p_a * l.mu - l.r_a_h * z)).sum();
+            let dz_sum: Vector3<f64> = lines
+                .iter()
+                .map(|l| l.r_a_h.transpose() * (r_p_a * l.mu - l.r_a_h * z))
+                .sum();
             // Step 3, eq. (25) corrected: the average, not the sum (ERRATA 2).
             let dz = if s.printed_eq25 { dz_sum } else { dz_sum / n };
             z = (z + dz).normalize();
@@ -265,21 +329,53 @@ impl Zhu2019 {
             });
             // Step 6.
             if !step.is_finite() {
-                return Ok(finish(r_p_a, z, Status::Diverged, "rotation_step", step, s.epsilon_r, history));
+                return Ok(finish(
+                    r_p_a,
+                    z,
+                    Status::Diverged,
+                    "rotation_step",
+                    step,
+                    s.epsilon_r,
+                    history,
+                ));
             }
             if step <= s.epsilon_r {
                 // A fixed point that fits the axes worse than the nominal values did is a
                 // spurious one (e.g. the printed eq. 29 settles near a half-turn): not a solution.
-                let status = if cost(&r_p_a, &z) > initial_cost { Status::Diverged } else { Status::Converged };
-                return Ok(finish(r_p_a, z, status, "rotation_step", step, s.epsilon_r, history));
+                let status = if cost(&r_p_a, &z) > initial_cost {
+                    Status::Diverged
+                } else {
+                    Status::Converged
+                };
+                return Ok(finish(
+                    r_p_a,
+                    z,
+                    status,
+                    "rotation_step",
+                    step,
+                    s.epsilon_r,
+                    history,
+                ));
             }
         }
         let last = history.last().map_or(f64::NAN, |h| h.step);
         let final_cost = cost(&r_p_a, &z);
         // A run that ends with a larger misfit than it started from has moved away from the
         // solution; say so rather than hand back a silently wrong answer.
-        let status = if final_cost > initial_cost { Status::Diverged } else { Status::MaxIterations };
-        Ok(finish(r_p_a, z, status, "max_iterations", last, s.epsilon_r, history))
+        let status = if final_cost > initial_cost {
+            Status::Diverged
+        } else {
+            Status::MaxIterations
+        };
+        Ok(finish(
+            r_p_a,
+            z,
+            status,
+            "max_iterations",
+            last,
+            s.epsilon_r,
+            history,
+        ))
     }
 
     /// Section 5.2: the SVD estimation of `Δ^P p_A^P` and `Δ^H p_E^H` (eqs. 9–12, 34–36).
@@ -315,11 +411,15 @@ impl Zhu2019 {
                 rho[3 * i + a] = r[a];
             }
         }
-        let svd = j.thin_svd().map_err(|_| degenerate("the SVD of J_T did not converge", vec![]))?;
+        let svd = j
+            .thin_svd()
+            .map_err(|_| degenerate("the SVD of J_T did not converge", vec![]))?;
         let sv = svd.S().column_vector();
         // J_T has rank 5 at most: its null space is (0, ^H z_E), the camera position along its
         // own axis. Eq. (36) inverts the nonzero singular values only, λ_i with i ≤ 5.
-        let numerical_rank = (0..6).filter(|&i| sv[i] > self.settings.rank_tolerance * sv[0]).count();
+        let numerical_rank = (0..6)
+            .filter(|&i| sv[i] > self.settings.rank_tolerance * sv[0])
+            .count();
         if numerical_rank < 5 {
             let nulls = (numerical_rank..5)
                 .map(|c| (0..6).map(|r| svd.V()[(r, c)]).collect::<Vec<_>>())
@@ -362,11 +462,24 @@ fn finish(
     threshold: f64,
     history: Vec<Iteration>,
 ) -> RotationEstimate {
-    RotationEstimate { r_p_a, z, status, termination: Termination { reason: reason.into(), value, threshold }, history }
+    RotationEstimate {
+        r_p_a,
+        z,
+        status,
+        termination: Termination {
+            reason: reason.into(),
+            value,
+            threshold,
+        },
+        history,
+    }
 }
 
 fn degenerate(reason: &str, unobservable: Vec<Unobservable>) -> SolveError {
-    SolveError::Degenerate { reason: reason.into(), unobservable }
+    SolveError::Degenerate {
+        reason: reason.into(),
+        unobservable,
+    }
 }
 
 /// Names the base-base rotation `w` (a right perturbation of `R_P^A`, in P) on the stored unknown.
@@ -378,7 +491,12 @@ fn y_rotation_direction(w: &Vector3<f64>, r_p_a: &Matrix3<f64>, layout: &Layout)
     [axis.x, axis.y, axis.z]
 }
 
-fn parallel_axes(w: Vector3<f64>, r_p_a: &Matrix3<f64>, layout: &Layout, problem: &Problem) -> SolveError {
+fn parallel_axes(
+    w: Vector3<f64>,
+    r_p_a: &Matrix3<f64>,
+    layout: &Layout,
+    problem: &Problem,
+) -> SolveError {
     let y = &problem.system.unknowns[layout.y.0];
     let x = &problem.system.unknowns[layout.x.0];
     degenerate(
@@ -424,7 +542,12 @@ fn translation_degenerate(
         let d_e = Vector3::new(null[3], null[4], null[5]);
         if d_a.norm() > 0.1 {
             // Δp_A^P is in P; on the stored unknown's child frame it is R_P^A·Δp (or −Δp reversed).
-            let axis = if layout.y_reversed { -d_a } else { rotation.r_p_a * d_a }.normalize();
+            let axis = if layout.y_reversed {
+                -d_a
+            } else {
+                rotation.r_p_a * d_a
+            }
+            .normalize();
             out.push(Unobservable::along(
                 &y.name,
                 &y.parent_name,

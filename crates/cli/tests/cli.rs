@@ -1,0 +1,220 @@
+//! The `armcal` program end to end: the commands, flags, files and JSON keys users rely on.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn armcal(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_armcal"))
+        .args(args)
+        .output()
+        .expect("armcal runs")
+}
+
+fn reference() -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../scenarios/zhu2019_dual_reinovo.toml")
+        .display()
+        .to_string()
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn json(path: &Path) -> Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+}
+
+fn matrix(v: &Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()))
+        .collect()
+}
+
+#[test]
+fn run_prints_the_comparison_and_writes_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run.json");
+    let o = armcal(&["run", &reference(), "--json", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    for expected in [
+        "Tables 3 and 4",
+        "Validation mismatch",
+        "reduction of the mean",
+        "Convergence",
+        "camera.pos_z",
+    ] {
+        assert!(text.contains(expected), "missing `{expected}` in:\n{text}");
+    }
+    let j = json(&out);
+    assert_eq!(j["solver"], "zhu2019");
+    assert_eq!(j["converged"], true);
+    assert!(j["iterations"].as_u64().unwrap() >= 1);
+    let base = &j["transforms"]["active.base"];
+    assert_eq!(base["parent"], "passive.base");
+    let m = matrix(&base["matrix"]);
+    assert_eq!(m.len(), 16);
+    assert!(
+        (m[3] - 1200.0).abs() < 50.0,
+        "T_A^P x = {} mm (scenario unit)",
+        m[3]
+    );
+    assert_eq!(&m[12..], &[0.0, 0.0, 0.0, 1.0]);
+    assert_eq!(j["transforms"]["camera"]["parent"], "active.flange");
+    for key in ["before_mean", "before_max", "after_mean", "after_max"] {
+        assert!(j["mismatch"][key].as_f64().unwrap() > 0.0, "{key}");
+    }
+    assert!(
+        j["mismatch"]["after_mean"].as_f64().unwrap()
+            < 0.01 * j["mismatch"]["before_mean"].as_f64().unwrap()
+    );
+    let unobservable: Vec<&str> = j["unobservable"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|u| u["parameter"].as_str().unwrap())
+        .collect();
+    assert_eq!(unobservable, ["camera.rot_z", "camera.pos_z"]);
+    let t = &j["truth_errors"];
+    assert!(t["active.base"]["rot_deg"].as_f64().unwrap() < 0.05);
+    assert!(t["active.base"]["pos_mm"].as_f64().unwrap() < 0.5);
+    assert!(t["camera"]["axis_deg"].as_f64().unwrap() < 0.05);
+    assert!(t["camera"]["perp_mm"].as_f64().unwrap() < 0.5);
+    assert!(
+        t["camera"].get("rot_deg").is_none(),
+        "the camera's roll is not observable"
+    );
+}
+
+#[test]
+fn simulate_then_calibrate_reproduces_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim_dir = dir.path().join("sim");
+    let o = armcal(&["simulate", &reference(), "--out", sim_dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["measurements.csv", "validation.csv", "truth.json"] {
+        assert!(sim_dir.join(f).exists(), "{f}");
+    }
+    let header = std::fs::read_to_string(sim_dir.join("measurements.csv")).unwrap();
+    let header = header.lines().next().unwrap();
+    assert!(header.starts_with("constraint,active.q1,"), "{header}");
+    assert!(header.contains("passive.q6"), "{header}");
+    let truth = json(&sim_dir.join("truth.json"));
+    assert_eq!(truth["transforms"]["active.base"]["parent"], "passive.base");
+
+    let calibrated = dir.path().join("cal.json");
+    let o = armcal(&[
+        "calibrate",
+        &reference(),
+        "--data",
+        sim_dir.join("measurements.csv").to_str().unwrap(),
+        "--validation",
+        sim_dir.join("validation.csv").to_str().unwrap(),
+        "--json",
+        calibrated.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let ran = dir.path().join("run.json");
+    assert!(
+        armcal(&["run", &reference(), "--json", ran.to_str().unwrap()])
+            .status
+            .success()
+    );
+    let (c, r) = (json(&calibrated), json(&ran));
+    for frame in ["active.base", "camera"] {
+        let (a, b) = (
+            matrix(&c["transforms"][frame]["matrix"]),
+            matrix(&r["transforms"][frame]["matrix"]),
+        );
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() < 1e-9, "{frame}: {a:?} vs {b:?}");
+        }
+    }
+    assert_eq!(c["mismatch"], r["mismatch"]);
+    assert!(c.get("truth_errors").is_none());
+}
+
+#[test]
+fn every_subcommand_has_help() {
+    for sub in [
+        &["--help"][..],
+        &["run", "--help"],
+        &["simulate", "--help"],
+        &["calibrate", "--help"],
+        &["list", "--help"],
+    ] {
+        let o = armcal(sub);
+        assert!(o.status.success(), "{sub:?}");
+        assert!(stdout(&o).contains("Usage"), "{sub:?}");
+    }
+}
+
+#[test]
+fn bad_data_files_name_file_line_and_column() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim_dir: PathBuf = dir.path().join("sim");
+    assert!(
+        armcal(&["simulate", &reference(), "--out", sim_dir.to_str().unwrap()])
+            .status
+            .success()
+    );
+    let good = std::fs::read_to_string(sim_dir.join("measurements.csv")).unwrap();
+    let calibrate = |name: &str, text: String| {
+        let path = dir.path().join(name);
+        std::fs::write(&path, text).unwrap();
+        let o = armcal(&["calibrate", &reference(), "--data", path.to_str().unwrap()]);
+        assert!(!o.status.success(), "{name} was accepted");
+        (path.display().to_string(), stderr(&o))
+    };
+
+    let mut lines: Vec<String> = good.lines().map(String::from).collect();
+    lines[0] = lines[0].replace("passive.q3", "passive.q33");
+    let (path, err) = calibrate("missing.csv", lines.join("\n"));
+    assert!(err.contains(&path) && err.contains("passive.q3"), "{err}");
+
+    let mut lines: Vec<String> = good.lines().map(String::from).collect();
+    let cells: Vec<&str> = lines[3].split(',').collect();
+    let mut cells: Vec<String> = cells.iter().map(|s| s.to_string()).collect();
+    cells[2] = "abc".into();
+    lines[3] = cells.join(",");
+    let (path, err) = calibrate("text.csv", lines.join("\n"));
+    assert!(
+        err.contains(&format!("{path}:4")) && err.contains("active.q2") && err.contains("abc"),
+        "{err}"
+    );
+
+    let mut lines: Vec<String> = good.lines().map(String::from).collect();
+    let mut cells: Vec<String> = lines[5].split(',').map(String::from).collect();
+    cells[7] = "NaN".into();
+    lines[5] = cells.join(",");
+    let (path, err) = calibrate("nan.csv", lines.join("\n"));
+    assert!(
+        err.contains(&format!("{path}:6")) && err.contains("passive.q1"),
+        "{err}"
+    );
+
+    // Two virtual constraints only.
+    let lines: Vec<&str> = good
+        .lines()
+        .filter(|l| l.starts_with("constraint") || l.starts_with("1,") || l.starts_with("2,"))
+        .collect();
+    let (_, err) = calibrate("two.csv", lines.join("\n"));
+    assert!(err.contains("need at least 3"), "{err}");
+}
+
+#[test]
+fn unknown_solver_lists_the_registered_ones() {
+    let o = armcal(&["run", &reference(), "--solver", "nope"]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(err.contains("nope") && err.contains("zhu2019"), "{err}");
+}
