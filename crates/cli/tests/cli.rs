@@ -141,6 +141,18 @@ fn simulate_then_calibrate_reproduces_run() {
     }
     assert_eq!(c["mismatch"], r["mismatch"]);
     assert!(c.get("truth_errors").is_none());
+
+    // A scenario with [data] (paths relative to the scenario file) runs on those files.
+    let text = std::fs::read_to_string(reference()).unwrap()
+        + "\n[data]\nmeasurements = \"sim/measurements.csv\"\nvalidation = \"sim/validation.csv\"\n";
+    let with_data = dir.path().join("with_data.toml");
+    std::fs::write(&with_data, text).unwrap();
+    let from_data = dir.path().join("from_data.json");
+    let o = armcal(&["run", with_data.to_str().unwrap(), "--json", from_data.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let d = json(&from_data);
+    assert_eq!(d["transforms"], c["transforms"]);
+    assert_eq!(d["mismatch"], c["mismatch"]);
 }
 
 #[test]

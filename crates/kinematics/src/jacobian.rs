@@ -103,16 +103,9 @@ impl Chain {
             self.dof()
         );
         let flange_from_base = self.forward_unchecked(q).inverse();
-        let mut joints = q.iter();
         let mut base_from_frame = Iso3::identity();
-        self.links
-            .iter()
-            .map(|link| {
-                let qi = if link.is_joint() {
-                    *joints.next().expect("length asserted above")
-                } else {
-                    0.0
-                };
+        self.links_with_joints(q)
+            .map(|(link, qi)| {
                 link.factors(qi).map(|(p, value)| {
                     base_from_frame *= factor_transform(p, value);
                     (

@@ -296,33 +296,34 @@ impl Chain {
 
     /// `base_from_flange` at joint values `q`; `q.len()` must equal [`Chain::dof`].
     pub fn forward_unchecked(&self, q: &[f64]) -> Iso3 {
-        let mut joints = q.iter();
-        self.links.iter().fold(Iso3::identity(), |acc, link| {
-            let qi = if link.is_joint() {
-                *joints.next().expect("joint count checked")
-            } else {
-                0.0
-            };
-            acc * link.transform(qi)
-        })
+        self.links_with_joints(q)
+            .fold(Iso3::identity(), |acc, (link, qi)| acc * link.transform(qi))
     }
 
     /// `base_from_link_i` for i = 1..=n (the frame after each link).
     pub fn link_frames(&self, q: &[f64]) -> Vec<Iso3> {
-        let mut joints = q.iter();
-        let mut acc = Iso3::identity();
-        self.links
-            .iter()
-            .map(|link| {
-                let qi = if link.is_joint() {
-                    *joints.next().expect("joint count checked")
-                } else {
-                    0.0
-                };
-                acc *= link.transform(qi);
-                acc
+        self.links_with_joints(q)
+            .scan(Iso3::identity(), |acc, (link, qi)| {
+                *acc *= link.transform(qi);
+                Some(*acc)
             })
             .collect()
+    }
+
+    /// Each link with its joint value (0 for fixed links); `q` holds the joints in order.
+    pub(crate) fn links_with_joints<'a>(
+        &'a self,
+        q: &'a [f64],
+    ) -> impl Iterator<Item = (&'a Link, f64)> + 'a {
+        let mut joints = q.iter();
+        self.links.iter().map(move |link| {
+            let qi = if link.is_joint() {
+                *joints.next().expect("one joint value per joint")
+            } else {
+                0.0
+            };
+            (link, qi)
+        })
     }
 
     /// Checks the length and finiteness of a joint vector.

@@ -10,14 +10,9 @@ use armcal_sim::{Perturbation, stream};
 use armcal_zhu2019::{Settings, Zhu2019};
 use nalgebra::{Translation3, UnitQuaternion};
 
-/// The reference system; with `y_reversed` the robot-robot link is declared
-/// `active.base → passive.base` (storing `A_from_P`, the inverse of the paper's `T_A^P`).
-fn reference(y_reversed: bool) -> (Problem, Values) {
-    let (y_parent, y_child) = if y_reversed {
-        ("active.base", "passive.base")
-    } else {
-        ("passive.base", "active.base")
-    };
+/// The reference frames: both robots' chains, the robot-robot unknown `y_parent → y_child`,
+/// the camera on the active flange and the target on the passive flange.
+fn graph(y_parent: &str, y_child: &str, camera: Link, target: Link) -> FrameGraph {
     let mut b = FrameGraph::builder();
     for f in [
         "passive.base",
@@ -32,13 +27,22 @@ fn reference(y_reversed: bool) -> (Problem, Values) {
     b.link("passive.base", "passive.flange", Link::Chain(RobotId(1)))
         .link("active.base", "active.flange", Link::Chain(RobotId(0)))
         .link(y_parent, y_child, Link::Unknown(UnknownId(0)))
-        .link("active.flange", "camera", Link::Unknown(UnknownId(1)))
-        .link(
-            "passive.flange",
-            "target",
-            Link::Fixed(Iso3::translation(0.0, 0.0, 0.05)),
-        );
-    let graph = b.build().unwrap();
+        .link("active.flange", "camera", camera)
+        .link("passive.flange", "target", target);
+    b.build().unwrap()
+}
+
+/// The reference system; with `y_reversed` the robot-robot link is declared
+/// `active.base → passive.base` (storing `A_from_P`, the inverse of the paper's `T_A^P`).
+fn reference(y_reversed: bool) -> (Problem, Values) {
+    let (y_parent, y_child) = if y_reversed {
+        ("active.base", "passive.base")
+    } else {
+        ("passive.base", "active.base")
+    };
+    let camera_link = Link::Unknown(UnknownId(1));
+    let target_link = Link::Fixed(Iso3::translation(0.0, 0.0, 0.05));
+    let graph = graph(y_parent, y_child, camera_link, target_link);
     let f = |n: &str| graph.frame(n).unwrap();
     let robot = |name: &str, id| Robot {
         name: name.into(),
@@ -164,23 +168,12 @@ fn recovers_the_truth_whichever_way_the_robot_robot_link_is_stored() {
 fn refuses_a_problem_without_a_hand_eye_unknown() {
     let (mut problem, _) = reference(false);
     // Make the camera a known frame: the solver has nothing to estimate it with.
-    let mut b = FrameGraph::builder();
-    for f in [
+    problem.system.graph = graph(
         "passive.base",
-        "passive.flange",
         "active.base",
-        "active.flange",
-        "camera",
-        "target",
-    ] {
-        b.frame(f);
-    }
-    b.link("passive.base", "passive.flange", Link::Chain(RobotId(1)))
-        .link("active.base", "active.flange", Link::Chain(RobotId(0)))
-        .link("passive.base", "active.base", Link::Unknown(UnknownId(0)))
-        .link("active.flange", "camera", Link::Fixed(Iso3::identity()))
-        .link("passive.flange", "target", Link::Fixed(Iso3::identity()));
-    problem.system.graph = b.build().unwrap();
+        Link::Fixed(Iso3::identity()),
+        Link::Fixed(Iso3::identity()),
+    );
     problem.system.unknowns.truncate(1);
     let err = Zhu2019::new(Settings::default())
         .unwrap()
