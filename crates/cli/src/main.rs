@@ -191,6 +191,7 @@ fn pick_solver<'a>(
                 let ctx = BuildContext {
                     system: &scenario.problem.system,
                     units: scenario.units,
+                    registry,
                 };
                 Ok(SolverRef::Built(kind.build(&toml::Table::new(), &ctx)?))
             }

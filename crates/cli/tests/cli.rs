@@ -148,7 +148,12 @@ fn simulate_then_calibrate_reproduces_run() {
     let with_data = dir.path().join("with_data.toml");
     std::fs::write(&with_data, text).unwrap();
     let from_data = dir.path().join("from_data.json");
-    let o = armcal(&["run", with_data.to_str().unwrap(), "--json", from_data.to_str().unwrap()]);
+    let o = armcal(&[
+        "run",
+        with_data.to_str().unwrap(),
+        "--json",
+        from_data.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let d = json(&from_data);
     assert_eq!(d["transforms"], c["transforms"]);

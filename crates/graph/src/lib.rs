@@ -24,8 +24,9 @@
 
 use std::collections::BTreeMap;
 
-use armcal_geometry::Iso3;
+use armcal_geometry::{Iso3, se3};
 use armcal_kinematics::{Chain, KinematicsError};
+use nalgebra::{Matrix6, Matrix6xX};
 use petgraph::Direction;
 use petgraph::stable_graph::{EdgeIndex, NodeIndex, StableDiGraph};
 use petgraph::visit::{EdgeRef, IntoEdgeReferences};
@@ -121,6 +122,22 @@ pub enum GraphError {
         #[source]
         source: KinematicsError,
     },
+}
+
+/// A composed transform with its derivatives with respect to the values on its path.
+///
+/// With right perturbations (`docs/conventions.md`), a change `ε` of an unknown link
+/// (`E ⊞ ε = E·Exp(ε)`) or `dκ` of a chain's kinematic parameters moves the composed
+/// transform by `T·Exp(M·ε)` (resp. `T·Exp(M·dκ)`); the matrices `M` are stored here.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PathJacobian {
+    /// `from_from_to`.
+    pub transform: Iso3,
+    /// `∂T/∂ε` (6 × 6, body frame of `T`) per unknown on the path.
+    pub unknowns: Vec<(UnknownId, Matrix6<f64>)>,
+    /// `∂T/∂κ` (6 × parameters, body frame of `T`) per robot chain on the path, columns ordered
+    /// as `Chain::parameters`.
+    pub chains: Vec<(RobotId, Matrix6xX<f64>)>,
 }
 
 /// Declares frames and links; [`GraphBuilder::build`] validates them all at once.
@@ -406,6 +423,55 @@ impl FrameGraph {
         self.compose(&self.path(from, to)?, values, sample)
     }
 
+    /// `from_from_to` with its derivatives with respect to every unknown and every robot
+    /// chain's kinematic parameters on the path (see [`PathJacobian`]).
+    ///
+    /// For `T = F₁·…·F_k`, a step `F_i = E` perturbed as `E·Exp(ε)` gives
+    /// `∂T = Ad(B_i⁻¹)·ε` with `B_i = F_{i+1}·…·F_k`; a backward step `F_i = E⁻¹` gives
+    /// `∂T = −Ad((F_i·B_i)⁻¹)·ε`.
+    pub fn transform_jacobian(
+        &self,
+        from: FrameId,
+        to: FrameId,
+        values: &Values,
+        sample: &Sample,
+    ) -> Result<PathJacobian, GraphError> {
+        let path = self.path(from, to)?;
+        let factors: Vec<Iso3> = path
+            .steps
+            .iter()
+            .map(|s| {
+                let t = self.evaluate_edge(s.edge, values, sample)?;
+                Ok(if s.forward { t } else { t.inverse() })
+            })
+            .collect::<Result<_, GraphError>>()?;
+        let mut out = PathJacobian {
+            transform: factors.iter().fold(Iso3::identity(), |a, f| a * f),
+            unknowns: Vec::new(),
+            chains: Vec::new(),
+        };
+        // Walk backwards so that the suffix product B_i is at hand.
+        let mut suffix = Iso3::identity();
+        for (step, factor) in path.steps.iter().zip(&factors).rev() {
+            let d_step = if step.forward {
+                se3::adjoint(&suffix.inverse())
+            } else {
+                -se3::adjoint(&(factor * suffix).inverse())
+            };
+            match self.edge(step.edge).2 {
+                Link::Unknown(id) => out.unknowns.push((*id, d_step)),
+                Link::Chain(r) => {
+                    let chain = &values.chains[r.0];
+                    let q = &sample.joints[r.0];
+                    out.chains.push((*r, d_step * chain.parameter_jacobian(q)));
+                }
+                Link::Fixed(_) | Link::Measured(_) => {}
+            }
+            suffix = factor * suffix;
+        }
+        Ok(out)
+    }
+
     fn check_tree(&self) -> Result<(), GraphError> {
         if petgraph::algo::is_cyclic_directed(&self.graph) {
             for start in self.graph.node_indices() {
@@ -590,5 +656,73 @@ mod tests {
             )
             .unwrap_err();
         assert!(matches!(err, GraphError::MissingValue { .. }), "{err}");
+    }
+
+    #[test]
+    fn transform_jacobian_matches_finite_differences() {
+        use armcal_kinematics::testing::reinovo_table1;
+        let mut b = FrameGraph::builder();
+        b.frame("p")
+            .frame("a")
+            .frame("a.flange")
+            .frame("camera")
+            .frame("point");
+        b.link("p", "a", Link::Unknown(UnknownId(0)))
+            .link("a", "a.flange", Link::Chain(RobotId(0)))
+            .link("a.flange", "camera", Link::Unknown(UnknownId(1)))
+            .link("p", "point", Link::Unknown(UnknownId(2)));
+        let g = b.build().unwrap();
+        let t = |xi: [f64; 6]| se3::exp(&nalgebra::Vector6::from_row_slice(&xi));
+        let values = Values {
+            unknowns: vec![
+                t([0.1, -0.2, 3.0, 1.2, 0.1, 0.0]),
+                t([0.3, 0.1, -0.2, -0.06, 0.06, 0.03]),
+                t([1.0, 2.0, 0.5, 0.4, 0.2, 0.1]),
+            ],
+            chains: vec![reinovo_table1()],
+        };
+        let sample = Sample {
+            joints: vec![vec![0.3, -0.5, 0.8, 0.1, 1.0, -0.4]],
+            measured: vec![],
+        };
+        let (cam, pt) = (g.frame("camera").unwrap(), g.frame("point").unwrap());
+        let jac = g.transform_jacobian(cam, pt, &values, &sample).unwrap();
+        let base = g.transform(cam, pt, &values, &sample).unwrap();
+        assert!((jac.transform.to_homogeneous() - base.to_homogeneous()).norm() < 1e-12);
+        let h = 1e-6;
+        let body =
+            |v: &Values| se3::log(&(base.inverse() * g.transform(cam, pt, v, &sample).unwrap()));
+        assert_eq!(jac.unknowns.len(), 3);
+        for (id, m) in &jac.unknowns {
+            for k in 0..6 {
+                let mut e = nalgebra::Vector6::zeros();
+                e[k] = h;
+                let (mut plus, mut minus) = (values.clone(), values.clone());
+                plus.unknowns[id.0] = se3::plus(&values.unknowns[id.0], &e);
+                minus.unknowns[id.0] = se3::plus(&values.unknowns[id.0], &(-e));
+                let fd = (body(&plus) - body(&minus)) / (2.0 * h);
+                let err = (fd - m.column(k)).norm();
+                assert!(
+                    err < 1e-6 * (1.0 + fd.norm()),
+                    "unknown {id:?} column {k}: {err:e}"
+                );
+            }
+        }
+        let (robot, m) = &jac.chains[0];
+        let kappa = values.chains[robot.0].parameter_values();
+        for k in 0..kappa.len() {
+            let (mut plus, mut minus) = (values.clone(), values.clone());
+            let mut kp = kappa.clone();
+            kp[k] += h;
+            plus.chains[0].set_parameter_values(&kp).unwrap();
+            kp[k] -= 2.0 * h;
+            minus.chains[0].set_parameter_values(&kp).unwrap();
+            let fd = (body(&plus) - body(&minus)) / (2.0 * h);
+            let err = (fd - m.column(k)).norm();
+            assert!(
+                err < 1e-6 * (1.0 + fd.norm()),
+                "kinematic parameter {k}: {err:e}"
+            );
+        }
     }
 }

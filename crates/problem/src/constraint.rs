@@ -3,7 +3,11 @@
 use std::any::Any;
 use std::fmt::Debug;
 
-use armcal_graph::{GraphError, Values};
+use armcal_geometry::{Vector6, se3};
+use armcal_graph::{GraphError, RobotId, UnknownId, Values};
+use nalgebra::DMatrix;
+
+use crate::Loss;
 
 use crate::{DataError, Dataset, Row, System, Unobservable};
 
@@ -52,6 +56,28 @@ pub enum SimError {
     /// Evaluating the graph failed.
     #[error(transparent)]
     Graph(#[from] GraphError),
+}
+
+/// How least-squares solvers weigh a constraint's residuals.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Weighting {
+    /// One standard deviation of each residual row (SI units).
+    pub sigma: f64,
+    /// The robust loss of each row's residual vector (in units of sigma).
+    pub loss: Loss,
+}
+
+/// A row's residual with its derivatives: with respect to each unknown transform on its
+/// path (right tangent, 6 columns) and to the kinematic parameters of each robot chain on it
+/// (columns ordered as `Chain::parameters`). Unlisted unknowns and robots do not affect it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Linearization {
+    /// The residual (SI units, not whitened).
+    pub residual: Vec<f64>,
+    /// `∂r/∂ε` per unknown.
+    pub unknowns: Vec<(UnknownId, DMatrix<f64>)>,
+    /// `∂r/∂κ` per robot chain.
+    pub chains: Vec<(RobotId, DMatrix<f64>)>,
 }
 
 /// A residual-producing model of one kind of measurement.
@@ -115,6 +141,26 @@ pub trait Constraint: Send + Sync + Debug + Any {
         Ok(r.iter().map(|x| x * x).sum::<f64>().sqrt())
     }
 
+    /// How least-squares solvers should weigh this constraint's residuals.
+    fn weighting(&self) -> Weighting {
+        Weighting {
+            sigma: 1.0,
+            loss: Loss::Trivial,
+        }
+    }
+
+    /// The residual of one row with its Jacobians. The default takes central differences over
+    /// every unknown and every robot's kinematic parameters; implementations should override
+    /// it with analytic Jacobians (checked against this default in tests).
+    fn linearize(
+        &self,
+        system: &System,
+        values: &Values,
+        row: &Row,
+    ) -> Result<Linearization, GraphError> {
+        finite_differences(self, system, values, row)
+    }
+
     /// Directions this kind of measurement can never observe, whatever the data.
     fn unobservable(&self, _system: &System) -> Vec<Unobservable> {
         Vec::new()
@@ -131,4 +177,67 @@ pub trait Constraint: Send + Sync + Debug + Any {
 
     /// For solvers that handle one concrete constraint type.
     fn as_any(&self) -> &dyn Any;
+}
+
+/// Central finite differences of a constraint's residual over every unknown transform (right
+/// tangent) and every robot's kinematic parameters; the reference for analytic Jacobians.
+pub fn finite_differences<C: Constraint + ?Sized>(
+    constraint: &C,
+    system: &System,
+    values: &Values,
+    row: &Row,
+) -> Result<Linearization, GraphError> {
+    let dim = constraint.residual_dim();
+    let eval = |v: &Values| -> Result<Vec<f64>, GraphError> {
+        let mut r = vec![0.0; dim];
+        constraint.residual(system, v, row, &mut r)?;
+        Ok(r)
+    };
+    let residual = eval(values)?;
+    let column = |plus: &Values, minus: &Values, h: f64| -> Result<Vec<f64>, GraphError> {
+        let (a, b) = (eval(plus)?, eval(minus)?);
+        Ok(a.iter().zip(&b).map(|(x, y)| (x - y) / (2.0 * h)).collect())
+    };
+    let h = 1e-6;
+    let mut unknowns = Vec::new();
+    for u in 0..values.unknowns.len() {
+        let mut m = DMatrix::zeros(dim, 6);
+        for k in 0..6 {
+            let mut d = Vector6::zeros();
+            d[k] = h;
+            let (mut plus, mut minus) = (values.clone(), values.clone());
+            plus.unknowns[u] = se3::plus(&values.unknowns[u], &d);
+            minus.unknowns[u] = se3::plus(&values.unknowns[u], &(-d));
+            for (i, v) in column(&plus, &minus, h)?.into_iter().enumerate() {
+                m[(i, k)] = v;
+            }
+        }
+        unknowns.push((UnknownId(u), m));
+    }
+    let mut chains = Vec::new();
+    for r in 0..values.chains.len() {
+        let kappa = values.chains[r].parameter_values();
+        let mut m = DMatrix::zeros(dim, kappa.len());
+        for k in 0..kappa.len() {
+            let (mut plus, mut minus) = (values.clone(), values.clone());
+            let mut p = kappa.clone();
+            p[k] += h;
+            plus.chains[r]
+                .set_parameter_values(&p)
+                .expect("same length");
+            p[k] -= 2.0 * h;
+            minus.chains[r]
+                .set_parameter_values(&p)
+                .expect("same length");
+            for (i, v) in column(&plus, &minus, h)?.into_iter().enumerate() {
+                m[(i, k)] = v;
+            }
+        }
+        chains.push((RobotId(r), m));
+    }
+    Ok(Linearization {
+        residual,
+        unknowns,
+        chains,
+    })
 }

@@ -18,7 +18,10 @@ mod report;
 mod system;
 mod units;
 
-pub use constraint::{Constraint, SimError, SimOutput, SimPlan};
+pub use armcal_lsq::Loss;
+pub use constraint::{
+    Constraint, Linearization, SimError, SimOutput, SimPlan, Weighting, finite_differences,
+};
 pub use data::{DataError, Dataset, Row};
 pub use registry::{
     BuildContext, ConstraintKind, Plugin, Registry, RegistryError, SolverKind, SpecError,
@@ -28,7 +31,7 @@ pub use report::{
     DirectionKind, FrameDirection, Iteration, SolveError, SolveReport, Solver, Status, Termination,
     Unobservable, Unsupported,
 };
-pub use system::{Problem, Robot, System, Unknown};
+pub use system::{KinematicUnknown, Problem, Robot, System, Unknown};
 pub use units::{AngleUnit, LengthUnit, Units};
 
 pub use armcal_graph::{

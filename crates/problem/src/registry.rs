@@ -13,6 +13,9 @@ pub struct BuildContext<'a> {
     pub system: &'a System,
     /// The units of the scenario file.
     pub units: Units,
+    /// The registry the block is being built from, for solvers that build others (e.g. an
+    /// initialiser named in their settings).
+    pub registry: &'a Registry,
 }
 
 /// A bad constraint or solver block: which key (a dotted path inside the block, if known) and

@@ -30,6 +30,22 @@ pub struct Unknown {
     pub name: String,
     /// The parent frame's name.
     pub parent_name: String,
+    /// A prior on the transform for least-squares solvers: one standard deviation per
+    /// right-tangent coordinate `[θx, θy, θz, ρx, ρy, ρz]` (rad, m), around the nominal value.
+    pub prior_sigma: Option<[f64; 6]>,
+}
+
+/// A kinematic parameter declared unknown: solvers that can may estimate it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KinematicUnknown {
+    /// The robot.
+    pub robot: RobotId,
+    /// The parameter's index in `Chain::parameters()` of the robot's chain.
+    pub index: usize,
+    /// Its name, `<robot>.link<i>.<param>` (`active.link2.beta`).
+    pub name: String,
+    /// A prior standard deviation around the nominal value (rad or m), if any.
+    pub prior_sigma: Option<f64>,
 }
 
 /// The frame graph with its robots, unknowns and nominal values.
@@ -43,6 +59,8 @@ pub struct System {
     pub unknowns: Vec<Unknown>,
     /// Nominal values: the starting point of calibration.
     pub nominal: Values,
+    /// Kinematic parameters declared unknown (empty: the kinematics are known).
+    pub kinematic_unknowns: Vec<KinematicUnknown>,
 }
 
 impl System {

@@ -194,6 +194,7 @@ impl Cx<'_> {
         let ctx = BuildContext {
             system: &system,
             units,
+            registry,
         };
         let mut constraints = Vec::with_capacity(raw.constraints.len());
         for (i, block) in raw.constraints.into_iter().enumerate() {
@@ -426,6 +427,7 @@ impl Cx<'_> {
                     parent: frame(parent)?,
                     name: name.to_string(),
                     parent_name: parent.to_string(),
+                    prior_sigma: None,
                 })
             })
             .collect::<Result<Vec<_>>>()?;
@@ -437,6 +439,7 @@ impl Cx<'_> {
                 unknowns: nominal_unknowns,
                 chains,
             },
+            kinematic_unknowns: Vec::new(),
         })
     }
 

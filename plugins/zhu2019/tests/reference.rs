@@ -56,6 +56,7 @@ fn reference(y_reversed: bool) -> (Problem, Values) {
         parent: f(parent),
         name: child.into(),
         parent_name: parent.into(),
+        prior_sigma: None,
     };
     let robots = vec![robot("active", 0), robot("passive", 1)];
     let unknowns = vec![
@@ -112,6 +113,7 @@ fn reference(y_reversed: bool) -> (Problem, Values) {
         robots,
         unknowns,
         nominal,
+        kinematic_unknowns: Vec::new(),
     };
     (
         Problem {

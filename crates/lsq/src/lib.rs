@@ -1,0 +1,22 @@
+//! Nonlinear least squares on manifolds for armcal.
+//!
+//! - [`Manifold`]s ([`Euclidean`], [`So3`], [`Se3`], [`S2`]) with right perturbations;
+//! - [`ParameterBlock`]s that can be fixed, partly frozen or given a [`Prior`];
+//! - [`Residuals`]: groups of whitened residual rows with analytic tangent Jacobians and a
+//!   robust [`Loss`] per group;
+//! - [`LevenbergMarquardt`]: Nielsen's damping update, step/gradient/cost-change termination,
+//!   run by argmin's `Executor`; dense Cholesky (faer). Directions the data cannot determine
+//!   (the null space of the column-scaled Jacobian, by faer's SVD) are held at their initial
+//!   value and reported by coordinate name; the covariance of the rest comes with the report.
+
+mod linear;
+mod lm;
+mod manifold;
+mod problem;
+
+pub use lm::{
+    Covariance, LevenbergMarquardt, LmError, LmIteration, LmReport, LmSettings, LmStatus,
+    NullDirection,
+};
+pub use manifold::{Euclidean, Manifold, S2, Se3, So3, quaternion};
+pub use problem::{EvalError, GroupSpec, Loss, ParameterBlock, Prior, Residuals};

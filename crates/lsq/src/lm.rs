@@ -1,0 +1,716 @@
+//! Levenberg–Marquardt with Nielsen's damping update, run by argmin's executor.
+
+use std::time::Instant;
+
+use argmin::core::{
+    Executor, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus,
+};
+use faer::Side;
+use faer::linalg::solvers::Solve;
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::linear::{self, Normal};
+use crate::{GroupSpec, ParameterBlock, Residuals};
+
+/// Settings of [`LevenbergMarquardt`]. Each tolerance is disabled by setting it to 0.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LmSettings {
+    /// Iteration limit (each trial step counts).
+    pub max_iterations: usize,
+    /// Stop when `(F − F_new)/F ≤ function_tolerance` after an accepted step.
+    pub function_tolerance: f64,
+    /// Stop when `‖Jᵀr‖∞ ≤ gradient_tolerance`.
+    pub gradient_tolerance: f64,
+    /// Stop when the scaled step `‖h‖ ≤ parameter_tolerance·(‖y‖ + parameter_tolerance)`.
+    pub parameter_tolerance: f64,
+    /// τ of the initial damping `μ₀ = τ·max diag(JᵀJ)`.
+    pub initial_damping: f64,
+    /// Directions whose scaled singular value is below `null_space_tolerance·σ_max` are
+    /// unobservable: they are held at their initial value and reported.
+    pub null_space_tolerance: f64,
+}
+
+impl Default for LmSettings {
+    fn default() -> Self {
+        LmSettings {
+            max_iterations: 100,
+            function_tolerance: 1e-14,
+            gradient_tolerance: 1e-12,
+            parameter_tolerance: 1e-12,
+            initial_damping: 1e-4,
+            null_space_tolerance: 1e-7,
+        }
+    }
+}
+
+/// How a solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LmStatus {
+    /// A tolerance was met.
+    Converged,
+    /// The iteration limit came first.
+    MaxIterations,
+    /// The cost became non-finite.
+    Diverged,
+    /// The damped normal equations could not be factored.
+    NumericallySingular,
+}
+
+/// One iteration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LmIteration {
+    /// 1-based.
+    pub iteration: usize,
+    /// The cost `½Σρ(‖r‖²)` after the iteration.
+    pub cost: f64,
+    /// The scaled step length.
+    pub step: f64,
+    /// The damping μ used.
+    pub damping: f64,
+    /// Whether the step was accepted.
+    pub accepted: bool,
+}
+
+/// A direction of the free coordinates that the data do not determine.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct NullDirection {
+    /// Scaled singular value relative to the largest.
+    pub relative_singular_value: f64,
+    /// The coordinates involved, with weights (unit vector in scaled coordinates), largest
+    /// first; weights below 0.05 are left out.
+    pub weights: Vec<(String, f64)>,
+}
+
+/// Covariance of the free, observable coordinates: `(J̃ᵀJ̃)⁺` in the full coordinate space.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Covariance {
+    /// Coordinate names (free coordinates, in order).
+    pub names: Vec<String>,
+    /// The covariance matrix.
+    pub matrix: DMatrix<f64>,
+}
+
+impl Covariance {
+    /// One standard deviation per coordinate.
+    pub fn sigma(&self) -> Vec<f64> {
+        (0..self.matrix.nrows())
+            .map(|i| self.matrix[(i, i)].max(0.0).sqrt())
+            .collect()
+    }
+}
+
+/// The outcome of a solve.
+#[derive(Debug, Clone)]
+pub struct LmReport {
+    /// How it ended.
+    pub status: LmStatus,
+    /// The test that ended it: name, measured value, threshold.
+    pub termination: (String, f64, f64),
+    /// Iterations (trial steps).
+    pub iterations: usize,
+    /// Cost before the first step.
+    pub initial_cost: f64,
+    /// Cost at the end.
+    pub final_cost: f64,
+    /// Per-iteration history.
+    pub history: Vec<LmIteration>,
+    /// The solution.
+    pub blocks: Vec<ParameterBlock>,
+    /// Unobservable directions (held at their initial values).
+    pub null_space: Vec<NullDirection>,
+    /// Covariance of the observable coordinates.
+    pub covariance: Option<Covariance>,
+    /// Number of residual rows (including priors).
+    pub residual_count: usize,
+    /// Root mean square of the whitened data residuals at the end.
+    pub residual_rms: f64,
+    /// Wall-clock time (s).
+    pub elapsed_secs: f64,
+}
+
+/// Errors that prevent a solve from starting.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum LmError {
+    /// The residuals could not be evaluated at the initial point.
+    #[error(transparent)]
+    Eval(#[from] crate::EvalError),
+    /// Nothing to optimise.
+    #[error("no free parameters")]
+    NoFreeParameters,
+    /// Settings out of range.
+    #[error("setting `{0}`: {1}")]
+    Settings(&'static str, String),
+}
+
+/// Levenberg–Marquardt on manifolds.
+///
+/// ```
+/// use std::sync::Arc;
+/// use armcal_lsq::*;
+/// use nalgebra::DMatrix;
+///
+/// /// r = (x − 3, 2·(y + 1)) on R².
+/// struct Quadratic(Vec<GroupSpec>);
+/// impl Residuals for Quadratic {
+///     fn groups(&self) -> &[GroupSpec] { &self.0 }
+///     fn evaluate(&self, b: &[ParameterBlock], r: &mut [f64], j: Option<&mut [Vec<DMatrix<f64>>]>) -> Result<(), EvalError> {
+///         r[0] = b[0].value[0] - 3.0;
+///         r[1] = 2.0 * (b[0].value[1] + 1.0);
+///         if let Some(j) = j { j[0][0] = DMatrix::from_row_slice(2, 2, &[1.0, 0.0, 0.0, 2.0]); }
+///         Ok(())
+///     }
+/// }
+/// let problem = Quadratic(vec![GroupSpec { rows: 2, blocks: vec![0], loss: Loss::Trivial }]);
+/// let blocks = vec![ParameterBlock::new("p", Arc::new(Euclidean(2)), vec![0.0, 0.0])];
+/// let report = LevenbergMarquardt::new(LmSettings::default()).unwrap().solve(&problem, blocks).unwrap();
+/// assert_eq!(report.status, LmStatus::Converged);
+/// assert!((report.blocks[0].value[0] - 3.0).abs() < 1e-9 && (report.blocks[0].value[1] + 1.0).abs() < 1e-9);
+/// ```
+#[derive(Debug, Clone)]
+pub struct LevenbergMarquardt {
+    settings: LmSettings,
+}
+
+impl LevenbergMarquardt {
+    /// A solver with checked settings.
+    pub fn new(settings: LmSettings) -> Result<Self, LmError> {
+        let nonneg = |name: &'static str, v: f64| {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err(LmError::Settings(name, format!("expected ≥ 0, got {v}")))
+            }
+        };
+        nonneg("function_tolerance", settings.function_tolerance)?;
+        nonneg("gradient_tolerance", settings.gradient_tolerance)?;
+        nonneg("parameter_tolerance", settings.parameter_tolerance)?;
+        if !(settings.initial_damping > 0.0 && settings.initial_damping.is_finite()) {
+            return Err(LmError::Settings("initial_damping", "expected > 0".into()));
+        }
+        if !(settings.null_space_tolerance > 0.0 && settings.null_space_tolerance < 1.0) {
+            return Err(LmError::Settings(
+                "null_space_tolerance",
+                "expected a number in (0, 1)".into(),
+            ));
+        }
+        if settings.max_iterations == 0 {
+            return Err(LmError::Settings(
+                "max_iterations",
+                "expected at least 1".into(),
+            ));
+        }
+        Ok(LevenbergMarquardt { settings })
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &LmSettings {
+        &self.settings
+    }
+
+    /// Minimises `½Σρ(‖r_g‖²) + ½Σ‖prior‖²` from `blocks`.
+    pub fn solve(
+        &self,
+        residuals: &dyn Residuals,
+        blocks: Vec<ParameterBlock>,
+    ) -> Result<LmReport, LmError> {
+        let started = Instant::now();
+        let layout = Layout::new(&blocks);
+        if layout.n == 0 {
+            return Err(LmError::NoFreeParameters);
+        }
+        let model = Model { residuals, layout };
+        let first = model.linearize(&blocks)?;
+        let null = model.null_space(&first, self.settings.null_space_tolerance);
+        let initial_cost = first.cost;
+        let mut core = LmCore::new(&model, self.settings.clone(), null, first, blocks.clone());
+        let result = Executor::new(LsqProblem, &mut core)
+            .configure(|s| {
+                s.param(0)
+                    .max_iters(self.settings.max_iterations as u64)
+                    .cost(initial_cost)
+            })
+            .run();
+        let reason = result
+            .as_ref()
+            .ok()
+            .and_then(|r| match r.state.get_termination_status() {
+                TerminationStatus::Terminated(reason) => Some(reason.clone()),
+                TerminationStatus::NotTerminated => None,
+            });
+        let (status, termination) = core.outcome(reason.as_ref());
+        let covariance = core.covariance();
+        let final_lin = &core.current;
+        Ok(LmReport {
+            status,
+            termination,
+            iterations: core.history.len(),
+            initial_cost,
+            final_cost: final_lin.cost,
+            history: core.history.clone(),
+            blocks: core.blocks.clone(),
+            null_space: core.null.directions.clone(),
+            covariance,
+            residual_count: final_lin.r.len(),
+            residual_rms: final_lin.data_rms,
+            elapsed_secs: started.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// Which tangent coordinates are optimised, and their column in the Jacobian.
+#[derive(Debug, Clone)]
+pub(crate) struct Layout {
+    /// Per block, per tangent coordinate: its column, if free.
+    pub columns: Vec<Vec<Option<usize>>>,
+    /// Number of free coordinates.
+    pub n: usize,
+    /// Names of the free coordinates.
+    pub names: Vec<String>,
+}
+
+impl Layout {
+    fn new(blocks: &[ParameterBlock]) -> Layout {
+        let mut n = 0;
+        let mut names = Vec::new();
+        let columns = blocks
+            .iter()
+            .map(|b| {
+                (0..b.manifold.tangent_dim())
+                    .map(|i| {
+                        b.is_free(i).then(|| {
+                            names.push(
+                                b.coordinate_names
+                                    .get(i)
+                                    .cloned()
+                                    .unwrap_or_else(|| format!("{}.{i}", b.name)),
+                            );
+                            n += 1;
+                            n - 1
+                        })
+                    })
+                    .collect()
+            })
+            .collect();
+        Layout { columns, n, names }
+    }
+}
+
+/// A linearisation at one point: robustified, whitened residuals and Jacobian rows.
+#[derive(Debug, Clone)]
+pub(crate) struct Linearization {
+    /// Residuals (data rows, then prior rows), robustified.
+    pub r: DVector<f64>,
+    /// Jacobian in the free coordinates, same rows. Dense.
+    pub j: DMatrix<f64>,
+    /// Number of data rows (the rest are priors).
+    pub data_rows: usize,
+    /// The cost `½Σρ + ½Σprior²`.
+    pub cost: f64,
+    /// RMS of the raw whitened data residuals.
+    pub data_rms: f64,
+}
+
+pub(crate) struct Model<'a> {
+    residuals: &'a dyn Residuals,
+    pub layout: Layout,
+}
+
+impl Model<'_> {
+    fn groups(&self) -> &[GroupSpec] {
+        self.residuals.groups()
+    }
+
+    /// Residuals and Jacobian at `blocks`.
+    pub(crate) fn linearize(
+        &self,
+        blocks: &[ParameterBlock],
+    ) -> Result<Linearization, crate::EvalError> {
+        let groups = self.groups();
+        let data_rows: usize = groups.iter().map(|g| g.rows).sum();
+        let prior_rows: usize = blocks
+            .iter()
+            .filter(|b| b.prior.is_some())
+            .map(|b| {
+                (0..b.manifold.tangent_dim())
+                    .filter(|i| b.is_free(*i))
+                    .count()
+            })
+            .sum();
+        let mut raw = vec![0.0; data_rows];
+        let mut jac: Vec<Vec<DMatrix<f64>>> = groups
+            .iter()
+            .map(|g| {
+                g.blocks
+                    .iter()
+                    .map(|b| DMatrix::zeros(g.rows, blocks[*b].manifold.tangent_dim()))
+                    .collect()
+            })
+            .collect();
+        self.residuals.evaluate(blocks, &mut raw, Some(&mut jac))?;
+        let n = self.layout.n;
+        let mut r = DVector::zeros(data_rows + prior_rows);
+        let mut j = DMatrix::zeros(data_rows + prior_rows, n);
+        let mut cost = 0.0;
+        let mut row0 = 0;
+        let mut sum_sq = 0.0;
+        for (g, group) in groups.iter().enumerate() {
+            let rows = &raw[row0..row0 + group.rows];
+            let s: f64 = rows.iter().map(|x| x * x).sum();
+            sum_sq += s;
+            let (rho, d_rho) = group.loss.evaluate(s);
+            cost += 0.5 * rho;
+            // Triggs' first-order correction: scale rows by √ρ'.
+            let w = d_rho.max(0.0).sqrt();
+            for (i, v) in rows.iter().enumerate() {
+                r[row0 + i] = w * v;
+            }
+            for (k, &b) in group.blocks.iter().enumerate() {
+                for (c, col) in self.layout.columns[b].iter().enumerate() {
+                    if let Some(col) = col {
+                        for i in 0..group.rows {
+                            j[(row0 + i, *col)] += w * jac[g][k][(i, c)];
+                        }
+                    }
+                }
+            }
+            row0 += group.rows;
+        }
+        for (b, block) in blocks.iter().enumerate() {
+            let Some(prior) = &block.prior else { continue };
+            let mut d = vec![0.0; block.manifold.tangent_dim()];
+            block.manifold.minus(&block.value, &prior.mean, &mut d);
+            for (c, col) in self.layout.columns[b].iter().enumerate() {
+                if let Some(col) = col {
+                    r[row0] = d[c] / prior.sigma[c];
+                    // ∂(x ⊟ μ)/∂δ ≈ I near the prior mean.
+                    j[(row0, *col)] = 1.0 / prior.sigma[c];
+                    cost += 0.5 * r[row0] * r[row0];
+                    row0 += 1;
+                }
+            }
+        }
+        let data_rms = if data_rows > 0 {
+            (sum_sq / data_rows as f64).sqrt()
+        } else {
+            0.0
+        };
+        if !cost.is_finite() {
+            return Err(crate::EvalError(format!("the cost is not finite ({cost})")));
+        }
+        Ok(Linearization {
+            r,
+            j,
+            data_rows,
+            cost,
+            data_rms,
+        })
+    }
+
+    /// Unobservable directions of the data Jacobian (priors excluded), by SVD of the
+    /// column-scaled Jacobian.
+    fn null_space(&self, lin: &Linearization, tolerance: f64) -> NullSpace {
+        let n = self.layout.n;
+        let data = lin.j.rows(0, lin.data_rows);
+        let scale: Vec<f64> = (0..n).map(|c| data.column(c).norm()).collect();
+        let max_scale = scale.iter().copied().fold(0.0, f64::max);
+        let scale: Vec<f64> = scale
+            .iter()
+            .map(|s| {
+                if *s > 1e-12 * max_scale.max(1e-300) {
+                    *s
+                } else {
+                    1.0
+                }
+            })
+            .collect();
+        let scaled = faer::Mat::<f64>::from_fn(data.nrows(), n, |i, j| data[(i, j)] / scale[j]);
+        let (sv, v) = linear::right_singular(&scaled);
+        let smax = sv.first().copied().unwrap_or(0.0);
+        let mut observable = Vec::new();
+        let mut directions = Vec::new();
+        for k in 0..n {
+            let s = sv.get(k).copied().unwrap_or(0.0);
+            let col = v.column(k).into_owned();
+            if s > tolerance * smax {
+                observable.push(col);
+            } else {
+                let mut weights: Vec<(String, f64)> = col
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, w)| w.abs() >= 0.05)
+                    .map(|(i, w)| (self.layout.names[i].clone(), *w))
+                    .collect();
+                weights.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
+                // A sign convention so that reports are reproducible: largest weight positive.
+                if weights.first().is_some_and(|w| w.1 < 0.0) {
+                    weights.iter_mut().for_each(|w| w.1 = -w.1);
+                }
+                directions.push(NullDirection {
+                    relative_singular_value: if smax > 0.0 { s / smax } else { 0.0 },
+                    weights,
+                });
+            }
+        }
+        // δ = C⁻¹·V_obs·y keeps every step away from the null directions.
+        let basis = DMatrix::from_fn(n, observable.len(), |i, k| observable[k][i] / scale[i]);
+        NullSpace { directions, basis }
+    }
+}
+
+pub(crate) struct NullSpace {
+    pub directions: Vec<NullDirection>,
+    /// n × r: the free coordinates' step from the reduced coordinates.
+    pub basis: DMatrix<f64>,
+}
+
+/// argmin's view of the problem: the LM core does the work, argmin runs the loop.
+struct LsqProblem;
+
+/// argmin's state: the parameter is the count of accepted steps; the blocks live in the core.
+type LmState = IterState<usize, (), (), (), (), f64>;
+
+struct LmCore<'m, 'r> {
+    model: &'m Model<'r>,
+    settings: LmSettings,
+    null: NullSpace,
+    current: Linearization,
+    blocks: Vec<ParameterBlock>,
+    mu: f64,
+    nu: f64,
+    y_norm: f64,
+    history: Vec<LmIteration>,
+    stop: Option<Stop>,
+}
+
+#[derive(Debug, Clone)]
+struct Stop {
+    status: LmStatus,
+    reason: &'static str,
+    value: f64,
+    threshold: f64,
+}
+
+impl<'m, 'r> LmCore<'m, 'r> {
+    fn new(
+        model: &'m Model<'r>,
+        settings: LmSettings,
+        null: NullSpace,
+        current: Linearization,
+        blocks: Vec<ParameterBlock>,
+    ) -> Self {
+        LmCore {
+            model,
+            settings,
+            null,
+            current,
+            blocks,
+            mu: 0.0,
+            nu: 2.0,
+            y_norm: 0.0,
+            history: Vec::new(),
+            stop: None,
+        }
+    }
+
+    /// The normal equations in the reduced coordinates.
+    fn normal(&self) -> Normal {
+        let jr = &self.current.j * &self.null.basis;
+        Normal::dense(&jr, &self.current.r)
+    }
+
+    fn apply(&self, h: &DVector<f64>) -> Vec<ParameterBlock> {
+        let delta = &self.null.basis * h;
+        let mut blocks = self.blocks.clone();
+        for (b, block) in blocks.iter_mut().enumerate() {
+            let cols = &self.model.layout.columns[b];
+            if cols.iter().all(Option::is_none) {
+                continue;
+            }
+            let d: Vec<f64> = cols.iter().map(|c| c.map_or(0.0, |c| delta[c])).collect();
+            let mut out = vec![0.0; block.value.len()];
+            block.manifold.plus(&block.value, &d, &mut out);
+            block.value = out;
+        }
+        blocks
+    }
+
+    fn outcome(&self, reason: Option<&TerminationReason>) -> (LmStatus, (String, f64, f64)) {
+        if let Some(stop) = &self.stop {
+            return (
+                stop.status,
+                (stop.reason.to_string(), stop.value, stop.threshold),
+            );
+        }
+        let last = self.history.last().map_or(f64::NAN, |h| h.step);
+        match reason {
+            Some(TerminationReason::MaxItersReached) | None => (
+                LmStatus::MaxIterations,
+                (
+                    "max_iterations".into(),
+                    self.history.len() as f64,
+                    self.settings.max_iterations as f64,
+                ),
+            ),
+            Some(other) => (LmStatus::Diverged, (other.text().to_string(), last, 0.0)),
+        }
+    }
+
+    fn covariance(&self) -> Option<Covariance> {
+        // (J_redᵀJ_red)⁻¹ mapped back: C = B·(J_redᵀJ_red)⁻¹·Bᵀ.
+        let jr = &self.current.j * &self.null.basis;
+        let a = jr.transpose() * &jr;
+        let r = a.nrows();
+        let fa = faer::Mat::<f64>::from_fn(r, r, |i, j| a[(i, j)]);
+        let llt = fa.llt(Side::Lower).ok()?;
+        let inv = llt.solve(faer::Mat::<f64>::identity(r, r));
+        let inv = DMatrix::from_fn(r, r, |i, j| inv[(i, j)]);
+        Some(Covariance {
+            names: self.model.layout.names.clone(),
+            matrix: &self.null.basis * inv * self.null.basis.transpose(),
+        })
+    }
+
+    fn finish(&mut self, status: LmStatus, reason: &'static str, value: f64, threshold: f64) {
+        self.stop = Some(Stop {
+            status,
+            reason,
+            value,
+            threshold,
+        });
+    }
+}
+
+impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
+    fn name(&self) -> &str {
+        "levenberg_marquardt"
+    }
+
+    fn init(
+        &mut self,
+        _problem: &mut Problem<LsqProblem>,
+        state: LmState,
+    ) -> Result<(LmState, Option<KV>), argmin::core::Error> {
+        let normal = self.normal();
+        self.mu = self.settings.initial_damping * normal.max_diagonal().max(1e-300);
+        Ok((state, None))
+    }
+
+    fn next_iter(
+        &mut self,
+        _problem: &mut Problem<LsqProblem>,
+        state: LmState,
+    ) -> Result<(LmState, Option<KV>), argmin::core::Error> {
+        let normal = self.normal();
+        let g_inf = normal.gradient_inf_norm();
+        if g_inf <= self.settings.gradient_tolerance {
+            self.finish(
+                LmStatus::Converged,
+                "gradient",
+                g_inf,
+                self.settings.gradient_tolerance,
+            );
+            return Ok((state, None));
+        }
+        let iteration = self.history.len() + 1;
+        let Some(h) = normal.solve_damped(self.mu) else {
+            // Not factorable even with damping: raise it once more, give up past a bound.
+            self.mu *= self.nu;
+            self.nu *= 2.0;
+            self.history.push(LmIteration {
+                iteration,
+                cost: self.current.cost,
+                step: f64::NAN,
+                damping: self.mu,
+                accepted: false,
+            });
+            if self.mu > 1e32 {
+                self.finish(LmStatus::NumericallySingular, "cholesky", self.mu, 1e32);
+            }
+            return Ok((state, None));
+        };
+        let step = h.norm();
+        if step
+            <= self.settings.parameter_tolerance * (self.y_norm + self.settings.parameter_tolerance)
+        {
+            self.history.push(LmIteration {
+                iteration,
+                cost: self.current.cost,
+                step,
+                damping: self.mu,
+                accepted: false,
+            });
+            self.finish(
+                LmStatus::Converged,
+                "parameter",
+                step,
+                self.settings.parameter_tolerance,
+            );
+            return Ok((state, None));
+        }
+        let candidate = self.apply(&h);
+        let trial = self.model.linearize(&candidate).ok();
+        // L(0) − L(h) = ½·hᵀ(μ·D·h − g) for the damped Gauss–Newton model.
+        let predicted = 0.5 * normal.predicted_decrease(&h, self.mu);
+        let cost = self.current.cost;
+        match trial {
+            Some(t) if t.cost.is_finite() && predicted > 0.0 && t.cost < cost => {
+                let rho = (cost - t.cost) / predicted;
+                let decrease = (cost - t.cost) / cost.max(1e-300);
+                self.blocks = candidate;
+                self.current = t;
+                self.y_norm = (self.y_norm * self.y_norm + step * step).sqrt();
+                self.mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
+                self.nu = 2.0;
+                self.history.push(LmIteration {
+                    iteration,
+                    cost: self.current.cost,
+                    step,
+                    damping: self.mu,
+                    accepted: true,
+                });
+                if decrease <= self.settings.function_tolerance {
+                    self.finish(
+                        LmStatus::Converged,
+                        "function",
+                        decrease,
+                        self.settings.function_tolerance,
+                    );
+                }
+                let s = state.param(iteration).cost(self.current.cost);
+                Ok((s, None))
+            }
+            _ => {
+                self.mu *= self.nu;
+                self.nu *= 2.0;
+                self.history.push(LmIteration {
+                    iteration,
+                    cost,
+                    step,
+                    damping: self.mu,
+                    accepted: false,
+                });
+                if self.mu > 1e32 {
+                    // No step of any length decreases the cost: a minimum to working precision.
+                    self.finish(LmStatus::Converged, "no_decrease", self.mu, 1e32);
+                }
+                Ok((state, None))
+            }
+        }
+    }
+
+    fn terminate(&mut self, _state: &LmState) -> TerminationStatus {
+        match &self.stop {
+            Some(s) if s.status == LmStatus::Converged => {
+                TerminationStatus::Terminated(TerminationReason::SolverConverged)
+            }
+            Some(s) => {
+                TerminationStatus::Terminated(TerminationReason::SolverExit(s.reason.to_string()))
+            }
+            None => TerminationStatus::NotTerminated,
+        }
+    }
+}
