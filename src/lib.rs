@@ -14,6 +14,8 @@
 //! | [`scenario`] | armcal-scenario | TOML scenarios, CSV and JSON data |
 //! | [`optical_axis`] | armcal-optical-axis (plugin) | the optical-axis virtual constraint |
 //! | [`zhu2019`] | armcal-zhu2019 (plugin) | the paper's rotation + SVD solver |
+//! | [`lsq`] | armcal-lsq | nonlinear least squares on manifolds (LM on argmin + faer) |
+//! | [`lm`] | armcal-lm | the `lm` solver: joint LM over transforms and kinematics |
 //!
 //! ```
 //! let registry = armcal::default_registry().unwrap();
@@ -24,6 +26,8 @@
 pub use armcal_geometry as geometry;
 pub use armcal_graph as graph;
 pub use armcal_kinematics as kinematics;
+pub use armcal_lm as lm;
+pub use armcal_lsq as lsq;
 pub use armcal_metrics as metrics;
 pub use armcal_optical_axis as optical_axis;
 pub use armcal_problem as problem;
@@ -36,6 +40,7 @@ pub fn default_registry() -> Result<problem::Registry, problem::RegistryError> {
     let mut registry = problem::Registry::new();
     registry
         .add_plugin(&optical_axis::OpticalAxisPlugin)?
-        .add_plugin(&zhu2019::Zhu2019Plugin)?;
+        .add_plugin(&zhu2019::Zhu2019Plugin)?
+        .add_plugin(&lm::LmPlugin)?;
     Ok(registry)
 }

@@ -4,4 +4,6 @@ mod bad_input;
 mod common;
 mod custom_constraint;
 mod errata;
+mod jacobians;
+mod lm;
 mod reference;

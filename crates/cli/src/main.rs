@@ -70,7 +70,8 @@ fn registry() -> Result<Registry> {
     let mut registry = Registry::new();
     registry
         .add_plugin(&armcal_optical_axis::OpticalAxisPlugin)?
-        .add_plugin(&armcal_zhu2019::Zhu2019Plugin)?;
+        .add_plugin(&armcal_zhu2019::Zhu2019Plugin)?
+        .add_plugin(&armcal_lm::LmPlugin)?;
     Ok(registry)
 }
 

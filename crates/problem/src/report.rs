@@ -154,6 +154,9 @@ pub struct SolveReport {
     pub values: Values,
     /// Directions the data cannot determine (kept at their nominal values).
     pub unobservable: Vec<Unobservable>,
+    /// One standard deviation per estimated coordinate (SI units), by name, when the solver
+    /// computes a covariance: `active.base.rot_x`, `camera.pos_y`, `passive.link2.beta`.
+    pub standard_deviations: Vec<(String, f64)>,
     /// Wall-clock time of the solve (s).
     pub elapsed_secs: f64,
 }

@@ -6,20 +6,22 @@ use std::ops::Range;
 use std::path::Path;
 
 use armcal_geometry::{Iso3, Matrix4, Vector3, pose, s2};
-use armcal_kinematics::{Chain, JointKind, Link as KinLink};
+use armcal_kinematics::{Chain, JointKind, Link as KinLink, LinkModel, Param};
 use armcal_problem::{
-    BuildContext, FrameGraph, GraphError, Link, Problem, Registry, Robot, RobotId, SimPlan,
-    SpecError, System, Units, Unknown, UnknownId, Values,
+    BuildContext, FrameGraph, GraphError, KinematicUnknown, Link, Problem, Registry, Robot,
+    RobotId, SimPlan, SpecError, System, Units, Unknown, UnknownId, Values,
 };
 use armcal_sim::Perturbation;
+use rand_distr::{Distribution, StandardNormal};
 use toml::de::{DeTable, DeValue};
 
 use crate::error::{Location, ScenarioError};
 use crate::raw::{
-    RawFrame, RawJoint, RawLink, RawModel, RawPose, RawRobot, RawScenario, RawSimulation, RawTruth,
+    RawCalibrate, RawFrame, RawFramePrior, RawJoint, RawKinematicError, RawLink, RawModel, RawPose,
+    RawRobot, RawScenario, RawSimulation, RawTruth, Selection,
 };
 use crate::span::{SpanIndex, quote_key};
-use crate::{DataFiles, Scenario, Simulation, SolverEntry};
+use crate::{DataFiles, KinematicError, Scenario, Simulation, SolverEntry};
 
 /// The only schema this version reads.
 const SCHEMA_VERSION: i64 = 1;
@@ -330,6 +332,7 @@ impl Cx<'_> {
     /// The frame graph, robots and unknowns with their nominal values.
     fn system(&self, robots: &[RawRobot], frames: &[RawFrame], units: &Units) -> Result<System> {
         let chains = self.chains(robots, units)?;
+        let kinematic_unknowns = self.kinematic_unknowns(robots, &chains, units)?;
 
         // `<robot>.base` and `<robot>.flange` exist without a [[frames]] entry; an entry for one
         // of them only adds its parent.
@@ -371,6 +374,15 @@ impl Cx<'_> {
         let mut unknown_frames = Vec::new();
         for (i, f) in frames.iter().enumerate() {
             let key = format!("frames[{i}]");
+            if f.prior.is_some() && !f.unknown {
+                return Err(self.invalid(
+                    format!("{key}.prior"),
+                    format!(
+                        "frame `{}` is not unknown: a `prior` is only allowed with `unknown = true`",
+                        f.name
+                    ),
+                ));
+            }
             let Some(parent) = &f.parent else {
                 if f.unknown {
                     return Err(self.invalid(
@@ -393,7 +405,12 @@ impl Cx<'_> {
             let link = if f.unknown {
                 let id = UnknownId(nominal_unknowns.len());
                 nominal_unknowns.push(nominal);
-                unknown_frames.push((f.name.as_str(), parent.as_str()));
+                let prior = f
+                    .prior
+                    .as_ref()
+                    .map(|p| self.frame_prior(&format!("{key}.prior"), p, units))
+                    .transpose()?;
+                unknown_frames.push((f.name.as_str(), parent.as_str(), prior));
                 Link::Unknown(id)
             } else {
                 Link::Fixed(nominal)
@@ -420,14 +437,14 @@ impl Cx<'_> {
         let unknowns = unknown_frames
             .iter()
             .enumerate()
-            .map(|(i, (name, parent))| {
+            .map(|(i, (name, parent, prior))| {
                 Ok(Unknown {
                     id: UnknownId(i),
                     frame: frame(name)?,
                     parent: frame(parent)?,
                     name: name.to_string(),
                     parent_name: parent.to_string(),
-                    prior_sigma: None,
+                    prior_sigma: *prior,
                 })
             })
             .collect::<Result<Vec<_>>>()?;
@@ -439,8 +456,184 @@ impl Cx<'_> {
                 unknowns: nominal_unknowns,
                 chains,
             },
-            kinematic_unknowns: Vec::new(),
+            kinematic_unknowns,
         })
+    }
+
+    /// `frames[i].prior`: `[θx, θy, θz, ρx, ρy, ρz]` in SI, infinite where no key is given.
+    fn frame_prior(&self, key: &str, raw: &RawFramePrior, units: &Units) -> Result<[f64; 6]> {
+        let r = match raw.rotation {
+            Some(v) => units.angle_to_si(self.sigma(&format!("{key}.rotation"), v)?),
+            None => f64::INFINITY,
+        };
+        let t = match raw.translation {
+            Some(v) => units.length_to_si(self.sigma(&format!("{key}.translation"), v)?),
+            None => f64::INFINITY,
+        };
+        Ok([r, r, r, t, t, t])
+    }
+
+    /// A prior standard deviation: finite and > 0 (file units, unchanged).
+    fn sigma(&self, key: &str, v: f64) -> Result<f64> {
+        let v = self.finite(key, v)?;
+        if v > 0.0 {
+            Ok(v)
+        } else {
+            Err(self.invalid(key, format!("expected a standard deviation > 0, got {v}")))
+        }
+    }
+
+    /// The `[[robots.calibrate]]` entries of every robot: robots in order, each robot's
+    /// parameters in `Chain::parameters()` order.
+    fn kinematic_unknowns(
+        &self,
+        robots: &[RawRobot],
+        chains: &[Chain],
+        units: &Units,
+    ) -> Result<Vec<KinematicUnknown>> {
+        let mut out = Vec::new();
+        for (r, (robot, chain)) in robots.iter().zip(chains).enumerate() {
+            let params = chain.parameters();
+            // Per chain parameter: the entry that selected it and its prior (SI).
+            let mut selected: Vec<Option<(usize, Option<f64>)>> = vec![None; params.len()];
+            for (c, entry) in robot.calibrate.iter().enumerate() {
+                let key = format!("robots[{r}].calibrate[{c}]");
+                for (k, prior) in self.calibrate_entry(&key, entry, chain, units)? {
+                    if let Some((first, _)) = selected[k] {
+                        let (link, param) = params[k];
+                        return Err(self.invalid(
+                            overlap_key(&key, entry, link, param),
+                            format!(
+                                "parameter `{}` is selected twice: `robots[{r}].calibrate[{first}]` already selects it",
+                                kinematic_name(&robot.name, link, param)
+                            ),
+                        ));
+                    }
+                    selected[k] = Some((c, prior));
+                }
+            }
+            for (k, s) in selected.into_iter().enumerate() {
+                if let Some((_, prior_sigma)) = s {
+                    let (link, param) = params[k];
+                    out.push(KinematicUnknown {
+                        robot: RobotId(r),
+                        index: k,
+                        name: kinematic_name(&robot.name, link, param),
+                        prior_sigma,
+                    });
+                }
+            }
+        }
+        Ok(out)
+    }
+
+    /// The chain parameters (indices into `Chain::parameters()`) one entry selects, with their
+    /// prior standard deviations in SI.
+    fn calibrate_entry(
+        &self,
+        key: &str,
+        entry: &RawCalibrate,
+        chain: &Chain,
+        units: &Units,
+    ) -> Result<Vec<(usize, Option<f64>)>> {
+        let n = chain.links.len();
+        let links: Vec<usize> = match &entry.links {
+            Selection::All => (0..n).collect(),
+            Selection::List(list) => {
+                if list.is_empty() {
+                    return Err(self.invalid(
+                        format!("{key}.links"),
+                        "expected \"all\" or a non-empty list of 1-based link indices",
+                    ));
+                }
+                let mut links = Vec::with_capacity(list.len());
+                for (j, &i) in list.iter().enumerate() {
+                    let k = format!("{key}.links[{j}]");
+                    let index = usize::try_from(i).ok().filter(|i| (1..=n).contains(i));
+                    let Some(index) = index else {
+                        return Err(self.invalid(
+                            k,
+                            format!("link {i} is out of range: the robot has links 1 to {n}"),
+                        ));
+                    };
+                    if links.contains(&(index - 1)) {
+                        return Err(self.invalid(k, format!("link {i} is listed twice")));
+                    }
+                    links.push(index - 1);
+                }
+                links
+            }
+        };
+        let wanted: Vec<Param> = match &entry.parameters {
+            Selection::All => vec![Param::Alpha, Param::A, Param::D, Param::Theta, Param::Beta],
+            Selection::List(list) => {
+                if list.is_empty() {
+                    return Err(self.invalid(
+                        format!("{key}.parameters"),
+                        "expected \"all\" or a non-empty list of parameter names",
+                    ));
+                }
+                let mut wanted = Vec::with_capacity(list.len());
+                for (j, p) in list.iter().enumerate() {
+                    let p = p.param();
+                    let k = format!("{key}.parameters[{j}]");
+                    if wanted.contains(&p) {
+                        return Err(
+                            self.invalid(k, format!("parameter `{}` is listed twice", p.name()))
+                        );
+                    }
+                    if !links
+                        .iter()
+                        .any(|&l| chain.links[l].model.parameters().contains(&p))
+                    {
+                        return Err(self.invalid(
+                            k,
+                            format!(
+                                "no selected link has a `{}`: only {} links do",
+                                p.name(),
+                                models_with(p)
+                            ),
+                        ));
+                    }
+                    wanted.push(p);
+                }
+                wanted
+            }
+        };
+        let chosen: Vec<(usize, Param)> = chain
+            .parameters()
+            .into_iter()
+            .enumerate()
+            .filter(|(_, (l, p))| links.contains(l) && wanted.contains(p))
+            .map(|(k, (_, p))| (k, p))
+            .collect();
+        let (mut angle, mut length) = (None, None);
+        if let Some(prior) = &entry.prior {
+            let pkey = format!("{key}.prior");
+            if let Some(v) = prior.angle {
+                let k = format!("{pkey}.angle");
+                if !chosen.iter().any(|(_, p)| !is_length(*p)) {
+                    return Err(self.invalid(
+                        k,
+                        "no parameter selected by this entry is an angle (alpha, theta, beta)",
+                    ));
+                }
+                angle = Some(units.angle_to_si(self.sigma(&k, v)?));
+            }
+            if let Some(v) = prior.length {
+                let k = format!("{pkey}.length");
+                if !chosen.iter().any(|(_, p)| is_length(*p)) {
+                    return Err(
+                        self.invalid(k, "no parameter selected by this entry is a length (a, d)")
+                    );
+                }
+                length = Some(units.length_to_si(self.sigma(&k, v)?));
+            }
+        }
+        Ok(chosen
+            .into_iter()
+            .map(|(k, p)| (k, if is_length(p) { length } else { angle }))
+            .collect())
     }
 
     fn link(&self, key: &str, raw: &RawLink, units: &Units) -> Result<KinLink> {
@@ -642,11 +835,87 @@ impl Cx<'_> {
                 *slot = perturbation.apply(&nominal);
             }
         }
+        let kinematic_error = raw
+            .kinematic_error
+            .as_ref()
+            .map(|k| self.kinematic_error(k, system, units))
+            .transpose()?;
+        if let Some(k) = &kinematic_error {
+            apply_kinematic_error(k, raw.seed, &mut truth.chains);
+        }
         Ok(Simulation {
             seed: raw.seed,
             plan,
             validation,
             truth,
+            kinematic_error,
+        })
+    }
+
+    /// `[simulation.kinematic_error]` in SI.
+    fn kinematic_error(
+        &self,
+        raw: &RawKinematicError,
+        system: &System,
+        units: &Units,
+    ) -> Result<KinematicError> {
+        const KEY: &str = "simulation.kinematic_error";
+        let sigma = |name: &str, v: Option<f64>| -> Result<Option<f64>> {
+            v.map(|v| {
+                let key = format!("{KEY}.{name}");
+                let v = self.finite(&key, v)?;
+                if v < 0.0 {
+                    return Err(
+                        self.invalid(key, format!("expected a standard deviation ≥ 0, got {v}"))
+                    );
+                }
+                Ok(v)
+            })
+            .transpose()
+        };
+        let angle = sigma("angle", raw.angle)?.unwrap_or(0.0);
+        let length = sigma("length", raw.length)?.unwrap_or(0.0);
+        let angle_of = |name: &str, v: Option<f64>| -> Result<f64> {
+            Ok(units.angle_to_si(sigma(name, v)?.unwrap_or(angle)))
+        };
+        let length_of = |name: &str, v: Option<f64>| -> Result<f64> {
+            Ok(units.length_to_si(sigma(name, v)?.unwrap_or(length)))
+        };
+        let robots = match &raw.robots {
+            None => system.robots.iter().map(|r| r.id).collect(),
+            Some(names) => {
+                let key = format!("{KEY}.robots");
+                if names.is_empty() {
+                    return Err(self.invalid(
+                        key,
+                        "expected at least one robot name (leave `robots` out for all robots)",
+                    ));
+                }
+                let mut ids = BTreeSet::new();
+                for (j, name) in names.iter().enumerate() {
+                    let k = format!("{key}[{j}]");
+                    let robot = system.robot(name).ok_or_else(|| {
+                        let known: Vec<&str> =
+                            system.robots.iter().map(|r| r.name.as_str()).collect();
+                        self.invalid(
+                            k.clone(),
+                            format!("there is no robot `{name}`; robots: {}", known.join(", ")),
+                        )
+                    })?;
+                    if !ids.insert(robot.id) {
+                        return Err(self.invalid(k, format!("robot `{name}` is listed twice")));
+                    }
+                }
+                ids.into_iter().collect()
+            }
+        };
+        Ok(KinematicError {
+            alpha: angle_of("alpha", raw.alpha)?,
+            a: length_of("a", raw.a)?,
+            d: length_of("d", raw.d)?,
+            theta: angle_of("theta", raw.theta)?,
+            beta: angle_of("beta", raw.beta)?,
+            robots,
         })
     }
 
@@ -707,6 +976,71 @@ impl Cx<'_> {
         } else {
             Err(self.invalid(key, format!("expected a finite number, got {v}")))
         }
+    }
+}
+
+/// Adds `sigma·N(0, 1)` to every kinematic parameter of the listed robots: one stream, robots
+/// in id order, parameters in `Chain::parameters()` order.
+fn apply_kinematic_error(k: &KinematicError, seed: u64, chains: &mut [Chain]) {
+    let mut rng = armcal_sim::stream(seed, "kinematic_error");
+    for id in &k.robots {
+        let Some(chain) = chains.get_mut(id.0) else {
+            continue;
+        };
+        for (link, param) in chain.parameters() {
+            let n: f64 = StandardNormal.sample(&mut rng);
+            let l = &mut chain.links[link];
+            l.set(param, l.get(param) + k.sigma(param) * n);
+        }
+    }
+}
+
+/// `<robot>.link<i>.<param>` with i 1-based, as `KinematicUnknown::name`.
+fn kinematic_name(robot: &str, link: usize, param: Param) -> String {
+    format!("{robot}.link{}.{}", link + 1, param.name())
+}
+
+/// Whether a parameter is a length (a, d); the others are angles.
+fn is_length(param: Param) -> bool {
+    matches!(param, Param::A | Param::D)
+}
+
+/// The link models that have a parameter, for messages.
+fn models_with(param: Param) -> String {
+    let names: Vec<String> = [LinkModel::Dh, LinkModel::ModifiedDh, LinkModel::Hayati]
+        .into_iter()
+        .filter(|m| m.parameters().contains(&param))
+        .map(|m| {
+            format!(
+                "`{}`",
+                match m {
+                    LinkModel::Dh => "dh",
+                    LinkModel::ModifiedDh => "modified_dh",
+                    LinkModel::Hayati => "hayati",
+                }
+            )
+        })
+        .collect();
+    names.join(" and ")
+}
+
+/// The most precise key of a `[[robots.calibrate]]` entry that selects `(link, param)` again:
+/// the parameter in its `parameters` list, else the link in its `links` list, else the entry.
+fn overlap_key(key: &str, entry: &RawCalibrate, link: usize, param: Param) -> String {
+    let in_parameters = match &entry.parameters {
+        Selection::List(list) => list.iter().position(|p| p.param() == param),
+        Selection::All => None,
+    };
+    let in_links = match &entry.links {
+        Selection::List(list) => list
+            .iter()
+            .position(|&i| usize::try_from(i) == Ok(link + 1)),
+        Selection::All => None,
+    };
+    match (in_parameters, in_links) {
+        (Some(j), _) => format!("{key}.parameters[{j}]"),
+        (None, Some(j)) => format!("{key}.links[{j}]"),
+        (None, None) => key.to_string(),
     }
 }
 

@@ -2,6 +2,7 @@
 //! (`docs/data-format.md`).
 
 use armcal_geometry::{Iso3, pose};
+use armcal_kinematics::{Chain, JointKind, LinkModel};
 use armcal_problem::{AngleUnit, System, Units, Values};
 use serde_json::{Map, Value, json};
 
@@ -33,8 +34,68 @@ pub fn transform_json(t: &Iso3, parent: &str, units: &Units) -> Value {
     json!({ "parent": parent, "matrix": rows })
 }
 
+/// A robot's kinematic table in the layout of a scenario's `links` array, in the file's
+/// units: one object per link with `model`, `joint` (left out when revolute), `alpha`, `a`,
+/// `d` (left out for Hayati links), `theta`, `beta` (Hayati links only) and `limits` (if
+/// any; length unit for a prismatic joint). Written back as `links`, the rows give the same
+/// chain (up to the rounding of the unit conversion).
+///
+/// ```
+/// use armcal_kinematics::{Chain, Link};
+/// use armcal_problem::{AngleUnit, LengthUnit, Units};
+/// let units = Units { length: LengthUnit::Mm, angle: AngleUnit::Rad };
+/// let chain = Chain::new(vec![Link::hayati(0.5, 0.3, 0.0, 0.01), Link::dh(0.0, 0.1, 0.2, 0.0).fixed()]);
+/// let rows = armcal_scenario::chain_json(&chain, &units);
+/// assert_eq!(rows[0], serde_json::json!({ "model": "hayati", "alpha": 0.5, "a": 300.0, "theta": 0.0, "beta": 0.01 }));
+/// assert_eq!(rows[1]["joint"], "fixed");
+/// assert_eq!(rows[1]["d"], 200.0);
+/// ```
+pub fn chain_json(chain: &Chain, units: &Units) -> Value {
+    let rows = chain
+        .links
+        .iter()
+        .map(|link| {
+            let mut row = Map::new();
+            let model = match link.model {
+                LinkModel::Dh => "dh",
+                LinkModel::ModifiedDh => "modified_dh",
+                LinkModel::Hayati => "hayati",
+            };
+            row.insert("model".into(), model.into());
+            match link.joint {
+                JointKind::Revolute => {}
+                JointKind::Prismatic => {
+                    row.insert("joint".into(), "prismatic".into());
+                }
+                JointKind::Fixed => {
+                    row.insert("joint".into(), "fixed".into());
+                }
+            }
+            row.insert("alpha".into(), units.angle_from_si(link.alpha).into());
+            row.insert("a".into(), units.length_from_si(link.a).into());
+            if link.model != LinkModel::Hayati {
+                row.insert("d".into(), units.length_from_si(link.d).into());
+            }
+            row.insert("theta".into(), units.angle_from_si(link.theta).into());
+            if link.model == LinkModel::Hayati {
+                row.insert("beta".into(), units.angle_from_si(link.beta).into());
+            }
+            if let Some(limits) = link.limits {
+                let from_si = |v: f64| match link.joint {
+                    JointKind::Prismatic => units.length_from_si(v),
+                    JointKind::Revolute | JointKind::Fixed => units.angle_from_si(v),
+                };
+                row.insert("limits".into(), json!(limits.map(from_si)));
+            }
+            Value::Object(row)
+        })
+        .collect();
+    Value::Array(rows)
+}
+
 /// The contents of `truth.json`: `{ "units": {...}, "transforms": { "<unknown frame>":
-/// transform_json(...) } }` for every unknown of `system` that `truth` has a value for.
+/// transform_json(...) }, "kinematics": { "<robot>": chain_json(...) } }` for every unknown
+/// and every robot of `system` that `truth` has a value for.
 pub fn truth_json(system: &System, truth: &Values, units: &Units) -> Value {
     let transforms: Map<String, Value> = system
         .unknowns
@@ -44,5 +105,13 @@ pub fn truth_json(system: &System, truth: &Values, units: &Units) -> Value {
             Some((u.name.clone(), transform_json(t, &u.parent_name, units)))
         })
         .collect();
-    json!({ "units": units_json(units), "transforms": transforms })
+    let kinematics: Map<String, Value> = system
+        .robots
+        .iter()
+        .filter_map(|r| {
+            let chain = truth.chains.get(r.id.0)?;
+            Some((r.name.clone(), chain_json(chain, units)))
+        })
+        .collect();
+    json!({ "units": units_json(units), "transforms": transforms, "kinematics": kinematics })
 }

@@ -23,14 +23,16 @@
 //! ```
 //!
 //! Data files (`docs/data-format.md`): [`read_dataset`] and [`write_dataset`] for the
-//! measurement CSV, [`truth_json`] and [`transform_json`] for `truth.json` and the CLI's JSON.
+//! measurement CSV, [`truth_json`], [`transform_json`] and [`chain_json`] for `truth.json` and
+//! the CLI's JSON.
 //!
 //! Layering: `raw` holds serde structs that reject unknown keys and wrong types (in the file's
 //! units); `build` validates them and converts to SI; `span` locates key paths in the file.
 
 use std::path::{Path, PathBuf};
 
-use armcal_problem::{Problem, Registry, SimPlan, Solver, Units, Values};
+use armcal_kinematics::Param;
+use armcal_problem::{Problem, Registry, RobotId, SimPlan, Solver, Units, Values};
 
 mod build;
 mod data;
@@ -41,7 +43,7 @@ mod span;
 
 pub use data::{CONSTRAINT_COLUMN, DataFileError, expected_columns, read_dataset, write_dataset};
 pub use error::{Location, ScenarioError};
-pub use json::{transform_json, truth_json};
+pub use json::{chain_json, transform_json, truth_json};
 
 /// A loaded, validated scenario.
 #[derive(Debug)]
@@ -96,8 +98,47 @@ pub struct Simulation {
     /// joint noise and attempt limit as the measurements).
     pub validation: Option<SimPlan>,
     /// The true system: the nominal values with each `[simulation.truth.<frame>]`
-    /// perturbation applied; the kinematics are the nominal chains.
+    /// perturbation applied, and the nominal chains with [`Simulation::kinematic_error`]
+    /// applied (the nominal chains if there is none).
     pub truth: Values,
+    /// The random kinematic error of `[simulation.kinematic_error]`, if given.
+    pub kinematic_error: Option<KinematicError>,
+}
+
+/// `[simulation.kinematic_error]` in SI units: the true robots differ from their nominal
+/// tables by Gaussian errors.
+///
+/// Every kinematic parameter (`Chain::parameters()`, fixed links included) of each robot in
+/// [`KinematicError::robots`] got `true = nominal + sigma(param)·N(0, 1)`, drawn from
+/// `armcal_sim::stream(seed, "kinematic_error")`: robots in id order, each robot's parameters
+/// in `Chain::parameters()` order, one draw per parameter (also where the sigma is 0).
+#[derive(Debug, Clone, PartialEq)]
+pub struct KinematicError {
+    /// Standard deviation of the link twists α (rad).
+    pub alpha: f64,
+    /// Standard deviation of the link lengths a (m).
+    pub a: f64,
+    /// Standard deviation of the link offsets d (m).
+    pub d: f64,
+    /// Standard deviation of the joint offsets θ (rad).
+    pub theta: f64,
+    /// Standard deviation of Hayati's β (rad).
+    pub beta: f64,
+    /// The perturbed robots, in id order.
+    pub robots: Vec<RobotId>,
+}
+
+impl KinematicError {
+    /// The standard deviation of one kind of parameter (rad or m).
+    pub fn sigma(&self, param: Param) -> f64 {
+        match param {
+            Param::Alpha => self.alpha,
+            Param::A => self.a,
+            Param::D => self.d,
+            Param::Theta => self.theta,
+            Param::Beta => self.beta,
+        }
+    }
 }
 
 /// A solver built from a `[[solvers]]` block.

@@ -5,9 +5,13 @@
 //! format stays what `docs/scenario-format.md` says whatever the internal types do.
 
 use std::collections::BTreeMap;
+use std::fmt;
+use std::marker::PhantomData;
 
+use armcal_kinematics::Param;
 use armcal_problem::{AngleUnit, Units};
 use serde::Deserialize;
+use serde::de::{self, Deserializer, SeqAccess, Unexpected, Visitor};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -34,6 +38,105 @@ pub(crate) struct RawScenario {
 pub(crate) struct RawRobot {
     pub name: String,
     pub links: Vec<RawLink>,
+    /// `[[robots.calibrate]]`: kinematic parameters to estimate.
+    #[serde(default)]
+    pub calibrate: Vec<RawCalibrate>,
+}
+
+/// One `[[robots.calibrate]]` entry.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawCalibrate {
+    /// 1-based link indices.
+    #[serde(default)]
+    pub links: Selection<i64>,
+    #[serde(default)]
+    pub parameters: Selection<RawParam>,
+    pub prior: Option<RawKinematicPrior>,
+}
+
+/// `"all"` or an explicit list.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub(crate) enum Selection<T> {
+    #[default]
+    All,
+    List(Vec<T>),
+}
+
+/// What the elements of a [`Selection`] are, for error messages.
+pub(crate) trait Listed {
+    const WHAT: &'static str;
+}
+
+impl Listed for i64 {
+    const WHAT: &'static str = "1-based link indices";
+}
+
+impl Listed for RawParam {
+    const WHAT: &'static str = "parameter names";
+}
+
+impl<'de, T: Deserialize<'de> + Listed> Deserialize<'de> for Selection<T> {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct SelectionVisitor<T>(PhantomData<T>);
+
+        impl<'de, T: Deserialize<'de> + Listed> Visitor<'de> for SelectionVisitor<T> {
+            type Value = Selection<T>;
+
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                write!(f, "\"all\" or a list of {}", T::WHAT)
+            }
+
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<Self::Value, E> {
+                if v == "all" {
+                    Ok(Selection::All)
+                } else {
+                    Err(E::invalid_value(Unexpected::Str(v), &self))
+                }
+            }
+
+            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
+                let mut items = Vec::new();
+                while let Some(item) = seq.next_element()? {
+                    items.push(item);
+                }
+                Ok(Selection::List(items))
+            }
+        }
+
+        deserializer.deserialize_any(SelectionVisitor(PhantomData))
+    }
+}
+
+/// A kinematic parameter as named in the file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub(crate) enum RawParam {
+    Alpha,
+    A,
+    D,
+    Theta,
+    Beta,
+}
+
+impl RawParam {
+    pub fn param(self) -> Param {
+        match self {
+            RawParam::Alpha => Param::Alpha,
+            RawParam::A => Param::A,
+            RawParam::D => Param::D,
+            RawParam::Theta => Param::Theta,
+            RawParam::Beta => Param::Beta,
+        }
+    }
+}
+
+/// Prior standard deviations of kinematic parameters, in the file's units.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawKinematicPrior {
+    pub angle: Option<f64>,
+    pub length: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -87,6 +190,15 @@ pub(crate) struct RawFrame {
     pub pose: Option<RawPose>,
     #[serde(default)]
     pub unknown: bool,
+    pub prior: Option<RawFramePrior>,
+}
+
+/// Prior standard deviations of an unknown transform, in the file's units.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawFramePrior {
+    pub rotation: Option<f64>,
+    pub translation: Option<f64>,
 }
 
 /// One of three forms; which combination is allowed is checked in `build` (an untagged enum
@@ -119,6 +231,21 @@ pub(crate) struct RawSimulation {
     /// By frame name.
     #[serde(default)]
     pub truth: BTreeMap<String, RawTruth>,
+    pub kinematic_error: Option<RawKinematicError>,
+}
+
+/// `[simulation.kinematic_error]`: standard deviations in the file's units.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawKinematicError {
+    pub angle: Option<f64>,
+    pub length: Option<f64>,
+    pub robots: Option<Vec<String>>,
+    pub alpha: Option<f64>,
+    pub a: Option<f64>,
+    pub d: Option<f64>,
+    pub theta: Option<f64>,
+    pub beta: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -6,11 +6,12 @@ use std::f64::consts::PI;
 use std::path::Path;
 
 use armcal_geometry::{Iso3, Vector3};
-use armcal_kinematics::JointKind;
-use armcal_problem::{GraphError, Link, RegistryError};
-use armcal_scenario::{Scenario, ScenarioError};
+use armcal_kinematics::{Chain, JointKind, Param};
+use armcal_problem::{GraphError, Link, RegistryError, RobotId};
+use armcal_scenario::{KinematicError, Scenario, ScenarioError};
 use armcal_sim::Perturbation;
 use common::{TestLine, TestSolver, fixture, registry};
+use rand_distr::{Distribution, StandardNormal};
 
 const DEG: f64 = PI / 180.0;
 
@@ -168,7 +169,9 @@ fn simulation_truth_is_nominal_with_perturbations_applied() {
         (v.constraints, v.points_per_constraint, v.first_id),
         (2, 7, 1)
     );
-    assert_eq!(sim.truth.chains, sys.nominal.chains);
+    // Kinematic error on the listed robots only (checked in detail below).
+    assert_ne!(sim.truth.chains[0], sys.nominal.chains[0]);
+    assert_eq!(sim.truth.chains[2], sys.nominal.chains[2]);
 
     // `active.base` in rad (its own angle_unit), translation in mm.
     let p = Perturbation {
@@ -213,6 +216,273 @@ fn truth_json_reports_unknowns_in_file_units() {
     assert!((camera["matrix"][0][3].as_f64().unwrap() - (-60.0 + 7.3)).abs() < 1e-9);
     assert_eq!(json["transforms"]["active.base"]["parent"], "passive.base");
     assert_eq!(json["transforms"].as_object().unwrap().len(), 2);
+    // The true kinematics of every robot, as `links` tables.
+    let kinematics = json["kinematics"].as_object().unwrap();
+    assert_eq!(kinematics.len(), 3);
+    for (r, robot) in s.problem.system.robots.iter().enumerate() {
+        assert_eq!(
+            kinematics[&robot.name],
+            armcal_scenario::chain_json(&sim.truth.chains[r], &s.units)
+        );
+    }
+    let beta = json["kinematics"]["active"][1]["beta"].as_f64().unwrap();
+    assert!((beta - sim.truth.chains[0].links[1].beta / DEG).abs() < 1e-9);
+    assert_ne!(sim.truth.chains[0], s.problem.system.nominal.chains[0]);
+}
+
+#[test]
+fn calibrate_entries_select_kinematic_unknowns() {
+    let s = load_full();
+    let sys = &s.problem.system;
+    let got: Vec<(usize, usize, &str, Option<f64>)> = sys
+        .kinematic_unknowns
+        .iter()
+        .map(|k| (k.robot.0, k.index, k.name.as_str(), k.prior_sigma))
+        .collect();
+    let (angle, length) = (Some(0.1 * DEG), Some(0.0005));
+    let mut want = vec![
+        // Entry 2 (link 1: d, theta) comes first: chain order, not entry order.
+        (0, 2, "active.link1.d", Some(0.002)),
+        (0, 3, "active.link1.theta", None),
+        // The Hayati row: beta, no d.
+        (0, 4, "active.link2.alpha", angle),
+        (0, 5, "active.link2.a", length),
+        (0, 6, "active.link2.theta", angle),
+        (0, 7, "active.link2.beta", angle),
+        // The fixed row.
+        (0, 24, "active.link7.alpha", angle),
+        (0, 25, "active.link7.a", length),
+        (0, 26, "active.link7.d", length),
+        (0, 27, "active.link7.theta", angle),
+    ];
+    let passive: Vec<String> = sys.nominal.chains[1]
+        .parameter_names()
+        .iter()
+        .map(|n| format!("passive.{n}"))
+        .collect();
+    want.extend(
+        passive
+            .iter()
+            .enumerate()
+            .map(|(i, n)| (1, i, n.as_str(), None)),
+    );
+    assert_eq!(got.len(), want.len());
+    for (g, w) in got.iter().zip(&want) {
+        assert_eq!((g.0, g.1, g.2), (w.0, w.1, w.2));
+        match (g.3, w.3) {
+            (Some(a), Some(b)) => assert!(close(a, b), "{}: {a} vs {b}", g.2),
+            (a, b) => assert_eq!(a, b, "{}", g.2),
+        }
+    }
+    // Names and indices agree with the chains.
+    for k in &sys.kinematic_unknowns {
+        let chain = &sys.nominal.chains[k.robot.0];
+        let robot = &sys.robots[k.robot.0].name;
+        assert_eq!(
+            k.name,
+            format!("{robot}.{}", chain.parameter_names()[k.index])
+        );
+    }
+}
+
+#[test]
+fn frame_priors_are_in_si_and_infinite_where_missing() {
+    let s = load_full();
+    let u = &s.problem.system.unknowns;
+    let inf = f64::INFINITY;
+    assert_eq!(u[0].prior_sigma, Some([inf, inf, inf, 0.01, 0.01, 0.01]));
+    let [r, _, _, t, _, _] = u[1].prior_sigma.unwrap();
+    assert!(close(r, DEG) && close(t, 0.005));
+    assert_eq!(&u[1].prior_sigma.unwrap()[..3], &[r; 3]);
+    assert_eq!(&u[1].prior_sigma.unwrap()[3..], &[t; 3]);
+    // No `prior`, no prior; nor kinematic unknowns.
+    let s = armcal_scenario::from_str(BASE, Path::new("x.toml"), &registry()).unwrap();
+    assert_eq!(s.problem.system.unknowns[0].prior_sigma, None);
+    assert!(s.problem.system.kinematic_unknowns.is_empty());
+}
+
+#[test]
+fn kinematic_error_is_the_documented_gaussian_draw() {
+    let s = load_full();
+    let sys = &s.problem.system;
+    let sim = s.simulation.as_ref().unwrap();
+    let k = sim.kinematic_error.as_ref().unwrap();
+    // Robots in id order whatever the file's order; overrides per parameter; SI.
+    assert_eq!(k.robots, [RobotId(0), RobotId(1)]);
+    assert!(close(k.alpha, 0.05 * DEG) && close(k.theta, 0.05 * DEG));
+    assert!(close(k.beta, 0.01 * DEG));
+    assert!(close(k.a, 0.0001) && close(k.d, 0.0001));
+    assert_eq!(k.sigma(Param::Beta), k.beta);
+
+    // One stream, robots in id order, parameters in Chain::parameters() order.
+    let mut rng = armcal_sim::stream(sim.seed, "kinematic_error");
+    let mut z = Vec::new();
+    for r in 0..2 {
+        let (nominal, truth) = (&sys.nominal.chains[r], &sim.truth.chains[r]);
+        for (i, (link, p)) in nominal.parameters().into_iter().enumerate() {
+            let n: f64 = StandardNormal.sample(&mut rng);
+            let want = nominal.links[link].get(p) + k.sigma(p) * n;
+            assert_eq!(truth.parameter_values()[i], want, "robot {r} {p:?}");
+            let delta = truth.links[link].get(p) - nominal.links[link].get(p);
+            assert!(delta != 0.0 && delta.abs() < 6.0 * k.sigma(p), "{delta}");
+            z.push(delta / k.sigma(p));
+        }
+        // Only parameters change: models, joints and limits are kept.
+        for (t, n) in truth.links.iter().zip(&nominal.links) {
+            assert_eq!((t.model, t.joint, t.limits), (n.model, n.joint, n.limits));
+        }
+    }
+    // 2 robots × 28 parameters of N(0, 1): a plausible spread.
+    assert_eq!(z.len(), 56);
+    let rms = (z.iter().map(|v| v * v).sum::<f64>() / z.len() as f64).sqrt();
+    assert!((0.6..1.4).contains(&rms), "rms {rms}");
+    // The unlisted robot is nominal.
+    assert_eq!(sim.truth.chains[2], sys.nominal.chains[2]);
+}
+
+/// BASE with a simulation, and this `[simulation.kinematic_error]` body.
+fn with_kinematic_error(seed: u64, body: &str) -> String {
+    format!(
+        "{BASE}\n[simulation]\nseed = {seed}\nconstraints = 3\npoints_per_constraint = 3\n[simulation.kinematic_error]\n{body}"
+    )
+}
+
+fn true_chains(text: &str) -> (Vec<Chain>, Vec<Chain>, Option<KinematicError>) {
+    let s = armcal_scenario::from_str(text, Path::new("x.toml"), &registry())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let sim = s.simulation.unwrap();
+    (
+        s.problem.system.nominal.chains,
+        sim.truth.chains,
+        sim.kinematic_error,
+    )
+}
+
+#[test]
+fn kinematic_error_is_deterministic_per_seed_and_only_on_listed_robots() {
+    let body = "angle = 0.05\nlength = 0.1\n";
+    let (nominal, a, k) = true_chains(&with_kinematic_error(7, body));
+    let (_, b, _) = true_chains(&with_kinematic_error(7, body));
+    let (_, c, _) = true_chains(&with_kinematic_error(8, body));
+    assert_eq!(a, b);
+    assert_ne!(a, c);
+    assert!(a.iter().zip(&nominal).all(|(t, n)| t != n));
+    // Default: every robot.
+    assert_eq!(k.unwrap().robots, [RobotId(0), RobotId(1)]);
+
+    // Only `passive`; its draws are the first of the stream.
+    let (_, only, k) = true_chains(&with_kinematic_error(
+        7,
+        "angle = 0.05\nlength = 0.1\nrobots = [\"passive\"]\n",
+    ));
+    assert_eq!(k.unwrap().robots, [RobotId(1)]);
+    assert_eq!(only[0], nominal[0]);
+    assert_ne!(only[1], nominal[1]);
+
+    // A zero sigma leaves its parameters exactly nominal and keeps the others' draws.
+    let (_, no_theta, _) = true_chains(&with_kinematic_error(
+        7,
+        "angle = 0.05\nlength = 0.1\ntheta = 0\n",
+    ));
+    for (r, chain) in no_theta.iter().enumerate() {
+        for (link, p) in chain.parameters() {
+            let v = chain.links[link].get(p);
+            if p == Param::Theta {
+                assert_eq!(v, nominal[r].links[link].get(p));
+            } else {
+                assert_eq!(v, a[r].links[link].get(p));
+            }
+        }
+    }
+    // No sigma at all: nothing changes, but the table is recorded.
+    let (_, zero, k) = true_chains(&with_kinematic_error(7, ""));
+    assert_eq!(zero, nominal);
+    assert_eq!(k.unwrap().alpha, 0.0);
+    // Without the table, no kinematic error.
+    let text =
+        format!("{BASE}\n[simulation]\nseed = 1\nconstraints = 3\npoints_per_constraint = 3\n");
+    let (nominal, truth, k) = true_chains(&text);
+    assert_eq!((truth, k), (nominal, None));
+}
+
+/// A scenario whose only robot has these link rows (TOML inline tables).
+fn one_robot(units: &str, rows: &[String]) -> String {
+    format!(
+        "schema_version = 1\nname = \"rt\"\n[units]\n{units}\n[[robots]]\nname = \"arm\"\nlinks = [\n{}\n]\n[[solvers]]\nname = \"test_solver\"\n",
+        rows.join(",\n")
+    )
+}
+
+/// chain_json's rows as TOML inline tables (JSON strings, numbers and arrays are TOML values).
+fn toml_rows(rows: &serde_json::Value) -> Vec<String> {
+    rows.as_array()
+        .unwrap()
+        .iter()
+        .map(|row| {
+            let fields: Vec<String> = row
+                .as_object()
+                .unwrap()
+                .iter()
+                .map(|(k, v)| format!("{k} = {v}"))
+                .collect();
+            format!("{{ {} }}", fields.join(", "))
+        })
+        .collect()
+}
+
+#[test]
+fn chain_json_rows_read_back_as_the_same_chain() {
+    let s = load_full();
+    let chains = &s.simulation.as_ref().unwrap().truth.chains;
+    for (units_toml, units) in [
+        ("length = \"mm\"\nangle = \"deg\"", s.units),
+        (
+            "length = \"m\"\nangle = \"rad\"",
+            armcal_problem::Units {
+                length: armcal_problem::LengthUnit::M,
+                angle: armcal_problem::AngleUnit::Rad,
+            },
+        ),
+    ] {
+        let exact = units.length_name() == "m";
+        for chain in chains {
+            let rows = armcal_scenario::chain_json(chain, &units);
+            let text = one_robot(units_toml, &toml_rows(&rows));
+            let back = armcal_scenario::from_str(&text, Path::new("rt.toml"), &registry())
+                .unwrap_or_else(|e| panic!("{e}\n{text}"));
+            let back = &back.problem.system.nominal.chains[0];
+            if exact {
+                assert_eq!(back, chain);
+                continue;
+            }
+            assert_eq!(back.links.len(), chain.links.len());
+            for (b, c) in back.links.iter().zip(&chain.links) {
+                assert_eq!((b.model, b.joint), (c.model, c.joint));
+                for p in [Param::Alpha, Param::A, Param::D, Param::Theta, Param::Beta] {
+                    assert!(
+                        close(b.get(p), c.get(p)),
+                        "{p:?}: {} vs {}",
+                        b.get(p),
+                        c.get(p)
+                    );
+                }
+                match (b.limits, c.limits) {
+                    (Some(x), Some(y)) => assert!(close(x[0], y[0]) && close(x[1], y[1])),
+                    (x, y) => assert_eq!(x, y),
+                }
+            }
+        }
+    }
+    // The layout: `joint` only when not revolute, `d` not on Hayati rows, `beta` only there,
+    // limits in the length unit for a prismatic joint.
+    let rows = armcal_scenario::chain_json(&s.problem.system.nominal.chains[0], &s.units);
+    assert!(rows[0].get("joint").is_none() && rows[0].get("beta").is_none());
+    assert!(rows[1].get("d").is_none() && rows[1]["model"] == "hayati");
+    assert_eq!(rows[6]["joint"], "fixed");
+    assert!((rows[0]["limits"][1].as_f64().unwrap() - 170.0).abs() < 1e-9);
+    let rows = armcal_scenario::chain_json(&s.problem.system.nominal.chains[2], &s.units);
+    assert_eq!(rows[0]["joint"], "prismatic");
+    assert!((rows[0]["limits"][1].as_f64().unwrap() - 500.0).abs() < 1e-9);
 }
 
 #[test]

@@ -4,9 +4,10 @@ use std::any::Any;
 
 use armcal_graph::{FrameId, GraphError, RobotId, Values};
 use armcal_problem::{
-    BuildContext, Constraint, DataError, Dataset, DirectionKind, Row, SimError, SimOutput, SimPlan,
-    SpecError, System, Unobservable,
+    BuildContext, Constraint, DataError, Dataset, DirectionKind, Linearization, Loss, Row,
+    SimError, SimOutput, SimPlan, SpecError, System, Unobservable, Weighting,
 };
+use nalgebra::DMatrix;
 
 use crate::spec::{self, SimulationSettings};
 
@@ -31,6 +32,8 @@ pub struct OpticalAxis {
     pub point_name: String,
     /// How to simulate the data collection, if the scenario says.
     pub simulation: Option<SimulationSettings>,
+    /// Residual standard deviation (m) and robust loss for least-squares solvers.
+    pub weighting: Weighting,
 }
 
 /// Which robots carry the camera and the feature point.
@@ -59,12 +62,36 @@ impl OpticalAxis {
                 "the feature point must be a different frame from the camera",
             ));
         }
+        let sigma = match raw.sigma {
+            None => spec::DEFAULT_SIGMA_M,
+            Some(s) if s.is_finite() && s > 0.0 => ctx.units.length_to_si(s),
+            Some(s) => {
+                return Err(SpecError::at(
+                    "sigma",
+                    format!("expected a positive length, got {s}"),
+                ));
+            }
+        };
+        let loss_ok = match raw.loss {
+            Loss::Trivial => true,
+            Loss::Huber { scale } | Loss::Cauchy { scale } => scale.is_finite() && scale > 0.0,
+        };
+        if !loss_ok {
+            return Err(SpecError::at(
+                "loss.scale",
+                "expected a positive scale (in units of sigma)",
+            ));
+        }
         Ok(OpticalAxis {
             camera,
             point,
             camera_name: raw.camera,
             point_name: raw.point,
             simulation,
+            weighting: Weighting {
+                sigma,
+                loss: raw.loss,
+            },
         })
     }
 
@@ -148,6 +175,45 @@ impl Constraint for OpticalAxis {
         out[0] = point_in_camera.x;
         out[1] = point_in_camera.y;
         Ok(())
+    }
+
+    fn weighting(&self) -> Weighting {
+        self.weighting
+    }
+
+    /// Analytic: with `T = camera_from_point` and a body perturbation `T·Exp([θ; ρ])`, the
+    /// point's position `t` moves by `R·ρ`, so `∂(x, y)/∂[θ; ρ] = [0 | R_{xy}]`; the graph gives
+    /// `∂T` with respect to every unknown and chain on the path.
+    fn linearize(
+        &self,
+        system: &System,
+        values: &Values,
+        row: &Row,
+    ) -> Result<Linearization, GraphError> {
+        let path = system
+            .graph
+            .transform_jacobian(self.camera, self.point, values, &row.sample)?;
+        let r = path.transform.rotation.to_rotation_matrix().into_inner();
+        let mut d_r_d_t = DMatrix::zeros(2, 6);
+        for i in 0..2 {
+            for j in 0..3 {
+                d_r_d_t[(i, 3 + j)] = r[(i, j)];
+            }
+        }
+        let t = path.transform.translation.vector;
+        Ok(Linearization {
+            residual: vec![t.x, t.y],
+            unknowns: path
+                .unknowns
+                .iter()
+                .map(|(id, m)| (*id, (&d_r_d_t * m).resize(2, 6, 0.0)))
+                .collect(),
+            chains: path
+                .chains
+                .iter()
+                .map(|(id, m)| (*id, &d_r_d_t * m))
+                .collect(),
+        })
     }
 
     fn unobservable(&self, system: &System) -> Vec<Unobservable> {

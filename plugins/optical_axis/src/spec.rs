@@ -11,10 +11,19 @@ pub(crate) struct RawSpec {
     pub camera: String,
     /// The feature-point frame (its origin is the point).
     pub point: String,
+    /// One standard deviation of the point's offset across the axis, per axis (length unit).
+    #[serde(default)]
+    pub sigma: Option<f64>,
+    /// Robust loss for least-squares solvers, in units of sigma.
+    #[serde(default)]
+    pub loss: armcal_problem::Loss,
     /// How to simulate the data collection of section 4.1.
     #[serde(default)]
     pub simulation: Option<RawSimulation>,
 }
+
+/// The default `sigma`: 0.1 mm, about the alignment error of the paper's camera.
+pub const DEFAULT_SIGMA_M: f64 = 1e-4;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]

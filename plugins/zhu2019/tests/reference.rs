@@ -107,6 +107,10 @@ fn reference(y_reversed: bool) -> (Problem, Values) {
             ik_restarts: 4,
             orientation_tries: 3,
         }),
+        weighting: armcal_problem::Weighting {
+            sigma: 1e-4,
+            loss: armcal_problem::Loss::Trivial,
+        },
     };
     let system = System {
         graph,

@@ -1,0 +1,248 @@
+//! A calibration problem as least-squares residual groups.
+
+use std::sync::Arc;
+
+use armcal_graph::{RobotId, Values};
+use armcal_lsq::{Euclidean, EvalError, GroupSpec, ParameterBlock, Prior, Residuals, Se3};
+use armcal_problem::{Dataset, Problem, Unobservable};
+use nalgebra::DMatrix;
+
+/// Names of the tangent coordinates of an unknown transform (right perturbation, `[θ; ρ]`).
+pub const SE3_COORDINATES: [&str; 6] = ["rot_x", "rot_y", "rot_z", "pos_x", "pos_y", "pos_z"];
+
+/// The single-coordinate directions the problem's constraints declare unobservable.
+pub fn structural_unobservables(problem: &Problem) -> Vec<Unobservable> {
+    let mut out: Vec<Unobservable> = Vec::new();
+    for c in &problem.constraints {
+        for u in c.unobservable(&problem.system) {
+            let named = SE3_COORDINATES.iter().any(|k| u.parameter.ends_with(k));
+            if named && u.direction.is_some() && !out.iter().any(|o| o.parameter == u.parameter) {
+                out.push(u);
+            }
+        }
+    }
+    out
+}
+
+/// Which block holds what.
+#[derive(Debug, Clone)]
+pub struct Blocks {
+    /// Block index of each unknown transform.
+    pub unknowns: Vec<usize>,
+    /// Per robot: its kinematics block, and the chain-parameter indices it holds.
+    pub kinematics: Vec<Option<(usize, Vec<usize>)>>,
+}
+
+/// The least-squares view of a problem on a dataset.
+pub struct Model<'a> {
+    problem: &'a Problem,
+    data: &'a Dataset,
+    /// The chains with every parameter not being estimated.
+    base: Values,
+    pub blocks: Blocks,
+    groups: Vec<GroupSpec>,
+    /// Per group: (constraint index, row index).
+    rows: Vec<(usize, usize)>,
+}
+
+impl<'a> Model<'a> {
+    /// Parameter blocks at `init` and the model. With `kinematics` false, the kinematic
+    /// unknowns stay fixed at their `init` values.
+    pub fn new(
+        problem: &'a Problem,
+        data: &'a Dataset,
+        init: &Values,
+        kinematics: bool,
+    ) -> Result<(Model<'a>, Vec<ParameterBlock>), EvalError> {
+        let system = &problem.system;
+        let mut params = Vec::new();
+        let mut unknown_blocks = Vec::new();
+        let structural = structural_unobservables(problem);
+        for u in &system.unknowns {
+            let mut b =
+                ParameterBlock::new(&u.name, Arc::new(Se3), Se3::store(&init.unknowns[u.id.0]));
+            b.coordinate_names = SE3_COORDINATES
+                .iter()
+                .map(|c| format!("{}.{c}", u.name))
+                .collect();
+            // What a constraint can never see (a line's roll, a point's depth) is held, not
+            // estimated: away from the solution the residual would "see" it spuriously.
+            b.frozen = b
+                .coordinate_names
+                .iter()
+                .map(|n| structural.iter().any(|s| s.parameter == *n))
+                .collect();
+            b.prior = u.prior_sigma.map(|sigma| Prior {
+                mean: Se3::store(&system.nominal.unknowns[u.id.0]),
+                sigma: sigma.to_vec(),
+            });
+            unknown_blocks.push(params.len());
+            params.push(b);
+        }
+        let mut kinematic_blocks = vec![None; system.robots.len()];
+        if kinematics {
+            for robot in &system.robots {
+                let free: Vec<_> = system
+                    .kinematic_unknowns
+                    .iter()
+                    .filter(|k| k.robot == robot.id)
+                    .collect();
+                if free.is_empty() {
+                    continue;
+                }
+                let values = init.chains[robot.id.0].parameter_values();
+                let nominal = system.nominal.chains[robot.id.0].parameter_values();
+                let indices: Vec<usize> = free.iter().map(|k| k.index).collect();
+                let mut b = ParameterBlock::new(
+                    format!("{}.kinematics", robot.name),
+                    Arc::new(Euclidean(indices.len())),
+                    indices.iter().map(|i| values[*i]).collect(),
+                );
+                b.coordinate_names = free.iter().map(|k| k.name.clone()).collect();
+                if free.iter().any(|k| k.prior_sigma.is_some()) {
+                    b.prior = Some(Prior {
+                        mean: indices.iter().map(|i| nominal[*i]).collect(),
+                        sigma: free
+                            .iter()
+                            .map(|k| k.prior_sigma.unwrap_or(f64::INFINITY))
+                            .collect(),
+                    });
+                }
+                kinematic_blocks[robot.id.0] = Some((params.len(), indices));
+                params.push(b);
+            }
+        }
+        let blocks = Blocks {
+            unknowns: unknown_blocks,
+            kinematics: kinematic_blocks,
+        };
+        // One group per (constraint, row), touching the blocks its path crosses.
+        let mut groups = Vec::new();
+        let mut rows = Vec::new();
+        for (c, constraint) in problem.constraints.iter().enumerate() {
+            let weighting = constraint.weighting();
+            for (i, row) in data.rows.iter().enumerate() {
+                let lin = constraint
+                    .linearize(system, init, row)
+                    .map_err(|e| EvalError(format!("{}: {e}", data.locate(i))))?;
+                let mut touched: Vec<usize> = lin
+                    .unknowns
+                    .iter()
+                    .map(|(id, _)| blocks.unknowns[id.0])
+                    .collect();
+                touched.extend(
+                    lin.chains
+                        .iter()
+                        .filter_map(|(r, _)| blocks.kinematics[r.0].as_ref().map(|k| k.0)),
+                );
+                groups.push(GroupSpec {
+                    rows: constraint.residual_dim(),
+                    blocks: touched,
+                    loss: weighting.loss,
+                });
+                rows.push((c, i));
+            }
+        }
+        let base = init.clone();
+        Ok((
+            Model {
+                problem,
+                data,
+                base,
+                blocks,
+                groups,
+                rows,
+            },
+            params,
+        ))
+    }
+
+    /// The values a set of blocks stands for.
+    pub fn values(&self, params: &[ParameterBlock]) -> Values {
+        let mut v = self.base.clone();
+        for (u, b) in self.blocks.unknowns.iter().enumerate() {
+            v.unknowns[u] = Se3::load(&params[*b].value);
+        }
+        for (r, k) in self.blocks.kinematics.iter().enumerate() {
+            if let Some((b, indices)) = k {
+                let mut kappa = v.chains[r].parameter_values();
+                for (j, i) in indices.iter().enumerate() {
+                    kappa[*i] = params[*b].value[j];
+                }
+                v.chains[r]
+                    .set_parameter_values(&kappa)
+                    .expect("same parameter count");
+            }
+        }
+        v
+    }
+}
+
+impl Residuals for Model<'_> {
+    fn groups(&self) -> &[GroupSpec] {
+        &self.groups
+    }
+
+    fn evaluate(
+        &self,
+        params: &[ParameterBlock],
+        residuals: &mut [f64],
+        mut jacobians: Option<&mut [Vec<DMatrix<f64>>]>,
+    ) -> Result<(), EvalError> {
+        let values = self.values(params);
+        let system = &self.problem.system;
+        let mut row0 = 0;
+        for (g, (&(c, i), group)) in self.rows.iter().zip(&self.groups).enumerate() {
+            let constraint = &self.problem.constraints[c];
+            let sigma = constraint.weighting().sigma;
+            let row = &self.data.rows[i];
+            let lin = constraint
+                .linearize(system, &values, row)
+                .map_err(|e| EvalError(format!("{}: {e}", self.data.locate(i))))?;
+            for (k, r) in lin.residual.iter().enumerate() {
+                residuals[row0 + k] = r / sigma;
+            }
+            if let Some(jac) = jacobians.as_deref_mut() {
+                for (slot, block) in group.blocks.iter().enumerate() {
+                    jac[g][slot] = self.block_jacobian(&lin, *block, sigma);
+                }
+            }
+            row0 += group.rows;
+        }
+        Ok(())
+    }
+}
+
+impl Model<'_> {
+    /// The whitened Jacobian of one row with respect to one block.
+    fn block_jacobian(
+        &self,
+        lin: &armcal_problem::Linearization,
+        block: usize,
+        sigma: f64,
+    ) -> DMatrix<f64> {
+        if let Some(u) = self.blocks.unknowns.iter().position(|b| *b == block) {
+            let m = lin
+                .unknowns
+                .iter()
+                .find(|(id, _)| id.0 == u)
+                .map(|(_, m)| m.clone());
+            return m.unwrap_or_else(|| DMatrix::zeros(lin.residual.len(), 6)) / sigma;
+        }
+        let (robot, indices) = self
+            .blocks
+            .kinematics
+            .iter()
+            .enumerate()
+            .find_map(|(r, k)| {
+                k.as_ref()
+                    .filter(|(b, _)| *b == block)
+                    .map(|(_, idx)| (RobotId(r), idx))
+            })
+            .expect("every block is an unknown or a kinematics block");
+        let full = lin.chains.iter().find(|(r, _)| *r == robot).map(|(_, m)| m);
+        DMatrix::from_fn(lin.residual.len(), indices.len(), |i, j| {
+            full.map_or(0.0, |m| m[(i, indices[j])]) / sigma
+        })
+    }
+}

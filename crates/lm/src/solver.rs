@@ -1,0 +1,266 @@
+//! The `lm` solver.
+
+use std::time::Instant;
+
+use armcal_graph::Values;
+use armcal_lsq::{LevenbergMarquardt, LmSettings, LmStatus};
+use armcal_problem::{
+    BuildContext, Dataset, DirectionKind, Iteration, Problem, SolveError, SolveReport, Solver,
+    SpecError, Status, Termination, Unobservable, Unsupported,
+};
+use serde::Deserialize;
+
+use crate::NAME;
+use crate::model::{Model, SE3_COORDINATES, structural_unobservables};
+
+/// Settings of the `lm` solver (`[[solvers]] name = "lm"`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Settings {
+    /// Where to start: `"nominal"`, or the name of a registered solver whose estimate seeds LM
+    /// (e.g. `"zhu2019"`, run with its default settings).
+    pub init: String,
+    /// Estimate the kinematic parameters the scenario declares unknown (`[[robots.calibrate]]`);
+    /// with `false` they stay at their nominal values.
+    pub kinematics: bool,
+    /// A name for reports, to tell several `lm` entries apart (default `lm`).
+    pub label: Option<String>,
+    /// Iteration limit.
+    pub max_iterations: usize,
+    /// Relative cost decrease below which LM stops.
+    pub function_tolerance: f64,
+    /// Gradient ∞-norm below which LM stops.
+    pub gradient_tolerance: f64,
+    /// Relative step below which LM stops.
+    pub parameter_tolerance: f64,
+    /// Relative singular value below which a direction counts as unobservable.
+    pub null_space_tolerance: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        let lm = LmSettings::default();
+        Settings {
+            init: "nominal".into(),
+            kinematics: true,
+            label: None,
+            max_iterations: lm.max_iterations,
+            function_tolerance: lm.function_tolerance,
+            gradient_tolerance: lm.gradient_tolerance,
+            parameter_tolerance: lm.parameter_tolerance,
+            null_space_tolerance: lm.null_space_tolerance,
+        }
+    }
+}
+
+/// Joint Levenberg–Marquardt over all unknowns.
+#[derive(Debug)]
+pub struct Lm {
+    settings: Settings,
+    lm: LevenbergMarquardt,
+    init: Option<Box<dyn Solver>>,
+}
+
+impl Lm {
+    /// Builds the solver; an `init` solver is built from the registry.
+    pub fn new(settings: Settings, ctx: &BuildContext<'_>) -> Result<Self, SpecError> {
+        let lm = LevenbergMarquardt::new(LmSettings {
+            max_iterations: settings.max_iterations,
+            function_tolerance: settings.function_tolerance,
+            gradient_tolerance: settings.gradient_tolerance,
+            parameter_tolerance: settings.parameter_tolerance,
+            initial_damping: LmSettings::default().initial_damping,
+            null_space_tolerance: settings.null_space_tolerance,
+        })
+        .map_err(|e| match e {
+            armcal_lsq::LmError::Settings(key, message) => SpecError::at(key, message),
+            other => SpecError {
+                key: None,
+                message: other.to_string(),
+            },
+        })?;
+        let init = match settings.init.as_str() {
+            "nominal" => None,
+            NAME => return Err(SpecError::at("init", "lm cannot seed itself")),
+            name => {
+                let kind = ctx
+                    .registry
+                    .solver(name)
+                    .map_err(|e| SpecError::at("init", e.to_string()))?;
+                Some(
+                    kind.build(&toml::Table::new(), ctx)
+                        .map_err(|e| SpecError::at("init", e.to_string()))?,
+                )
+            }
+        };
+        Ok(Lm { settings, lm, init })
+    }
+
+    fn label(&self) -> String {
+        self.settings
+            .label
+            .clone()
+            .unwrap_or_else(|| NAME.to_string())
+    }
+}
+
+impl Solver for Lm {
+    fn name(&self) -> &str {
+        NAME
+    }
+
+    fn supports(&self, problem: &Problem) -> Result<(), Unsupported> {
+        if problem.constraints.is_empty() {
+            return Err(Unsupported {
+                solver: NAME.into(),
+                reason: "the problem has no constraints".into(),
+            });
+        }
+        Ok(())
+    }
+
+    fn solve(
+        &self,
+        problem: &Problem,
+        data: &Dataset,
+        init: &Values,
+    ) -> Result<SolveReport, SolveError> {
+        let started = Instant::now();
+        self.supports(problem)?;
+        for c in &problem.constraints {
+            c.check(&problem.system, data)?;
+        }
+        let seed = match &self.init {
+            None => init.clone(),
+            Some(solver) => solver.solve(problem, data, init)?.values,
+        };
+        let (model, blocks) =
+            Model::new(problem, data, &seed, self.settings.kinematics).map_err(|e| {
+                SolveError::Degenerate {
+                    reason: e.to_string(),
+                    unobservable: vec![],
+                }
+            })?;
+        let report = match self.lm.solve(&model, blocks) {
+            Ok(r) => r,
+            Err(armcal_lsq::LmError::NoFreeParameters) => {
+                return Err(Unsupported {
+                    solver: NAME.into(),
+                    reason: "nothing to estimate: no unknowns".into(),
+                }
+                .into());
+            }
+            Err(e) => {
+                return Err(SolveError::Degenerate {
+                    reason: e.to_string(),
+                    unobservable: vec![],
+                });
+            }
+        };
+        let values = model.values(&report.blocks);
+        let status = match report.status {
+            LmStatus::Converged => Status::Converged,
+            LmStatus::MaxIterations => Status::MaxIterations,
+            LmStatus::Diverged => Status::Diverged,
+            LmStatus::NumericallySingular => Status::NumericallySingular,
+        };
+        let (reason, value, threshold) = report.termination.clone();
+        let history = report
+            .history
+            .iter()
+            .map(|h| Iteration {
+                iteration: h.iteration,
+                step: h.step,
+                cost: Some(h.cost),
+                quantities: [
+                    ("damping".to_string(), vec![h.damping]),
+                    (
+                        "accepted".to_string(),
+                        vec![f64::from(u8::from(h.accepted))],
+                    ),
+                ]
+                .into_iter()
+                .collect(),
+            })
+            .collect();
+        let mut unobservable = structural_unobservables(problem);
+        unobservable.extend(
+            report
+                .null_space
+                .iter()
+                .map(|d| describe(problem, &d.weights)),
+        );
+        let standard_deviations = report
+            .covariance
+            .as_ref()
+            .map(|c| c.names.iter().cloned().zip(c.sigma()).collect())
+            .unwrap_or_default();
+        Ok(SolveReport {
+            solver: self.label(),
+            status,
+            termination: Termination {
+                reason,
+                value,
+                threshold,
+            },
+            iterations: report.iterations,
+            history,
+            values,
+            unobservable,
+            standard_deviations,
+            elapsed_secs: started.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// An unobservable direction by parameter name: one coordinate of an unknown transform is a
+/// [`FrameDirection`](armcal_problem::FrameDirection); a combination lists its weights.
+fn describe(problem: &Problem, weights: &[(String, f64)]) -> Unobservable {
+    let dominant = weights.first().filter(|(_, w)| w.abs() > 0.99);
+    if let Some((name, _)) = dominant {
+        for u in &problem.system.unknowns {
+            for (k, coordinate) in SE3_COORDINATES.iter().enumerate() {
+                if *name == format!("{}.{coordinate}", u.name) {
+                    let mut axis = [0.0; 3];
+                    axis[k % 3] = 1.0;
+                    let kind = if k < 3 {
+                        DirectionKind::Rotation
+                    } else {
+                        DirectionKind::Translation
+                    };
+                    let what = if k < 3 {
+                        "rotation about"
+                    } else {
+                        "translation along"
+                    };
+                    return Unobservable::along(
+                        &u.name,
+                        &u.parent_name,
+                        kind,
+                        axis,
+                        format!(
+                            "{what} its own {} axis is not determined by the data",
+                            ["x", "y", "z"][k % 3]
+                        ),
+                    );
+                }
+            }
+        }
+        return Unobservable {
+            parameter: name.clone(),
+            description: "not determined by the data".into(),
+            direction: None,
+        };
+    }
+    let parameter = weights
+        .iter()
+        .map(|(n, w)| format!("{w:+.3}·{n}"))
+        .collect::<Vec<_>>()
+        .join(" ");
+    Unobservable {
+        parameter,
+        description:
+            "this combination of parameters is not determined by the data (they trade off)".into(),
+        direction: None,
+    }
+}
