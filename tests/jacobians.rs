@@ -30,8 +30,11 @@ fn optical_axis_jacobians_match_finite_differences() {
     // At the nominal values and at the truth (residuals far from and near zero).
     for values in [&scenario.problem.system.nominal, &sim.truth] {
         for row in data.rows.iter().step_by(3) {
-            let analytic = c.linearize(&scenario.problem.system, values, row).unwrap();
-            let numeric = finite_differences(c, &scenario.problem.system, values, row).unwrap();
+            let analytic = c
+                .linearize(&scenario.problem.system, values, row, true)
+                .unwrap();
+            let numeric =
+                finite_differences(c, &scenario.problem.system, values, row, true).unwrap();
             for (a, n) in analytic.residual.iter().zip(&numeric.residual) {
                 assert!((a - n).abs() < 1e-15, "residuals differ");
             }

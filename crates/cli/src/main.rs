@@ -106,7 +106,18 @@ fn run(cli: Cli) -> Result<()> {
             json,
         } => {
             let scenario = load(&scenario, &registry)?;
-            let solver = pick_solver(&scenario, &registry, solver.as_deref())?;
+            // With --solver, that one; otherwise every solver the scenario lists, compared.
+            let solvers: Vec<SolverRef<'_>> = match solver.as_deref() {
+                Some(name) => vec![pick_solver(&scenario, &registry, Some(name))?],
+                None if scenario.solvers.is_empty() => {
+                    vec![pick_solver(&scenario, &registry, None)?]
+                }
+                None => scenario
+                    .solvers
+                    .iter()
+                    .map(|e| SolverRef::Listed(e.solver.as_ref()))
+                    .collect(),
+            };
             let (data, validation, simulated) = match &scenario.data {
                 Some(files) => {
                     let data = read(&scenario, &files.measurements)?;
@@ -126,12 +137,19 @@ fn run(cli: Cli) -> Result<()> {
                     )
                 }
             };
-            let result = calibrate(&scenario, solver.as_ref(), &data, validation.as_ref())?;
-            output::print_run(&scenario, simulated.as_ref(), &data, &result);
+            let mut results = Vec::with_capacity(solvers.len());
+            for solver in &solvers {
+                let result = calibrate(&scenario, solver.as_ref(), &data, validation.as_ref())?;
+                output::print_run(&scenario, simulated.as_ref(), &data, &result);
+                results.push(result);
+            }
+            if results.len() > 1 {
+                output::print_comparison(&scenario, simulated.as_ref(), &results);
+            }
             if let Some(path) = json {
                 write_json(
                     &path,
-                    &output::run_json(&scenario, simulated.as_ref(), &result),
+                    &output::run_json(&scenario, simulated.as_ref(), &results),
                 )?;
             }
             Ok(())

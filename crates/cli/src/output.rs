@@ -170,8 +170,13 @@ pub fn print_run(
         }
     }
     println!();
-    println!("Convergence (rotation estimation, section 5.1):");
-    println!("  {:>4} {:>14} {:>14}", "t", "‖R(t+1)−R(t)‖", "cost");
+    let step = if report.termination.reason == "rotation_step" {
+        "‖R(t+1)−R(t)‖"
+    } else {
+        "step"
+    };
+    println!("Convergence of `{}`:", report.solver);
+    println!("  {:>4} {:>14} {:>14}", "t", step, "cost");
     for h in &report.history {
         println!(
             "  {:>4} {:>14.3e} {:>14.3e}",
@@ -233,8 +238,8 @@ pub fn calibrate_json(scenario: &Scenario, result: &Calibration) -> Value {
     out
 }
 
-/// `run`'s JSON: `calibrate`'s plus `truth_errors` (and the simulation's counts).
-pub fn run_json(scenario: &Scenario, simulated: Option<&Simulated>, result: &Calibration) -> Value {
+/// `calibrate`'s JSON for one solver plus, when simulated, its `truth_errors`.
+fn solver_json(scenario: &Scenario, simulated: Option<&Simulated>, result: &Calibration) -> Value {
     let mut out = calibrate_json(scenario, result);
     if let Some(sim) = simulated {
         let errors: serde_json::Map<String, Value> = armcal_metrics::truth_errors(
@@ -263,6 +268,19 @@ pub fn run_json(scenario: &Scenario, simulated: Option<&Simulated>, result: &Cal
         })
         .collect();
         out["truth_errors"] = Value::Object(errors);
+    }
+    out
+}
+
+/// `run`'s JSON: the first solver's `calibrate` object plus `truth_errors` and the simulation's
+/// counts; with several solvers, `comparison` holds one such object per solver, in order.
+pub fn run_json(
+    scenario: &Scenario,
+    simulated: Option<&Simulated>,
+    results: &[Calibration],
+) -> Value {
+    let mut out = solver_json(scenario, simulated, &results[0]);
+    if let Some(sim) = simulated {
         out["simulation"] = json!({
             "seed": sim.seed,
             "rows": sim.measurements.dataset.rows.len(),
@@ -270,5 +288,72 @@ pub fn run_json(scenario: &Scenario, simulated: Option<&Simulated>, result: &Cal
             "validation_rows": sim.validation.as_ref().map(|v| v.dataset.rows.len()),
         });
     }
+    if results.len() > 1 {
+        out["comparison"] = Value::Array(
+            results
+                .iter()
+                .map(|r| solver_json(scenario, simulated, r))
+                .collect(),
+        );
+    }
     out
+}
+
+/// The side-by-side table of `armcal run` with several solvers.
+pub fn print_comparison(
+    scenario: &Scenario,
+    simulated: Option<&Simulated>,
+    results: &[Calibration],
+) {
+    let units = &scenario.units;
+    let len = units.length_name();
+    println!();
+    println!("Comparison of solvers on the same data:");
+    let mut header = format!(
+        "  {:<16} {:<10} {:>5} {:>10}",
+        "solver", "status", "iter", "time (ms)"
+    );
+    if results.iter().any(|r| r.mismatch.is_some()) {
+        header += &format!(
+            " {:>16} {:>16}",
+            format!("mean after ({len})"),
+            format!("max after ({len})")
+        );
+    }
+    if simulated.is_some() {
+        for u in &scenario.problem.system.unknowns {
+            header += &format!("  {:>28}", format!("{} error", u.name));
+        }
+    }
+    println!("{header}");
+    for r in results {
+        let report = &r.report;
+        let mut line = format!(
+            "  {:<16} {:<10} {:>5} {:>10.3}",
+            report.solver,
+            format!("{:?}", report.status).to_lowercase(),
+            report.iterations,
+            report.elapsed_secs * 1e3
+        );
+        if let Some(m) = &r.mismatch {
+            line += &format!(
+                " {:>16.4} {:>16.4}",
+                units.length_from_si(m.after.mean),
+                units.length_from_si(m.after.max)
+            );
+        }
+        if let Some(sim) = simulated {
+            for e in armcal_metrics::truth_errors(
+                &scenario.problem,
+                &report.values,
+                &sim.truth,
+                &report.unobservable,
+            ) {
+                let rot = e.rot_rad.or(e.axis_rad).unwrap_or(f64::NAN).to_degrees();
+                let pos = e.pos_m.or(e.perp_m).unwrap_or(f64::NAN) * 1e3;
+                line += &format!("  {:>28}", format!("{rot:.2e}° {pos:.2e} mm"));
+            }
+        }
+        println!("{line}");
+    }
 }

@@ -429,12 +429,15 @@ impl FrameGraph {
     /// For `T = F₁·…·F_k`, a step `F_i = E` perturbed as `E·Exp(ε)` gives
     /// `∂T = Ad(B_i⁻¹)·ε` with `B_i = F_{i+1}·…·F_k`; a backward step `F_i = E⁻¹` gives
     /// `∂T = −Ad((F_i·B_i)⁻¹)·ε`.
+    /// With `with_chains` false, the (costlier) kinematic derivatives are skipped and
+    /// `chains` is empty.
     pub fn transform_jacobian(
         &self,
         from: FrameId,
         to: FrameId,
         values: &Values,
         sample: &Sample,
+        with_chains: bool,
     ) -> Result<PathJacobian, GraphError> {
         let path = self.path(from, to)?;
         let factors: Vec<Iso3> = path
@@ -460,12 +463,12 @@ impl FrameGraph {
             };
             match self.edge(step.edge).2 {
                 Link::Unknown(id) => out.unknowns.push((*id, d_step)),
-                Link::Chain(r) => {
+                Link::Chain(r) if with_chains => {
                     let chain = &values.chains[r.0];
                     let q = &sample.joints[r.0];
                     out.chains.push((*r, d_step * chain.parameter_jacobian(q)));
                 }
-                Link::Fixed(_) | Link::Measured(_) => {}
+                Link::Chain(_) | Link::Fixed(_) | Link::Measured(_) => {}
             }
             suffix = factor * suffix;
         }
@@ -686,7 +689,9 @@ mod tests {
             measured: vec![],
         };
         let (cam, pt) = (g.frame("camera").unwrap(), g.frame("point").unwrap());
-        let jac = g.transform_jacobian(cam, pt, &values, &sample).unwrap();
+        let jac = g
+            .transform_jacobian(cam, pt, &values, &sample, true)
+            .unwrap();
         let base = g.transform(cam, pt, &values, &sample).unwrap();
         assert!((jac.transform.to_homogeneous() - base.to_homogeneous()).norm() < 1e-12);
         let h = 1e-6;

@@ -43,6 +43,8 @@ pub struct Model<'a> {
     groups: Vec<GroupSpec>,
     /// Per group: (constraint index, row index).
     rows: Vec<(usize, usize)>,
+    /// Whether kinematic parameters are estimated.
+    kinematics: bool,
 }
 
 impl<'a> Model<'a> {
@@ -123,7 +125,7 @@ impl<'a> Model<'a> {
             let weighting = constraint.weighting();
             for (i, row) in data.rows.iter().enumerate() {
                 let lin = constraint
-                    .linearize(system, init, row)
+                    .linearize(system, init, row, kinematics)
                     .map_err(|e| EvalError(format!("{}: {e}", data.locate(i))))?;
                 let mut touched: Vec<usize> = lin
                     .unknowns
@@ -152,6 +154,7 @@ impl<'a> Model<'a> {
                 blocks,
                 groups,
                 rows,
+                kinematics: kinematics && !system.kinematic_unknowns.is_empty(),
             },
             params,
         ))
@@ -197,7 +200,7 @@ impl Residuals for Model<'_> {
             let sigma = constraint.weighting().sigma;
             let row = &self.data.rows[i];
             let lin = constraint
-                .linearize(system, &values, row)
+                .linearize(system, &values, row, self.kinematics)
                 .map_err(|e| EvalError(format!("{}: {e}", self.data.locate(i))))?;
             for (k, r) in lin.residual.iter().enumerate() {
                 residuals[row0 + k] = r / sigma;

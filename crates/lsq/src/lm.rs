@@ -651,11 +651,29 @@ impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
             );
             return Ok((state, None));
         }
-        let candidate = self.apply(&h);
-        let trial = self.model.linearize(&candidate).ok();
         // L(0) − L(h) = ½·hᵀ(μ·D·h − g) for the damped Gauss–Newton model.
         let predicted = 0.5 * normal.predicted_decrease(&h, self.mu);
         let cost = self.current.cost;
+        if predicted <= self.settings.function_tolerance * cost {
+            // Not even the model expects progress: a minimum to working precision.
+            let relative = predicted / cost.max(1e-300);
+            self.history.push(LmIteration {
+                iteration,
+                cost,
+                step,
+                damping: self.mu,
+                accepted: false,
+            });
+            self.finish(
+                LmStatus::Converged,
+                "function",
+                relative,
+                self.settings.function_tolerance,
+            );
+            return Ok((state, None));
+        }
+        let candidate = self.apply(&h);
+        let trial = self.model.linearize(&candidate).ok();
         match trial {
             Some(t) if t.cost.is_finite() && predicted > 0.0 && t.cost < cost => {
                 let rho = (cost - t.cost) / predicted;

@@ -149,16 +149,18 @@ pub trait Constraint: Send + Sync + Debug + Any {
         }
     }
 
-    /// The residual of one row with its Jacobians. The default takes central differences over
-    /// every unknown and every robot's kinematic parameters; implementations should override
+    /// The residual of one row with its Jacobians (with respect to the kinematic parameters
+    /// only if `kinematics`). The default takes central differences over every unknown and
+    /// every robot's kinematic parameters; implementations should override
     /// it with analytic Jacobians (checked against this default in tests).
     fn linearize(
         &self,
         system: &System,
         values: &Values,
         row: &Row,
+        kinematics: bool,
     ) -> Result<Linearization, GraphError> {
-        finite_differences(self, system, values, row)
+        finite_differences(self, system, values, row, kinematics)
     }
 
     /// Directions this kind of measurement can never observe, whatever the data.
@@ -186,6 +188,7 @@ pub fn finite_differences<C: Constraint + ?Sized>(
     system: &System,
     values: &Values,
     row: &Row,
+    kinematics: bool,
 ) -> Result<Linearization, GraphError> {
     let dim = constraint.residual_dim();
     let eval = |v: &Values| -> Result<Vec<f64>, GraphError> {
@@ -215,7 +218,7 @@ pub fn finite_differences<C: Constraint + ?Sized>(
         unknowns.push((UnknownId(u), m));
     }
     let mut chains = Vec::new();
-    for r in 0..values.chains.len() {
+    for r in (0..values.chains.len()).filter(|_| kinematics) {
         let kappa = values.chains[r].parameter_values();
         let mut m = DMatrix::zeros(dim, kappa.len());
         for k in 0..kappa.len() {

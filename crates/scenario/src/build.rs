@@ -17,8 +17,8 @@ use toml::de::{DeTable, DeValue};
 
 use crate::error::{Location, ScenarioError};
 use crate::raw::{
-    RawCalibrate, RawFrame, RawFramePrior, RawJoint, RawKinematicError, RawLink, RawModel, RawPose,
-    RawRobot, RawScenario, RawSimulation, RawTruth, Selection,
+    LinkIndex, RawCalibrate, RawFrame, RawFramePrior, RawJoint, RawKinematicError, RawLink,
+    RawModel, RawPose, RawRobot, RawScenario, RawSimulation, RawTruth, Selection,
 };
 use crate::span::{SpanIndex, quote_key};
 use crate::{DataFiles, KinematicError, Scenario, Simulation, SolverEntry};
@@ -547,7 +547,7 @@ impl Cx<'_> {
                     ));
                 }
                 let mut links = Vec::with_capacity(list.len());
-                for (j, &i) in list.iter().enumerate() {
+                for (j, &LinkIndex(i)) in list.iter().enumerate() {
                     let k = format!("{key}.links[{j}]");
                     let index = usize::try_from(i).ok().filter(|i| (1..=n).contains(i));
                     let Some(index) = index else {
@@ -1034,7 +1034,7 @@ fn overlap_key(key: &str, entry: &RawCalibrate, link: usize, param: Param) -> St
     let in_links = match &entry.links {
         Selection::List(list) => list
             .iter()
-            .position(|&i| usize::try_from(i) == Ok(link + 1)),
+            .position(|&LinkIndex(i)| usize::try_from(i) == Ok(link + 1)),
         Selection::All => None,
     };
     match (in_parameters, in_links) {

@@ -47,9 +47,8 @@ pub(crate) struct RawRobot {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawCalibrate {
-    /// 1-based link indices.
     #[serde(default)]
-    pub links: Selection<i64>,
+    pub links: Selection<LinkIndex>,
     #[serde(default)]
     pub parameters: Selection<RawParam>,
     pub prior: Option<RawKinematicPrior>,
@@ -68,8 +67,39 @@ pub(crate) trait Listed {
     const WHAT: &'static str;
 }
 
-impl Listed for i64 {
+impl Listed for LinkIndex {
     const WHAT: &'static str = "1-based link indices";
+}
+
+/// A 1-based link index as written (range-checked in `build`, so that 0 and negative numbers
+/// get the same message as too large ones).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct LinkIndex(pub i64);
+
+impl<'de> Deserialize<'de> for LinkIndex {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        struct IndexVisitor;
+
+        impl Visitor<'_> for IndexVisitor {
+            type Value = LinkIndex;
+
+            fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+                f.write_str("a 1-based link index (an integer)")
+            }
+
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Self::Value, E> {
+                Ok(LinkIndex(v))
+            }
+
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Self::Value, E> {
+                i64::try_from(v)
+                    .map(LinkIndex)
+                    .map_err(|_| E::invalid_value(Unexpected::Unsigned(v), &self))
+            }
+        }
+
+        deserializer.deserialize_any(IndexVisitor)
+    }
 }
 
 impl Listed for RawParam {

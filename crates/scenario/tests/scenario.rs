@@ -370,7 +370,7 @@ fn kinematic_error_is_deterministic_per_seed_and_only_on_listed_robots() {
     // Default: every robot.
     assert_eq!(k.unwrap().robots, [RobotId(0), RobotId(1)]);
 
-    // Only `passive`; its draws are the first of the stream.
+    // Only `passive`.
     let (_, only, k) = true_chains(&with_kinematic_error(
         7,
         "angle = 0.05\nlength = 0.1\nrobots = [\"passive\"]\n",
@@ -992,5 +992,326 @@ fn solver_settings_reach_the_solver() {
                 max_iterations: 100
             }
         )
+    );
+}
+
+/// BASE with these `[[robots.calibrate]]` entries for the first robot (`active`: a DH row, a
+/// Hayati row and a fixed DH row).
+fn with_calibrate(entries: &str) -> String {
+    replace(
+        "[[robots]]\nname = \"passive\"",
+        &format!("{entries}\n[[robots]]\nname = \"passive\""),
+    )
+}
+
+#[test]
+fn calibrate_in_base_selects_per_link_models() {
+    let text = with_calibrate(
+        "[[robots.calibrate]]\nlinks = [2, 3]\nparameters = [\"beta\", \"d\", \"theta\"]\nprior = { angle = 0.5 }",
+    );
+    let s = armcal_scenario::from_str(&text, Path::new("x.toml"), &registry())
+        .unwrap_or_else(|e| panic!("{e}"));
+    let names: Vec<(&str, usize, Option<f64>)> = s
+        .problem
+        .system
+        .kinematic_unknowns
+        .iter()
+        .map(|k| (k.name.as_str(), k.index, k.prior_sigma))
+        .collect();
+    let a = Some(0.5 * DEG);
+    // Link 2 is Hayati (theta, beta; no d), link 3 DH (d, theta; no beta).
+    assert_eq!(
+        names,
+        [
+            ("active.link2.theta", 6, a),
+            ("active.link2.beta", 7, a),
+            ("active.link3.d", 10, None),
+            ("active.link3.theta", 11, a),
+        ]
+    );
+    // Inline form, defaults: everything.
+    let text = replace("theta = -90 },\n]", "theta = -90 },\n]\ncalibrate = [{}]");
+    let s = armcal_scenario::from_str(&text, Path::new("x.toml"), &registry())
+        .unwrap_or_else(|e| panic!("{e}"));
+    assert_eq!(s.problem.system.kinematic_unknowns.len(), 12);
+}
+
+#[test]
+fn calibrate_link_index_out_of_range() {
+    for bad in ["4", "0", "-1"] {
+        let text = with_calibrate(&format!("[[robots.calibrate]]\nlinks = [1, {bad}]"));
+        let e = load_err(&text);
+        assert_at(
+            &e,
+            line_of(&text, "links = [1,", 0),
+            "robots[0].calibrate[0].links[1]",
+        );
+        assert!(
+            e.to_string().contains(&format!(
+                "link {bad} is out of range: the robot has links 1 to 3"
+            )),
+            "{e}"
+        );
+    }
+    let text = with_calibrate("[[robots.calibrate]]\nlinks = [2, 2]");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "links = [2, 2]", 0),
+        "robots[0].calibrate[0].links[1]",
+    );
+    assert!(e.to_string().contains("link 2 is listed twice"), "{e}");
+    let text = with_calibrate("[[robots.calibrate]]\nlinks = [1.5]");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "links = [1.5]", 0),
+        "robots[0].calibrate[0].links[0]",
+    );
+    assert!(
+        e.to_string()
+            .contains("invalid type: floating point `1.5`, expected a 1-based link index"),
+        "{e}"
+    );
+    let text = with_calibrate("[[robots.calibrate]]\nlinks = []");
+    assert_at(
+        &load_err(&text),
+        line_of(&text, "links = []", 0),
+        "robots[0].calibrate[0].links",
+    );
+}
+
+#[test]
+fn calibrate_parameter_no_selected_link_has() {
+    let text =
+        with_calibrate("[[robots.calibrate]]\nlinks = [1, 3]\nparameters = [\"a\", \"beta\"]");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "parameters =", 0),
+        "robots[0].calibrate[0].parameters[1]",
+    );
+    assert!(
+        e.to_string()
+            .contains("no selected link has a `beta`: only `hayati` links do"),
+        "{e}"
+    );
+    let text = with_calibrate("[[robots.calibrate]]\nlinks = [2]\nparameters = [\"d\"]");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "parameters =", 0),
+        "robots[0].calibrate[0].parameters[0]",
+    );
+    assert!(
+        e.to_string()
+            .contains("no selected link has a `d`: only `dh` and `modified_dh` links do"),
+        "{e}"
+    );
+    // Not a parameter at all, or not a list.
+    let text = with_calibrate("[[robots.calibrate]]\nparameters = [\"gamma\"]");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "gamma", 0),
+        "robots[0].calibrate[0].parameters[0]",
+    );
+    assert!(e.to_string().contains("unknown variant `gamma`"), "{e}");
+    let text = with_calibrate("[[robots.calibrate]]\nparameters = \"some\"");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "\"some\"", 0),
+        "robots[0].calibrate[0].parameters",
+    );
+    assert!(
+        e.to_string()
+            .contains("expected \"all\" or a list of parameter names"),
+        "{e}"
+    );
+    let text = with_calibrate("[[robots.calibrate]]\nlinks = 2");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "links = 2", 0),
+        "robots[0].calibrate[0].links",
+    );
+    assert!(
+        e.to_string()
+            .contains("expected \"all\" or a list of 1-based link indices"),
+        "{e}"
+    );
+}
+
+#[test]
+fn calibrate_entries_may_not_overlap() {
+    let text = with_calibrate(
+        "[[robots.calibrate]]\nlinks = [2]\n[[robots.calibrate]]\nparameters = [\"alpha\", \"theta\"]",
+    );
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "parameters =", 0),
+        "robots[0].calibrate[1].parameters[0]",
+    );
+    assert!(
+        e.to_string().contains(
+            "parameter `active.link2.alpha` is selected twice: `robots[0].calibrate[0]` already selects it"
+        ),
+        "{e}"
+    );
+    // Overlap through the links, and through two "all" entries (reported at the entry).
+    let text = with_calibrate(
+        "[[robots.calibrate]]\nparameters = [\"theta\"]\n[[robots.calibrate]]\nlinks = [3, 1]",
+    );
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "links = [3, 1]", 0),
+        "robots[0].calibrate[1].links[1]",
+    );
+    assert!(e.to_string().contains("`active.link1.theta`"), "{e}");
+    let text = with_calibrate("[[robots.calibrate]]\n[[robots.calibrate]]");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "[[robots.calibrate]]", 1),
+        "robots[0].calibrate[1]",
+    );
+    // Disjoint entries are fine.
+    let text = with_calibrate(
+        "[[robots.calibrate]]\nparameters = [\"theta\"]\n[[robots.calibrate]]\nparameters = [\"a\", \"alpha\"]",
+    );
+    let s = armcal_scenario::from_str(&text, Path::new("x.toml"), &registry()).unwrap();
+    assert_eq!(s.problem.system.kinematic_unknowns.len(), 9);
+}
+
+#[test]
+fn calibrate_priors_are_checked() {
+    let text = with_calibrate("[[robots.calibrate]]\nprior = { angle = 0 }");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "prior", 0),
+        "robots[0].calibrate[0].prior.angle",
+    );
+    assert!(
+        e.to_string().contains("expected a standard deviation > 0"),
+        "{e}"
+    );
+    let text = with_calibrate("[[robots.calibrate]]\nprior = { lenght = 1 }");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "lenght", 0),
+        "robots[0].calibrate[0].prior.lenght",
+    );
+    let text = with_calibrate(
+        "[[robots.calibrate]]\nparameters = [\"theta\"]\nprior = { angle = 1, length = 1 }",
+    );
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "prior", 0),
+        "robots[0].calibrate[0].prior.length",
+    );
+    assert!(
+        e.to_string()
+            .contains("no parameter selected by this entry is a length (a, d)"),
+        "{e}"
+    );
+}
+
+#[test]
+fn unknown_key_in_a_calibrate_entry() {
+    let text = with_calibrate("[[robots.calibrate]]\nlink = [1]");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "link = [1]", 0),
+        "robots[0].calibrate[0].link",
+    );
+    assert!(
+        e.to_string()
+            .contains("unknown field `link`, expected one of `links`, `parameters`, `prior`"),
+        "{e}"
+    );
+}
+
+#[test]
+fn prior_only_on_unknown_frames() {
+    let text = replace(
+        "pose = { xyz = [0, 0, 26] }",
+        "pose = { xyz = [0, 0, 26] }\nprior = { rotation = 1 }",
+    );
+    let e = load_err(&text);
+    assert_at(&e, line_of(&text, "prior = ", 0), "frames[1].prior");
+    assert!(
+        e.to_string().contains(
+            "frame `camera` is not unknown: a `prior` is only allowed with `unknown = true`"
+        ),
+        "{e}"
+    );
+    let text = replace(
+        "unknown = true",
+        "unknown = true\nprior = { rotation = -1 }",
+    );
+    assert_at(
+        &load_err(&text),
+        line_of(&text, "prior = ", 0),
+        "frames[0].prior.rotation",
+    );
+    let text = replace("unknown = true", "unknown = true\nprior = { xyz = 1 }");
+    assert_at(
+        &load_err(&text),
+        line_of(&text, "prior = ", 0),
+        "frames[0].prior.xyz",
+    );
+}
+
+#[test]
+fn kinematic_error_is_checked() {
+    let text = with_kinematic_error(1, "angle = 0.1\nrobots = [\"active\", \"pasive\"]\n");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "robots = [", 0),
+        "simulation.kinematic_error.robots[1]",
+    );
+    assert!(
+        e.to_string()
+            .contains("there is no robot `pasive`; robots: active, passive"),
+        "{e}"
+    );
+    let text = with_kinematic_error(1, "robots = [\"active\", \"active\"]\n");
+    let e = load_err(&text);
+    assert!(
+        e.to_string().contains("robot `active` is listed twice"),
+        "{e}"
+    );
+    let text = with_kinematic_error(1, "robots = []\n");
+    assert_at(
+        &load_err(&text),
+        line_of(&text, "robots = []", 0),
+        "simulation.kinematic_error.robots",
+    );
+    let text = with_kinematic_error(1, "angle = 0.1\nsigma = 1\n");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "sigma = 1", 0),
+        "simulation.kinematic_error.sigma",
+    );
+    assert!(e.to_string().contains("unknown field `sigma`"), "{e}");
+    let text = with_kinematic_error(1, "length = 0.1\nd = -1\n");
+    let e = load_err(&text);
+    assert_at(
+        &e,
+        line_of(&text, "d = -1", 0),
+        "simulation.kinematic_error.d",
+    );
+    assert!(
+        e.to_string().contains("expected a standard deviation ≥ 0"),
+        "{e}"
     );
 }

@@ -189,10 +189,15 @@ impl Constraint for OpticalAxis {
         system: &System,
         values: &Values,
         row: &Row,
+        kinematics: bool,
     ) -> Result<Linearization, GraphError> {
-        let path = system
-            .graph
-            .transform_jacobian(self.camera, self.point, values, &row.sample)?;
+        let path = system.graph.transform_jacobian(
+            self.camera,
+            self.point,
+            values,
+            &row.sample,
+            kinematics,
+        )?;
         let r = path.transform.rotation.to_rotation_matrix().into_inner();
         let mut d_r_d_t = DMatrix::zeros(2, 6);
         for i in 0..2 {
