@@ -101,3 +101,166 @@ fn with_the_papers_noise_lm_is_at_least_as_good_as_zhu2019() {
         );
     }
 }
+
+fn kinematics_scenario() -> Scenario {
+    armcal::scenario::load(
+        &crate::common::root().join("scenarios/zhu2019_dual_reinovo_kinematics.toml"),
+        &armcal::default_registry().unwrap(),
+    )
+    .unwrap()
+}
+
+#[test]
+fn with_unmodelled_kinematic_error_lm_over_everything_wins_tenfold() {
+    let s = kinematics_scenario();
+    let sim = s.simulation.as_ref().unwrap();
+    assert_ne!(
+        sim.truth.chains, s.problem.system.nominal.chains,
+        "the true robots differ from their tables"
+    );
+    let data = simulate(&s, &sim.plan, "measurements", sim.seed).dataset;
+    let validation = simulate(&s, sim.validation.as_ref().unwrap(), "validation", sim.seed).dataset;
+    assert_eq!((data.rows.len(), validation.rows.len()), (200, 50));
+    let nominal = &s.problem.system.nominal;
+    let mean_after = |i: usize| {
+        let report = s.solvers[i]
+            .solver
+            .solve(&s.problem, &data, nominal)
+            .unwrap();
+        assert_eq!(report.status, Status::Converged, "{}", report.solver);
+        let m =
+            armcal::metrics::MismatchComparison::compute(&s.problem, &report.values, &validation)
+                .unwrap();
+        (m.after.mean, report)
+    };
+    let (zhu, _) = mean_after(0);
+    let (transforms_only, _) = mean_after(1);
+    let (everything, report) = mean_after(2);
+    assert!(
+        everything * 10.0 <= zhu,
+        "lm {:.4} mm vs zhu2019 {:.4} mm",
+        everything * 1e3,
+        zhu * 1e3
+    );
+    // LM over the transforms alone cannot fix kinematic error either.
+    assert!(
+        transforms_only > 0.5 * zhu,
+        "transforms only {:.4} mm vs zhu2019 {:.4} mm",
+        transforms_only * 1e3,
+        zhu * 1e3
+    );
+
+    // The directions these data cannot determine are named.
+    let text: Vec<String> = report
+        .unobservable
+        .iter()
+        .map(|u| format!("{} {}", u.parameter, u.description))
+        .collect();
+    let names: Vec<&str> = report
+        .unobservable
+        .iter()
+        .map(|u| u.parameter.as_str())
+        .collect();
+    for structural in [
+        "camera.rot_z",
+        "camera.pos_z",
+        "target.rot_x",
+        "target.rot_y",
+        "target.rot_z",
+    ] {
+        assert!(
+            names.contains(&structural),
+            "{structural} missing from {names:?}"
+        );
+    }
+    let trades = |a: &str, b: &str| text.iter().any(|t| t.contains(a) && t.contains(b));
+    assert!(
+        trades("active.link1.theta", "active.base.rot_z"),
+        "link-1 offset against the base-base rotation: {text:#?}"
+    );
+    assert!(
+        trades("passive.link1.d", "active.base.pos_z"),
+        "link-1 d against the base-base height: {text:#?}"
+    );
+    assert!(
+        trades("active.link7", "camera."),
+        "the last links against the hand-eye line: {text:#?}"
+    );
+    // One standard deviation per estimated coordinate, kinematics included.
+    assert!(
+        report
+            .standard_deviations
+            .iter()
+            .any(|(n, s)| n == "passive.link2.beta" && s.is_finite())
+    );
+}
+
+#[test]
+fn lm_seeded_by_zhu2019_recovers_from_30_degrees_and_200_mm() {
+    let mut t = reference_table();
+    let solvers: toml::Table =
+        toml::from_str("[[solvers]]\nname = \"lm\"\ninit = \"zhu2019\"\n").unwrap();
+    t.insert("solvers".into(), solvers["solvers"].clone());
+    let s = scenario_from(&t);
+    let sim = s.simulation.as_ref().unwrap();
+    let data = simulate(&s, &sim.plan, "measurements", 9).dataset;
+    let mut far = s.problem.system.nominal.clone();
+    let turn = armcal::geometry::UnitQuaternion::from_scaled_axis(
+        Vector3::new(1.0, -2.0, 0.5).normalize() * 30f64.to_radians(),
+    );
+    let base = far.unknowns[0];
+    far.unknowns[0] = Iso3::from_parts(
+        (base.translation.vector + Vector3::new(0.2, -0.1, 0.1).normalize() * 0.2).into(),
+        turn * base.rotation,
+    );
+    let report = s.solvers[0].solver.solve(&s.problem, &data, &far).unwrap();
+    let errors =
+        armcal::metrics::truth_errors(&s.problem, &report.values, &sim.truth, &report.unobservable);
+    let base = crate::common::error_of(&errors, "active.base");
+    let recovered = base.rot_rad.unwrap().to_degrees() < 0.05 && base.pos_m.unwrap() < 0.5e-3;
+    // Either it finds the truth, or it says it did not: never a silent wrong answer.
+    assert!(
+        recovered || report.status != Status::Converged,
+        "{:?}: {base:?}",
+        report.status
+    );
+    assert!(recovered, "from 30°/200 mm: {:?}, {base:?}", report.status);
+}
+
+#[test]
+fn parallel_axes_name_what_lm_cannot_determine() {
+    let s = both(false);
+    let plan = armcal::problem::SimPlan {
+        constraints: 1,
+        ..s.simulation.as_ref().unwrap().plan.clone()
+    };
+    let one = simulate(&s, &plan, "measurements", 3).dataset;
+    let rows = (1..=3)
+        .flat_map(|id| {
+            one.rows.iter().cloned().map(move |mut r| {
+                r.line = id;
+                r
+            })
+        })
+        .collect();
+    let data = armcal::problem::Dataset { rows, source: None };
+    let report = s.solvers[1]
+        .solver
+        .solve(&s.problem, &data, &s.problem.system.nominal)
+        .unwrap();
+    let text: Vec<String> = report
+        .unobservable
+        .iter()
+        .map(|u| format!("{} {}", u.parameter, u.description))
+        .collect();
+    assert!(
+        report.status == Status::NumericallySingular
+            || text.iter().any(|t| t.contains("active.base.rot")),
+        "{:?}: {text:#?}",
+        report.status
+    );
+    assert!(
+        report.unobservable.len() > 2,
+        "more than the structural directions: {text:#?}"
+    );
+}

@@ -130,7 +130,10 @@ pub fn print_run(
         println!();
         println!("Not determined by these data (kept at nominal):");
         for u in &report.unobservable {
-            println!("  {:<22} {}", u.parameter, u.description);
+            match u.direction {
+                Some(_) => println!("  {:<22} {}", u.parameter, u.description),
+                None => println!("  {}   (these parameters trade off)", u.parameter),
+            }
         }
     }
     if let Some(m) = &result.mismatch {
@@ -235,7 +238,40 @@ pub fn calibrate_json(scenario: &Scenario, result: &Calibration) -> Value {
             "after_max": units.length_from_si(m.after.max),
         });
     }
+    if !system.kinematic_unknowns.is_empty() {
+        out["kinematics"] = kinematics_json(scenario, report);
+    }
     out
+}
+
+/// Each robot's table (the scenario's `links` layout, file units) and, per row, one standard
+/// deviation for each parameter the solver estimated.
+fn kinematics_json(scenario: &Scenario, report: &armcal_problem::SolveReport) -> Value {
+    let units = &scenario.units;
+    let system = &scenario.problem.system;
+    let mut out = serde_json::Map::new();
+    for robot in &system.robots {
+        let chain = &report.values.chains[robot.id.0];
+        let mut sigma: Vec<serde_json::Map<String, Value>> =
+            vec![serde_json::Map::new(); chain.links.len()];
+        for (link, param) in chain.parameters() {
+            let name = format!("{}.link{}.{}", robot.name, link + 1, param.name());
+            if let Some((_, s)) = report.standard_deviations.iter().find(|(n, _)| *n == name) {
+                let s = match param {
+                    armcal_kinematics::Param::A | armcal_kinematics::Param::D => {
+                        units.length_from_si(*s)
+                    }
+                    _ => units.angle_from_si(*s),
+                };
+                sigma[link].insert(param.name().into(), json!(s));
+            }
+        }
+        out.insert(
+            robot.name.clone(),
+            json!({ "links": armcal_scenario::chain_json(chain, units), "sigma": sigma }),
+        );
+    }
+    Value::Object(out)
 }
 
 /// `calibrate`'s JSON for one solver plus, when simulated, its `truth_errors`.

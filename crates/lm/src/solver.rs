@@ -252,15 +252,27 @@ fn describe(problem: &Problem, weights: &[(String, f64)]) -> Unobservable {
             direction: None,
         };
     }
-    let parameter = weights
+    // The largest weights name the combination; the description lists them all.
+    let shown: Vec<String> = weights
+        .iter()
+        .take(4)
+        .map(|(n, w)| format!("{w:+.2}·{n}"))
+        .collect();
+    let parameter = if weights.len() > 4 {
+        format!("{} …", shown.join(" "))
+    } else {
+        shown.join(" ")
+    };
+    let all = weights
         .iter()
         .map(|(n, w)| format!("{w:+.3}·{n}"))
         .collect::<Vec<_>>()
         .join(" ");
     Unobservable {
         parameter,
-        description:
-            "this combination of parameters is not determined by the data (they trade off)".into(),
+        description: format!(
+            "a combination the data do not determine (the parameters trade off): {all}"
+        ),
         direction: None,
     }
 }

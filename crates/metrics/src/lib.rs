@@ -138,13 +138,20 @@ pub fn truth_errors(
                 axis_rad: None,
                 perp_m: None,
             };
-            for d in unobservable
+            let dirs: Vec<_> = unobservable
                 .iter()
                 .filter_map(|x| x.direction.as_ref())
                 .filter(|d| d.frame == u.name)
-            {
+                .collect();
+            let rotations = dirs
+                .iter()
+                .filter(|d| d.kind == DirectionKind::Rotation)
+                .count();
+            for d in dirs {
                 let axis = Vector3::from(d.axis);
                 match d.kind {
+                    // A point frame (no observable rotation at all) has no rotation to compare.
+                    DirectionKind::Rotation if rotations > 1 => e.rot_rad = None,
                     DirectionKind::Rotation => {
                         let (a, b) = (est.rotation * axis, tru.rotation * axis);
                         e.rot_rad = None;

@@ -222,25 +222,41 @@ impl Constraint for OpticalAxis {
     }
 
     fn unobservable(&self, system: &System) -> Vec<Unobservable> {
-        let Some(x) = system.unknown_at(self.camera) else {
-            return Vec::new();
-        };
-        vec![
-            Unobservable::along(
+        let mut out = Vec::new();
+        if let Some(x) = system.unknown_at(self.camera) {
+            out.push(Unobservable::along(
                 &x.name,
                 &x.parent_name,
                 DirectionKind::Rotation,
                 [0.0, 0.0, 1.0],
                 "rotation of the camera about its own optical axis: a line has no roll",
-            ),
-            Unobservable::along(
+            ));
+            out.push(Unobservable::along(
                 &x.name,
                 &x.parent_name,
                 DirectionKind::Translation,
                 [0.0, 0.0, 1.0],
                 "camera position along its own optical axis: the point's depth is not measured",
-            ),
-        ]
+            ));
+        }
+        if let Some(p) = system.unknown_at(self.point) {
+            for (i, axis) in [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+                .into_iter()
+                .enumerate()
+            {
+                out.push(Unobservable::along(
+                    &p.name,
+                    &p.parent_name,
+                    DirectionKind::Rotation,
+                    axis,
+                    format!(
+                        "rotation of the feature-point frame about its {} axis: only the point's position is seen",
+                        ["x", "y", "z"][i]
+                    ),
+                ));
+            }
+        }
+        out
     }
 
     fn simulate(

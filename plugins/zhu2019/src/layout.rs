@@ -54,21 +54,35 @@ impl Layout {
         let path = graph
             .path(axis.camera, axis.point)
             .map_err(|e| refuse(e.to_string()))?;
-        let unknowns: Vec<_> = path
-            .steps
+        let structure = axis.structure(system).map_err(refuse)?;
+        // Walking camera → point: the camera robot's chain, then T_A^P, then the point robot's
+        // chain. Unknowns elsewhere on the path (a tool transform) stay at their initial values.
+        let chain_step = |robot: armcal_graph::RobotId| {
+            path.steps
+                .iter()
+                .position(|s| *graph.edge(s.edge).2 == Link::Chain(robot))
+        };
+        let (Some(first), Some(last)) = (
+            chain_step(structure.camera_robot),
+            chain_step(structure.point_robot),
+        ) else {
+            return Err(refuse(
+                "the path from the camera to the point must cross both robots' chains".into(),
+            ));
+        };
+        let between: Vec<_> = path.steps[first.min(last) + 1..first.max(last)]
             .iter()
             .filter_map(|s| match graph.edge(s.edge) {
-                (p, c, Link::Unknown(id)) => Some((*id, p, c, s.forward)),
+                (p, c, Link::Unknown(id)) if *id != x.id => Some((*id, p, c, s.forward)),
                 _ => None,
             })
             .collect();
-        let others: Vec<_> = unknowns.iter().filter(|u| u.0 != x.id).collect();
-        let [(y, yp, yc, forward)] = others.as_slice() else {
+        let [(y, yp, yc, forward)] = between.as_slice() else {
             return Err(refuse(format!(
-                "the path from `{}` to `{}` must cross exactly one unknown besides the camera (the robot-robot T_A^P); it crosses {}",
+                "between the robots' chains, the path from `{}` to `{}` must cross exactly one unknown (the robot-robot T_A^P); it crosses {}",
                 axis.camera_name,
                 axis.point_name,
-                others.len()
+                between.len()
             )));
         };
         // Walking camera → point, an edge walked backwards (child → parent) has the camera on
@@ -78,7 +92,6 @@ impl Layout {
         } else {
             (*yp, *yc, false)
         };
-        let structure = axis.structure(system).map_err(refuse)?;
         let camera_robot = &system.robots[structure.camera_robot.0];
         let point_robot = &system.robots[structure.point_robot.0];
         let on_path = |from: FrameId,
