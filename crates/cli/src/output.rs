@@ -385,9 +385,15 @@ pub fn print_comparison(
                 &sim.truth,
                 &report.unobservable,
             ) {
-                let rot = e.rot_rad.or(e.axis_rad).unwrap_or(f64::NAN).to_degrees();
-                let pos = e.pos_m.or(e.perp_m).unwrap_or(f64::NAN) * 1e3;
-                line += &format!("  {:>28}", format!("{rot:.2e}° {pos:.2e} mm"));
+                let rot = e
+                    .rot_rad
+                    .or(e.axis_rad)
+                    .map_or("—".to_string(), |r| format!("{:.2e}°", r.to_degrees()));
+                let pos = e
+                    .pos_m
+                    .or(e.perp_m)
+                    .map_or("—".to_string(), |p| format!("{:.2e} mm", p * 1e3));
+                line += &format!("  {:>28}", format!("{rot} {pos}"));
             }
         }
         println!("{line}");

@@ -36,7 +36,7 @@ impl Default for LmSettings {
     fn default() -> Self {
         LmSettings {
             max_iterations: 100,
-            function_tolerance: 1e-14,
+            function_tolerance: 1e-15,
             gradient_tolerance: 1e-12,
             parameter_tolerance: 1e-12,
             initial_damping: 1e-4,
@@ -654,7 +654,7 @@ impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
         // L(0) − L(h) = ½·hᵀ(μ·D·h − g) for the damped Gauss–Newton model.
         let predicted = 0.5 * normal.predicted_decrease(&h, self.mu);
         let cost = self.current.cost;
-        if predicted <= self.settings.function_tolerance * cost {
+        if predicted <= f64::EPSILON * cost {
             // Not even the model expects progress: a minimum to working precision.
             let relative = predicted / cost.max(1e-300);
             self.history.push(LmIteration {

@@ -112,6 +112,15 @@ impl Manifold for So3 {
                 .as_slice(),
         );
     }
+    fn plus_jacobian(&self, x: &[f64]) -> DMatrix<f64> {
+        quaternion_plus_jacobian(x)
+    }
+}
+
+/// `∂(q ⊗ Exp(δ))/∂δ` at δ = 0 for `q = [w, x, y, z]`: `½·q ⊗ (0, δ)`.
+fn quaternion_plus_jacobian(q: &[f64]) -> DMatrix<f64> {
+    let (w, x, y, z) = (q[0], q[1], q[2], q[3]);
+    DMatrix::from_row_slice(4, 3, &[-x, -y, -z, w, -z, y, z, w, -x, -y, x, w]) * 0.5
 }
 
 /// SE(3), stored as `[tx, ty, tz, qw, qx, qy, qz]` (`parent_from_child`), tangent `[θ; ρ]`.
@@ -148,6 +157,15 @@ impl Manifold for Se3 {
     }
     fn minus(&self, y: &[f64], x: &[f64], out: &mut [f64]) {
         out.copy_from_slice(se3::minus(&Se3::load(y), &Se3::load(x)).as_slice());
+    }
+    /// The translation moves by `R·ρ`, the quaternion as in [`So3`].
+    fn plus_jacobian(&self, x: &[f64]) -> DMatrix<f64> {
+        let r = quaternion(&x[3..7]).to_rotation_matrix().into_inner();
+        let mut j = DMatrix::zeros(7, 6);
+        j.view_mut((0, 3), (3, 3)).copy_from(&r);
+        j.view_mut((3, 0), (4, 3))
+            .copy_from(&quaternion_plus_jacobian(&x[3..7]));
+        j
     }
 }
 
@@ -222,9 +240,26 @@ mod tests {
             .sum::<f64>()
             .sqrt();
         prop_assert!(err < 1e-9, "(x ⊞ δ) ⊟ x = δ, error {err:e}");
-        // plus_jacobian against differences of plus.
+        // plus_jacobian against central differences of plus.
         let j = m.plus_jacobian(x);
         prop_assert_eq!((j.nrows(), j.ncols()), (n, k));
+        let h = 1e-6;
+        let (mut a, mut b) = (vec![0.0; n], vec![0.0; n]);
+        for c in 0..k {
+            let mut d = vec![0.0; k];
+            d[c] = h;
+            m.plus(x, &d, &mut a);
+            d[c] = -h;
+            m.plus(x, &d, &mut b);
+            for i in 0..n {
+                let fd = (a[i] - b[i]) / (2.0 * h);
+                prop_assert!(
+                    (fd - j[(i, c)]).abs() < 1e-6 * (1.0 + fd.abs()),
+                    "∂plus[{i}]/∂δ[{c}]: {fd} vs {}",
+                    j[(i, c)]
+                );
+            }
+        }
         Ok(())
     }
 
