@@ -228,6 +228,7 @@ pub fn calibrate_json(scenario: &Scenario, result: &Calibration) -> Value {
         "units": { "length": units.length_name() },
         "transforms": transforms,
         "unobservable": report.unobservable,
+        "residuals": report.residuals,
         "history": report.history.iter().map(|h| json!({ "iteration": h.iteration, "step": h.step, "cost": h.cost })).collect::<Vec<_>>(),
     });
     if let Some(m) = &result.mismatch {

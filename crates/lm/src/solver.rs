@@ -5,8 +5,8 @@ use std::time::Instant;
 use armcal_graph::Values;
 use armcal_lsq::{LevenbergMarquardt, LmSettings, LmStatus};
 use armcal_problem::{
-    BuildContext, Dataset, DirectionKind, Iteration, Problem, SolveError, SolveReport, Solver,
-    SpecError, Status, Termination, Unobservable, Unsupported,
+    BuildContext, Dataset, DirectionKind, Iteration, Problem, ResidualStatistics, SolveError,
+    SolveReport, Solver, SpecError, Status, Termination, Unobservable, Unsupported,
 };
 use serde::Deserialize;
 
@@ -207,6 +207,12 @@ impl Solver for Lm {
             history,
             values,
             unobservable,
+            residuals: Some(ResidualStatistics {
+                rows: report.residual_count,
+                initial_cost: report.initial_cost,
+                final_cost: report.final_cost,
+                rms: report.residual_rms,
+            }),
             standard_deviations,
             elapsed_secs: started.elapsed().as_secs_f64(),
         })

@@ -66,8 +66,14 @@ pub(crate) fn right_singular(m: &faer::Mat<f64>) -> (Vec<f64>, DMatrix<f64>) {
     if m.nrows() == 0 || n == 0 {
         return (vec![0.0; n], DMatrix::identity(n, n));
     }
-    // The full V is needed when there are fewer rows than columns.
-    let Ok(svd) = m.svd() else {
+    // The thin SVD keeps U at m × n (the full one would be m × m); with fewer rows than
+    // columns only the full SVD gives all of V.
+    let svd = if m.nrows() >= n {
+        m.thin_svd()
+    } else {
+        m.svd()
+    };
+    let Ok(svd) = svd else {
         return (vec![0.0; n], DMatrix::identity(n, n));
     };
     let s = svd.S().column_vector();

@@ -28,8 +28,8 @@ pub use registry::{
     parse_spec,
 };
 pub use report::{
-    DirectionKind, FrameDirection, Iteration, SolveError, SolveReport, Solver, Status, Termination,
-    Unobservable, Unsupported,
+    DirectionKind, FrameDirection, Iteration, ResidualStatistics, SolveError, SolveReport, Solver,
+    Status, Termination, Unobservable, Unsupported,
 };
 pub use system::{KinematicUnknown, Problem, Robot, System, Unknown};
 pub use units::{AngleUnit, LengthUnit, Units};

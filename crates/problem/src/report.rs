@@ -137,6 +137,19 @@ impl Unobservable {
     }
 }
 
+/// What is left of the residuals at the solution.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct ResidualStatistics {
+    /// Number of residual rows (data and priors).
+    pub rows: usize,
+    /// The cost `½Σρ(‖r‖²)` at the start.
+    pub initial_cost: f64,
+    /// The cost at the end.
+    pub final_cost: f64,
+    /// Root mean square of the whitened data residuals (≈ 1 when the noise model is right).
+    pub rms: f64,
+}
+
 /// The outcome of a solve. Non-convergence is a [`Status`], not an error.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SolveReport {
@@ -154,6 +167,8 @@ pub struct SolveReport {
     pub values: Values,
     /// Directions the data cannot determine (kept at their nominal values).
     pub unobservable: Vec<Unobservable>,
+    /// The final cost and the RMS of the whitened residuals, for solvers that minimise one.
+    pub residuals: Option<ResidualStatistics>,
     /// One standard deviation per estimated coordinate (SI units), by name, when the solver
     /// computes a covariance: `active.base.rot_x`, `camera.pos_y`, `passive.link2.beta`.
     pub standard_deviations: Vec<(String, f64)>,

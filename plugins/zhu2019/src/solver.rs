@@ -220,6 +220,7 @@ impl Solver for Zhu2019 {
             history: rotation.history,
             values,
             unobservable: constraint.unobservable(system),
+            residuals: None,
             standard_deviations: Vec::new(),
             elapsed_secs: started.elapsed().as_secs_f64(),
         })
