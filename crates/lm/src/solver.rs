@@ -3,7 +3,7 @@
 use std::time::Instant;
 
 use armcal_graph::Values;
-use armcal_lsq::{LevenbergMarquardt, LmSettings, LmStatus};
+use armcal_lsq::{LevenbergMarquardt, LinearSolver, LmSettings, LmStatus};
 use armcal_problem::{
     BuildContext, Dataset, DirectionKind, Iteration, Problem, ResidualStatistics, SolveError,
     SolveReport, Solver, SpecError, Status, Termination, Unobservable, Unsupported,
@@ -35,6 +35,8 @@ pub struct Settings {
     pub parameter_tolerance: f64,
     /// Relative singular value below which a direction counts as unobservable.
     pub null_space_tolerance: f64,
+    /// Normal-equation solver: `auto` (dense below 300 coordinates), `dense` or `sparse`.
+    pub linear_solver: LinearSolver,
 }
 
 impl Default for Settings {
@@ -49,6 +51,7 @@ impl Default for Settings {
             gradient_tolerance: lm.gradient_tolerance,
             parameter_tolerance: lm.parameter_tolerance,
             null_space_tolerance: lm.null_space_tolerance,
+            linear_solver: lm.linear_solver,
         }
     }
 }
@@ -71,6 +74,7 @@ impl Lm {
             parameter_tolerance: settings.parameter_tolerance,
             initial_damping: LmSettings::default().initial_damping,
             null_space_tolerance: settings.null_space_tolerance,
+            linear_solver: settings.linear_solver,
         })
         .map_err(|e| match e {
             armcal_lsq::LmError::Settings(key, message) => SpecError::at(key, message),

@@ -15,8 +15,8 @@ mod manifold;
 mod problem;
 
 pub use lm::{
-    Covariance, LevenbergMarquardt, LmError, LmIteration, LmReport, LmSettings, LmStatus,
-    NullDirection,
+    Covariance, LevenbergMarquardt, LinearSolver, LmError, LmIteration, LmReport, LmSettings,
+    LmStatus, NullDirection, SPARSE_THRESHOLD,
 };
 pub use manifold::{Euclidean, Manifold, S2, Se3, So3, quaternion};
 pub use problem::{EvalError, GroupSpec, Loss, ParameterBlock, Prior, Residuals};

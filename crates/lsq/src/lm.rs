@@ -30,7 +30,27 @@ pub struct LmSettings {
     /// Directions whose scaled singular value is below `null_space_tolerance·σ_max` are
     /// unobservable: they are held at their initial value and reported.
     pub null_space_tolerance: f64,
+    /// How to solve the normal equations.
+    pub linear_solver: LinearSolver,
 }
+
+/// How to solve the normal equations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum LinearSolver {
+    /// Dense below [`SPARSE_THRESHOLD`] free coordinates, sparse from there on.
+    #[default]
+    Auto,
+    /// Dense Cholesky of `JᵀJ` (faer), with null-space analysis and covariance.
+    Dense,
+    /// Sparse Cholesky of the block-sparse `JᵀJ` assembled group by group (faer). No
+    /// null-space analysis (a rank-deficient problem ends `numerically_singular`) and no
+    /// covariance.
+    Sparse,
+}
+
+/// Free coordinates from which [`LinearSolver::Auto`] goes sparse.
+pub const SPARSE_THRESHOLD: usize = 300;
 
 impl Default for LmSettings {
     fn default() -> Self {
@@ -41,6 +61,7 @@ impl Default for LmSettings {
             parameter_tolerance: 1e-12,
             initial_damping: 1e-4,
             null_space_tolerance: 1e-7,
+            linear_solver: LinearSolver::Auto,
         }
     }
 }
@@ -222,9 +243,22 @@ impl LevenbergMarquardt {
         if layout.n == 0 {
             return Err(LmError::NoFreeParameters);
         }
-        let model = Model { residuals, layout };
+        let sparse = match self.settings.linear_solver {
+            LinearSolver::Dense => false,
+            LinearSolver::Sparse => true,
+            LinearSolver::Auto => layout.n >= SPARSE_THRESHOLD,
+        };
+        let model = Model {
+            residuals,
+            layout,
+            sparse,
+        };
         let first = model.linearize(&blocks)?;
-        let null = model.null_space(&first, self.settings.null_space_tolerance);
+        let null = if sparse {
+            NullSpace::none()
+        } else {
+            model.null_space(&first, self.settings.null_space_tolerance)
+        };
         let initial_cost = first.cost;
         let mut core = LmCore::new(&model, self.settings.clone(), null, first, blocks.clone());
         let result = Executor::new(LsqProblem, &mut core)
@@ -241,8 +275,14 @@ impl LevenbergMarquardt {
                 TerminationStatus::Terminated(reason) => Some(reason.clone()),
                 TerminationStatus::NotTerminated => None,
             });
-        let (status, termination) = core.outcome(reason.as_ref());
-        let covariance = core.covariance();
+        let (mut status, mut termination) = core.outcome(reason.as_ref());
+        let covariance = if sparse { None } else { core.covariance() };
+        // Without a null-space analysis, a singular JᵀJ at the solution is the only sign that
+        // some parameters are not determined: say so rather than return them as estimated.
+        if sparse && status == LmStatus::Converged && core.normal().solve_damped(0.0).is_none() {
+            status = LmStatus::NumericallySingular;
+            termination = ("singular_normal_equations".into(), 0.0, 0.0);
+        }
         let final_lin = &core.current;
         Ok(LmReport {
             status,
@@ -312,11 +352,16 @@ pub(crate) struct Linearization {
     pub cost: f64,
     /// RMS of the raw whitened data residuals.
     pub data_rms: f64,
+    /// With the sparse solver: `JᵀJ` as (row, column, value) entries (duplicates add up) and
+    /// `Jᵀr`; `j` is then empty.
+    pub sparse: Option<(Vec<(usize, usize, f64)>, Vec<f64>)>,
 }
 
 pub(crate) struct Model<'a> {
     residuals: &'a dyn Residuals,
     pub layout: Layout,
+    /// Assemble `JᵀJ` sparsely instead of a dense `J`.
+    pub sparse: bool,
 }
 
 impl Model<'_> {
@@ -353,7 +398,13 @@ impl Model<'_> {
         self.residuals.evaluate(blocks, &mut raw, Some(&mut jac))?;
         let n = self.layout.n;
         let mut r = DVector::zeros(data_rows + prior_rows);
-        let mut j = DMatrix::zeros(data_rows + prior_rows, n);
+        let mut j = if self.sparse {
+            DMatrix::zeros(0, n)
+        } else {
+            DMatrix::zeros(data_rows + prior_rows, n)
+        };
+        let mut normal: Vec<(usize, usize, f64)> = Vec::new();
+        let mut gradient = vec![0.0; if self.sparse { n } else { 0 }];
         let mut cost = 0.0;
         let mut row0 = 0;
         let mut sum_sq = 0.0;
@@ -368,11 +419,16 @@ impl Model<'_> {
             for (i, v) in rows.iter().enumerate() {
                 r[row0 + i] = w * v;
             }
-            for (k, &b) in group.blocks.iter().enumerate() {
-                for (c, col) in self.layout.columns[b].iter().enumerate() {
-                    if let Some(col) = col {
-                        for i in 0..group.rows {
-                            j[(row0 + i, *col)] += w * jac[g][k][(i, c)];
+            if self.sparse {
+                let weighted = &r.as_slice()[row0..row0 + group.rows];
+                self.accumulate(group, &jac[g], w, weighted, &mut normal, &mut gradient);
+            } else {
+                for (k, &b) in group.blocks.iter().enumerate() {
+                    for (c, col) in self.layout.columns[b].iter().enumerate() {
+                        if let Some(col) = col {
+                            for i in 0..group.rows {
+                                j[(row0 + i, *col)] += w * jac[g][k][(i, c)];
+                            }
                         }
                     }
                 }
@@ -387,7 +443,12 @@ impl Model<'_> {
                 if let Some(col) = col {
                     r[row0] = d[c] / prior.sigma[c];
                     // ∂(x ⊟ μ)/∂δ ≈ I near the prior mean.
-                    j[(row0, *col)] = 1.0 / prior.sigma[c];
+                    if self.sparse {
+                        normal.push((*col, *col, 1.0 / (prior.sigma[c] * prior.sigma[c])));
+                        gradient[*col] += r[row0] / prior.sigma[c];
+                    } else {
+                        j[(row0, *col)] = 1.0 / prior.sigma[c];
+                    }
                     cost += 0.5 * r[row0] * r[row0];
                     row0 += 1;
                 }
@@ -401,13 +462,50 @@ impl Model<'_> {
         if !cost.is_finite() {
             return Err(crate::EvalError(format!("the cost is not finite ({cost})")));
         }
+        let sparse = self.sparse.then_some((normal, gradient));
         Ok(Linearization {
             r,
             j,
             data_rows,
             cost,
             data_rms,
+            sparse,
         })
+    }
+
+    /// Adds one group's `J̃ᵀJ̃` entries and `J̃ᵀr̃` (J̃ = w·J; `r` is already weighted).
+    fn accumulate(
+        &self,
+        group: &GroupSpec,
+        jac: &[DMatrix<f64>],
+        w: f64,
+        r: &[f64],
+        normal: &mut Vec<(usize, usize, f64)>,
+        gradient: &mut [f64],
+    ) {
+        let cols = |b: usize| {
+            self.layout.columns[b]
+                .iter()
+                .enumerate()
+                .filter_map(|(c, col)| col.map(|col| (c, col)))
+        };
+        for (k, &bk) in group.blocks.iter().enumerate() {
+            for (ck, colk) in cols(bk) {
+                gradient[colk] += (0..group.rows)
+                    .map(|i| w * jac[k][(i, ck)] * r[i])
+                    .sum::<f64>();
+                for (l, &bl) in group.blocks.iter().enumerate() {
+                    for (cl, coll) in cols(bl) {
+                        let v: f64 = (0..group.rows)
+                            .map(|i| jac[k][(i, ck)] * jac[l][(i, cl)])
+                            .sum();
+                        if v != 0.0 {
+                            normal.push((colk, coll, w * w * v));
+                        }
+                    }
+                }
+            }
+        }
     }
 
     /// Unobservable directions of the data Jacobian (priors excluded), by SVD of the
@@ -457,14 +555,27 @@ impl Model<'_> {
         }
         // δ = C⁻¹·V_obs·y keeps every step away from the null directions.
         let basis = DMatrix::from_fn(n, observable.len(), |i, k| observable[k][i] / scale[i]);
-        NullSpace { directions, basis }
+        NullSpace {
+            directions,
+            basis: Some(basis),
+        }
     }
 }
 
 pub(crate) struct NullSpace {
     pub directions: Vec<NullDirection>,
-    /// n × r: the free coordinates' step from the reduced coordinates.
-    pub basis: DMatrix<f64>,
+    /// n × r: the free coordinates' step from the reduced coordinates; `None` is the identity
+    /// (no null space analysed).
+    pub basis: Option<DMatrix<f64>>,
+}
+
+impl NullSpace {
+    fn none() -> NullSpace {
+        NullSpace {
+            directions: Vec::new(),
+            basis: None,
+        }
+    }
 }
 
 /// argmin's view of the problem: the LM core does the work, argmin runs the loop.
@@ -518,12 +629,18 @@ impl<'m, 'r> LmCore<'m, 'r> {
 
     /// The normal equations in the reduced coordinates.
     fn normal(&self) -> Normal {
-        let jr = &self.current.j * &self.null.basis;
-        Normal::dense(&jr, &self.current.r)
+        match (&self.current.sparse, &self.null.basis) {
+            (Some((entries, g)), _) => Normal::sparse(self.model.layout.n, entries, g),
+            (None, Some(basis)) => Normal::dense(&(&self.current.j * basis), &self.current.r),
+            (None, None) => Normal::dense(&self.current.j, &self.current.r),
+        }
     }
 
     fn apply(&self, h: &DVector<f64>) -> Vec<ParameterBlock> {
-        let delta = &self.null.basis * h;
+        let delta = match &self.null.basis {
+            Some(basis) => basis * h,
+            None => h.clone(),
+        };
         let mut blocks = self.blocks.clone();
         for (b, block) in blocks.iter_mut().enumerate() {
             let cols = &self.model.layout.columns[b];
@@ -561,7 +678,9 @@ impl<'m, 'r> LmCore<'m, 'r> {
 
     fn covariance(&self) -> Option<Covariance> {
         // (J_redᵀJ_red)⁻¹ mapped back: C = B·(J_redᵀJ_red)⁻¹·Bᵀ.
-        let jr = &self.current.j * &self.null.basis;
+        let identity = DMatrix::identity(self.model.layout.n, self.model.layout.n);
+        let basis = self.null.basis.as_ref().unwrap_or(&identity);
+        let jr = &self.current.j * basis;
         let a = jr.transpose() * &jr;
         let r = a.nrows();
         let fa = faer::Mat::<f64>::from_fn(r, r, |i, j| a[(i, j)]);
@@ -570,7 +689,7 @@ impl<'m, 'r> LmCore<'m, 'r> {
         let inv = DMatrix::from_fn(r, r, |i, j| inv[(i, j)]);
         Some(Covariance {
             names: self.model.layout.names.clone(),
-            matrix: &self.null.basis * inv * self.null.basis.transpose(),
+            matrix: basis * inv * basis.transpose(),
         })
     }
 

@@ -304,3 +304,161 @@ fn bad_settings_are_rejected() {
         ..LmSettings::default()
     }));
 }
+
+/// Many 2-D points, each seen directly and through one shared offset: a block-sparse problem
+/// (one block per point plus the offset) above the sparse threshold.
+struct Points {
+    groups: Vec<GroupSpec>,
+    direct: Vec<[f64; 2]>,
+    shifted: Vec<[f64; 2]>,
+    with_direct: bool,
+}
+
+impl Points {
+    fn new(n: usize, with_direct: bool) -> Points {
+        let offset = [0.3, -0.7];
+        let truth: Vec<[f64; 2]> = (0..n)
+            .map(|i| [f64::from(i as u32).sin(), 0.1 * f64::from(i as u32)])
+            .collect();
+        let noise = |i: usize, k: f64| 1e-3 * (f64::from(i as u32) * k).cos();
+        let direct = truth
+            .iter()
+            .enumerate()
+            .map(|(i, p)| [p[0] + noise(i, 1.3), p[1] + noise(i, 2.1)])
+            .collect();
+        let shifted = truth
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                [
+                    p[0] + offset[0] + noise(i, 0.7),
+                    p[1] + offset[1] + noise(i, 3.3),
+                ]
+            })
+            .collect();
+        let mut groups = Vec::new();
+        for i in 0..n {
+            if with_direct {
+                groups.push(GroupSpec {
+                    rows: 2,
+                    blocks: vec![i],
+                    loss: Loss::Trivial,
+                });
+            }
+            groups.push(GroupSpec {
+                rows: 2,
+                blocks: vec![i, n],
+                loss: Loss::Trivial,
+            });
+        }
+        Points {
+            groups,
+            direct,
+            shifted,
+            with_direct,
+        }
+    }
+
+    fn blocks(&self) -> Vec<ParameterBlock> {
+        let n = self.direct.len();
+        (0..=n)
+            .map(|i| block(&format!("b{i}"), vec![0.0, 0.0]))
+            .collect()
+    }
+}
+
+impl Residuals for Points {
+    fn groups(&self) -> &[GroupSpec] {
+        &self.groups
+    }
+    fn evaluate(
+        &self,
+        b: &[ParameterBlock],
+        r: &mut [f64],
+        j: Option<&mut [Vec<DMatrix<f64>>]>,
+    ) -> Result<(), EvalError> {
+        let n = self.direct.len();
+        let o = &b[n].value;
+        let mut row = 0;
+        for i in 0..n {
+            let p = &b[i].value;
+            if self.with_direct {
+                r[row] = p[0] - self.direct[i][0];
+                r[row + 1] = p[1] - self.direct[i][1];
+                row += 2;
+            }
+            r[row] = p[0] + o[0] - self.shifted[i][0];
+            r[row + 1] = p[1] + o[1] - self.shifted[i][1];
+            row += 2;
+        }
+        if let Some(j) = j {
+            for g in j.iter_mut() {
+                for m in g.iter_mut() {
+                    *m = DMatrix::identity(2, 2);
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+#[test]
+fn sparse_cholesky_agrees_with_dense() {
+    let problem = Points::new(200, true);
+    let run = |linear_solver| {
+        LevenbergMarquardt::new(LmSettings {
+            linear_solver,
+            ..LmSettings::default()
+        })
+        .unwrap()
+        .solve(&problem, problem.blocks())
+        .unwrap()
+    };
+    let (auto, dense) = (run(LinearSolver::Auto), run(LinearSolver::Dense));
+    assert_eq!(auto.status, LmStatus::Converged);
+    assert_eq!(dense.status, LmStatus::Converged);
+    assert!(
+        auto.covariance.is_none(),
+        "Auto went sparse above the threshold ({} coordinates)",
+        402
+    );
+    assert!(dense.covariance.is_some());
+    for (a, d) in auto.blocks.iter().zip(&dense.blocks) {
+        for (x, y) in a.value.iter().zip(&d.value) {
+            assert!((x - y).abs() < 1e-9, "sparse {x} vs dense {y}");
+        }
+    }
+    let offset = &auto.blocks[200].value;
+    assert!(
+        (offset[0] - 0.3).abs() < 1e-3 && (offset[1] + 0.7).abs() < 1e-3,
+        "{offset:?}"
+    );
+}
+
+#[test]
+fn a_rank_deficient_sparse_problem_is_numerically_singular_and_dense_names_it() {
+    // Seen only through the offset: points and offset trade off (a 2-d gauge).
+    let problem = Points::new(160, false);
+    let sparse = LevenbergMarquardt::new(LmSettings {
+        linear_solver: LinearSolver::Sparse,
+        ..LmSettings::default()
+    })
+    .unwrap()
+    .solve(&problem, problem.blocks())
+    .unwrap();
+    assert_eq!(
+        sparse.status,
+        LmStatus::NumericallySingular,
+        "{:?}",
+        sparse.termination
+    );
+    let dense = LevenbergMarquardt::new(LmSettings {
+        linear_solver: LinearSolver::Dense,
+        ..LmSettings::default()
+    })
+    .unwrap()
+    .solve(&problem, problem.blocks())
+    .unwrap();
+    assert_eq!(dense.status, LmStatus::Converged);
+    assert_eq!(dense.null_space.len(), 2);
+}
