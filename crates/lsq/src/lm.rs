@@ -339,6 +339,9 @@ impl Layout {
     }
 }
 
+/// `JᵀJ` as (row, column, value) entries, duplicates adding up, and `Jᵀr`.
+pub(crate) type SparseNormal = (Vec<(usize, usize, f64)>, Vec<f64>);
+
 /// A linearisation at one point: robustified, whitened residuals and Jacobian rows.
 #[derive(Debug, Clone)]
 pub(crate) struct Linearization {
@@ -354,7 +357,7 @@ pub(crate) struct Linearization {
     pub data_rms: f64,
     /// With the sparse solver: `JᵀJ` as (row, column, value) entries (duplicates add up) and
     /// `Jᵀr`; `j` is then empty.
-    pub sparse: Option<(Vec<(usize, usize, f64)>, Vec<f64>)>,
+    pub sparse: Option<SparseNormal>,
 }
 
 pub(crate) struct Model<'a> {
