@@ -380,15 +380,15 @@ impl Residuals for Points {
         let n = self.direct.len();
         let o = &b[n].value;
         let mut row = 0;
-        for i in 0..n {
-            let p = &b[i].value;
+        for ((block, direct), shifted) in b[..n].iter().zip(&self.direct).zip(&self.shifted) {
+            let p = &block.value;
             if self.with_direct {
-                r[row] = p[0] - self.direct[i][0];
-                r[row + 1] = p[1] - self.direct[i][1];
+                r[row] = p[0] - direct[0];
+                r[row + 1] = p[1] - direct[1];
                 row += 2;
             }
-            r[row] = p[0] + o[0] - self.shifted[i][0];
-            r[row + 1] = p[1] + o[1] - self.shifted[i][1];
+            r[row] = p[0] + o[0] - shifted[0];
+            r[row + 1] = p[1] + o[1] - shifted[1];
             row += 2;
         }
         if let Some(j) = j {
