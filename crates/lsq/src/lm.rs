@@ -260,21 +260,26 @@ impl LevenbergMarquardt {
             model.null_space(&first, self.settings.null_space_tolerance)
         };
         let initial_cost = first.cost;
-        let mut core = LmCore::new(&model, self.settings.clone(), null, first, blocks.clone());
-        let result = Executor::new(LsqProblem, &mut core)
-            .configure(|s| {
-                s.param(0)
-                    .max_iters(self.settings.max_iterations as u64)
-                    .cost(initial_cost)
-            })
-            .run();
-        let reason = result
-            .as_ref()
-            .ok()
-            .and_then(|r| match r.state.get_termination_status() {
-                TerminationStatus::Terminated(reason) => Some(reason.clone()),
-                TerminationStatus::NotTerminated => None,
-            });
+        let (mut core, mut reason) = self.run(&model, null, first.clone(), blocks.clone());
+        if !sparse {
+            // Some directions are unobservable only at the solution (a residual that scales
+            // with a parameter "sees" it while it is large): look again there, and if more
+            // appear, solve again from the start with those held too.
+            let at_solution = model.null_space(&core.current, self.settings.null_space_tolerance);
+            if at_solution.directions.len() > core.null.directions.len() {
+                let history = std::mem::take(&mut core.history);
+                let (again, again_reason) = self.run(&model, at_solution, first, blocks);
+                core = again;
+                reason = again_reason;
+                let mut all = history;
+                let offset = all.len();
+                all.extend(core.history.iter().cloned().map(|mut h| {
+                    h.iteration += offset;
+                    h
+                }));
+                core.history = all;
+            }
+        }
         let (mut status, mut termination) = core.outcome(reason.as_ref());
         let covariance = if sparse { None } else { core.covariance() };
         // Without a null-space analysis, a singular JᵀJ at the solution is the only sign that
@@ -298,6 +303,35 @@ impl LevenbergMarquardt {
             residual_rms: final_lin.data_rms,
             elapsed_secs: started.elapsed().as_secs_f64(),
         })
+    }
+}
+
+impl LevenbergMarquardt {
+    /// One LM run from `blocks` with steps restricted by `null`.
+    fn run<'m, 'r>(
+        &self,
+        model: &'m Model<'r>,
+        null: NullSpace,
+        first: Linearization,
+        blocks: Vec<ParameterBlock>,
+    ) -> (LmCore<'m, 'r>, Option<TerminationReason>) {
+        let initial_cost = first.cost;
+        let mut core = LmCore::new(model, self.settings.clone(), null, first, blocks);
+        let result = Executor::new(LsqProblem, &mut core)
+            .configure(|s| {
+                s.param(0)
+                    .max_iters(self.settings.max_iterations as u64)
+                    .cost(initial_cost)
+            })
+            .run();
+        let reason = result
+            .as_ref()
+            .ok()
+            .and_then(|r| match r.state.get_termination_status() {
+                TerminationStatus::Terminated(reason) => Some(reason.clone()),
+                TerminationStatus::NotTerminated => None,
+            });
+        (core, reason)
     }
 }
 
