@@ -12,6 +12,7 @@ use armcal_problem::{BuildContext, Dataset, Registry, SimOutput, SimPlan, Solver
 use armcal_scenario::Scenario;
 use clap::{Parser, Subcommand};
 
+mod handeye;
 mod output;
 
 /// Calibrate systems of robot arms: robot-robot and hand-eye transforms from joint angles.
@@ -61,6 +62,25 @@ enum Command {
         #[arg(long, value_name = "OUT")]
         json: Option<PathBuf>,
     },
+    /// Hand-eye calibration from plain pose pairs (robot pose and camera-measured target pose
+    /// per stop), without a scenario.
+    Handeye {
+        /// The pose-pair CSV: robot.x … robot.qz (T_base_gripper), camera.x … camera.qz
+        /// (T_camera_target); positions in mm, Hamilton quaternions.
+        file: PathBuf,
+        /// `axxb` (hand-eye from relative motions) or `axyb` (hand-eye and robot-world).
+        #[arg(long, value_enum)]
+        problem: handeye::Problem,
+        /// The method: tsai, park, daniilidis (axxb); shah (axyb). Default: park / shah.
+        #[arg(long, value_enum)]
+        method: Option<handeye::Method>,
+        /// The camera is fixed in the robot's base and the target rides on the gripper.
+        #[arg(long)]
+        eye_to_hand: bool,
+        /// Write the result as JSON to this file.
+        #[arg(long, value_name = "OUT")]
+        json: Option<PathBuf>,
+    },
     /// List the registered constraint types and solvers.
     List,
 }
@@ -88,6 +108,20 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     let registry = registry()?;
     match cli.command {
+        Command::Handeye {
+            file,
+            problem,
+            method,
+            eye_to_hand,
+            json,
+        } => {
+            let result = handeye::run(&file, problem, method, eye_to_hand)?;
+            handeye::print(&result);
+            if let Some(path) = json {
+                write_json(&path, &handeye::to_json(&result))?;
+            }
+            Ok(())
+        }
         Command::List => {
             println!(
                 "constraint types: {}",

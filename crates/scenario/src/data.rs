@@ -161,6 +161,70 @@ pub fn expected_columns(system: &System) -> Vec<String> {
 /// with `line` = the `constraint` cell, the joint values per robot (in [`armcal_problem::RobotId`]
 /// order) and `source_line` = its 1-based line in the file.
 pub fn read_dataset(path: &Path, system: &System) -> Result<Dataset, DataFileError> {
+    let joints = joint_columns(system);
+    let expected = expected_columns(system);
+    let mut rows = Vec::new();
+    for (line, cells) in read_table(path, &expected)? {
+        let bad = |column: &str, text: &str, expected: String| DataFileError::BadCell {
+            path: path.into(),
+            line,
+            column: column.to_string(),
+            text: text.to_string(),
+            expected,
+        };
+        let id: u32 = cells[0].parse().map_err(|_| {
+            bad(
+                CONSTRAINT_COLUMN,
+                &cells[0],
+                "expected a non-negative integer (the id of the virtual constraint)".into(),
+            )
+        })?;
+        let mut sample = Sample {
+            joints: vec![Vec::new(); system.robots.len()],
+            measured: vec![],
+        };
+        for (col, text) in joints.iter().zip(&cells[1..]) {
+            let v = parse_finite(text).map_err(|e| {
+                bad(
+                    &col.name,
+                    text,
+                    e.unwrap_or_else(|| format!("expected a number in {}", col.unit)),
+                )
+            })?;
+            if let Some(robot) = sample.joints.get_mut(col.robot) {
+                robot.push(v);
+            }
+        }
+        rows.push(Row {
+            line: id,
+            sample,
+            source_line: line,
+        });
+    }
+    Ok(Dataset {
+        rows,
+        source: Some(path.to_path_buf()),
+    })
+}
+
+/// A finite number; `Err(None)` if the text is not a number, `Err(Some(..))` if it is not finite.
+pub(crate) fn parse_finite(text: &str) -> Result<f64, Option<String>> {
+    let v: f64 = text.parse().map_err(|_| None)?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(Some("expected a finite number".into()))
+    }
+}
+
+/// The cells of the `expected` columns of a CSV file (in that order), row by row, with each
+/// row's 1-based line. Columns may come in any order; other columns are ignored; blank lines
+/// are skipped. An empty file, missing or duplicated columns, short rows and a file without
+/// rows are errors naming the file (and line).
+pub(crate) fn read_table(
+    path: &Path,
+    expected: &[String],
+) -> Result<Vec<(usize, Vec<String>)>, DataFileError> {
     let bytes = std::fs::read(path).map_err(|error| DataFileError::Read {
         path: path.into(),
         error,
@@ -175,12 +239,10 @@ pub fn read_dataset(path: &Path, system: &System) -> Result<Dataset, DataFileErr
     let csv_error = |e: csv::Error| csv_error(path, &lines, e);
 
     let header = reader.headers().map_err(csv_error)?.clone();
-    let joints = joint_columns(system);
-    let expected = expected_columns(system);
     if header.is_empty() || (header.len() == 1 && header.get(0) == Some("")) {
         return Err(DataFileError::Empty {
             path: path.into(),
-            expected,
+            expected: expected.to_vec(),
         });
     }
     let mut index: BTreeMap<&str, usize> = BTreeMap::new();
@@ -192,22 +254,19 @@ pub fn read_dataset(path: &Path, system: &System) -> Result<Dataset, DataFileErr
             });
         }
     }
-    let mut columns = Vec::with_capacity(expected.len());
-    let mut missing = Vec::new();
-    for name in &expected {
-        match index.get(name.as_str()) {
-            Some(&i) => columns.push(i),
-            None => missing.push(name.clone()),
-        }
-    }
-    let Some((&constraint_col, joint_cols)) = columns.split_first().filter(|_| missing.is_empty())
-    else {
+    let missing: Vec<String> = expected
+        .iter()
+        .filter(|n| !index.contains_key(n.as_str()))
+        .cloned()
+        .collect();
+    if !missing.is_empty() {
         return Err(DataFileError::MissingColumns {
             path: path.into(),
             missing,
-            expected,
+            expected: expected.to_vec(),
         });
-    };
+    }
+    let columns: Vec<usize> = expected.iter().map(|n| index[n.as_str()]).collect();
 
     let mut rows = Vec::new();
     for record in reader.records() {
@@ -225,55 +284,18 @@ pub fn read_dataset(path: &Path, system: &System) -> Result<Dataset, DataFileErr
                 expected: header.len(),
             });
         }
-        let cell = |i: usize| record.get(i).unwrap_or("");
-        let bad = |column: &str, text: &str, expected: String| DataFileError::BadCell {
-            path: path.into(),
+        rows.push((
             line,
-            column: column.to_string(),
-            text: text.to_string(),
-            expected,
-        };
-        let text = cell(constraint_col);
-        let id: u32 = text.parse().map_err(|_| {
-            bad(
-                CONSTRAINT_COLUMN,
-                text,
-                "expected a non-negative integer (the id of the virtual constraint)".into(),
-            )
-        })?;
-        let mut sample = Sample {
-            joints: vec![Vec::new(); system.robots.len()],
-            measured: vec![],
-        };
-        for (col, &i) in joints.iter().zip(joint_cols) {
-            let text = cell(i);
-            let v: f64 = text.parse().map_err(|_| {
-                bad(
-                    &col.name,
-                    text,
-                    format!("expected a number in {}", col.unit),
-                )
-            })?;
-            if !v.is_finite() {
-                return Err(bad(&col.name, text, "expected a finite number".into()));
-            }
-            if let Some(robot) = sample.joints.get_mut(col.robot) {
-                robot.push(v);
-            }
-        }
-        rows.push(Row {
-            line: id,
-            sample,
-            source_line: line,
-        });
+            columns
+                .iter()
+                .map(|&i| record.get(i).unwrap_or("").to_string())
+                .collect(),
+        ));
     }
     if rows.is_empty() {
         return Err(DataFileError::NoRows { path: path.into() });
     }
-    Ok(Dataset {
-        rows,
-        source: Some(path.to_path_buf()),
-    })
+    Ok(rows)
 }
 
 /// 1-based line numbers of records.

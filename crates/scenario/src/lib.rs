@@ -38,12 +38,14 @@ mod build;
 mod data;
 mod error;
 mod json;
+mod poses;
 mod raw;
 mod span;
 
 pub use data::{CONSTRAINT_COLUMN, DataFileError, expected_columns, read_dataset, write_dataset};
 pub use error::{Location, ScenarioError};
 pub use json::{chain_json, transform_json, truth_json};
+pub use poses::{POSE_COMPONENTS, POSE_PREFIXES, PosePair, pose_columns, read_pose_pairs};
 
 /// A loaded, validated scenario.
 #[derive(Debug)]

@@ -1,0 +1,88 @@
+//! Plain pose pairs, for hand-eye users without a scenario: one row per stop with the robot's
+//! pose `T_base_gripper` and the camera-measured target pose `T_camera_target`.
+
+use std::path::Path;
+
+use armcal_geometry::{Iso3, pose};
+
+use crate::data::{DataFileError, parse_finite, read_table};
+
+/// The column prefixes: `robot.x … robot.qz`, `camera.x … camera.qz`.
+pub const POSE_PREFIXES: [&str; 2] = ["robot", "camera"];
+
+/// The components of a pose's columns: position in millimetres, Hamilton quaternion.
+pub const POSE_COMPONENTS: [&str; 7] = ["x", "y", "z", "qw", "qx", "qy", "qz"];
+
+/// One stop: the gripper in the robot base and the target in the camera (metres).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PosePair {
+    /// `T_base_gripper`.
+    pub robot: Iso3,
+    /// `T_camera_target`.
+    pub camera: Iso3,
+    /// The 1-based line of the file.
+    pub line: usize,
+}
+
+/// The columns a pose-pair file must have.
+pub fn pose_columns() -> Vec<String> {
+    POSE_PREFIXES
+        .iter()
+        .flat_map(|p| POSE_COMPONENTS.iter().map(move |c| format!("{p}.{c}")))
+        .collect()
+}
+
+/// Reads a pose-pair CSV (`docs/data-format.md`): positions in mm, quaternions `[w, x, y, z]`
+/// of unit norm (to 1e-3; they are normalised). Other columns are ignored.
+///
+/// ```
+/// let dir = tempfile::tempdir().unwrap();
+/// let path = dir.path().join("poses.csv");
+/// let header = armcal_scenario::pose_columns().join(",");
+/// std::fs::write(&path, format!("{header}\n100,0,0,1,0,0,0,0,0,500,1,0,0,0\n")).unwrap();
+/// let pairs = armcal_scenario::read_pose_pairs(&path).unwrap();
+/// assert_eq!(pairs[0].robot.translation.vector.x, 0.1);
+/// assert_eq!(pairs[0].camera.translation.vector.z, 0.5);
+/// ```
+pub fn read_pose_pairs(path: &Path) -> Result<Vec<PosePair>, DataFileError> {
+    let columns = pose_columns();
+    let mut out = Vec::new();
+    for (line, cells) in read_table(path, &columns)? {
+        let mut values = [0.0; 14];
+        for (k, text) in cells.iter().enumerate() {
+            values[k] = parse_finite(text).map_err(|e| DataFileError::BadCell {
+                path: path.into(),
+                line,
+                column: columns[k].clone(),
+                text: text.clone(),
+                expected: e.unwrap_or_else(|| {
+                    if k % 7 < 3 {
+                        "expected a position in millimetres".into()
+                    } else {
+                        "expected a quaternion component".into()
+                    }
+                }),
+            })?;
+        }
+        let make = |k: usize| {
+            let v = &values[7 * k..7 * k + 7];
+            pose::from_xyz_quat_wxyz(
+                [v[0] * 1e-3, v[1] * 1e-3, v[2] * 1e-3],
+                [v[3], v[4], v[5], v[6]],
+            )
+            .map_err(|e| DataFileError::BadCell {
+                path: path.into(),
+                line,
+                column: format!("{}.qw", POSE_PREFIXES[k]),
+                text: format!("[{}, {}, {}, {}]", v[3], v[4], v[5], v[6]),
+                expected: format!("expected a unit quaternion [w, x, y, z]: {e}"),
+            })
+        };
+        out.push(PosePair {
+            robot: make(0)?,
+            camera: make(1)?,
+            line,
+        });
+    }
+    Ok(out)
+}
