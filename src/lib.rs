@@ -16,6 +16,7 @@
 //! | [`zhu2019`] | armcal-zhu2019 (plugin) | the paper's rotation + SVD solver |
 //! | [`lsq`] | armcal-lsq | nonlinear least squares on manifolds (LM on argmin + faer) |
 //! | [`lm`] | armcal-lm | the `lm` solver: joint LM over transforms and kinematics |
+//! | [`handeye`] | armcal-handeye (plugin) | closed-form AX = XB and AX = YB solvers |
 //!
 //! ```
 //! let registry = armcal::default_registry().unwrap();
@@ -25,6 +26,7 @@
 
 pub use armcal_geometry as geometry;
 pub use armcal_graph as graph;
+pub use armcal_handeye as handeye;
 pub use armcal_kinematics as kinematics;
 pub use armcal_lm as lm;
 pub use armcal_lsq as lsq;

@@ -35,10 +35,12 @@ fn check_axes(motions: &[Motion]) -> Result<(), HandEyeError> {
                 .map(|x| x.into_inner())
         })
         .collect();
-    let spread = axes
-        .iter()
-        .flat_map(|x| axes.iter().map(move |y| x.cross(y).norm()))
-        .fold(0.0, f64::max);
+    // All axes parallel to the first one is the same as all parallel to each other: O(N).
+    let spread = axes.first().map_or(0.0, |first| {
+        axes.iter()
+            .map(|y| first.cross(y).norm())
+            .fold(0.0, f64::max)
+    });
     if spread < 1e-3 {
         return Err(HandEyeError::Degenerate(
             "all robot motions rotate about one axis: the rotation about it and the translation along it are not determined"
