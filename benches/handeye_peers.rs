@@ -9,7 +9,7 @@
 
 use std::time::Instant;
 
-use armcal::geometry::{Iso3, Matrix4, Vector6, pose, se3};
+use armcal::geometry::{Iso3, Matrix4, pose};
 use armcal::handeye::{axxb, axyb};
 use serde_json::Value;
 
@@ -59,23 +59,7 @@ fn load(path: &str) -> Data {
 }
 
 fn synthetic(n: usize) -> Data {
-    let p = |xi: [f64; 6]| se3::exp(&Vector6::from_row_slice(&xi));
-    let x = p([0.1, -0.2, 0.3, 0.05, -0.02, 0.1]);
-    let world = p([0.3, 0.2, -1.0, 0.8, 0.1, -0.2]); // target in base
-    let robot: Vec<Iso3> = (0..n)
-        .map(|i| {
-            let f = i as f64;
-            p([
-                0.5 * (0.7 * f).sin(),
-                0.4 * (1.3 * f).cos(),
-                0.6 * (0.3 * f).sin(),
-                0.5 + 0.1 * f.cos(),
-                0.2 * f.sin(),
-                0.6,
-            ])
-        })
-        .collect();
-    let camera: Vec<Iso3> = robot.iter().map(|a| (a * x).inverse() * world).collect();
+    let (robot, camera, x, world) = armcal::handeye::testing::scene(n);
     Data {
         name: format!("synthetic N={n}"),
         world2cam: camera.clone(),

@@ -9,6 +9,7 @@
 
 pub mod axxb;
 pub mod axyb;
+pub mod testing;
 
 use armcal_geometry::Iso3;
 

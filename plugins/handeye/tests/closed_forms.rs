@@ -1,32 +1,11 @@
 //! Every closed form recovers the truth from noise-free poses, and bad data give errors.
 
 use armcal_geometry::{Iso3, Vector6, se3};
+use armcal_handeye::testing::scene;
 use armcal_handeye::{HandEyeError, axxb, axyb};
 
 fn pose(xi: [f64; 6]) -> Iso3 {
     se3::exp(&Vector6::from_row_slice(&xi))
-}
-
-/// Robot poses A_i, the camera in the gripper X, the target in the base Y, and the camera's
-/// measurements B_i = (A_i·X)⁻¹·Y (target in camera).
-fn scene(n: usize) -> (Vec<Iso3>, Vec<Iso3>, Iso3, Iso3) {
-    let x = pose([0.1, -0.2, 0.3, 0.05, -0.02, 0.1]);
-    let y = pose([0.3, 0.2, -1.0, 0.8, 0.1, -0.2]);
-    let robot: Vec<Iso3> = (0..n)
-        .map(|i| {
-            let f = i as f64;
-            pose([
-                0.5 * (0.7 * f).sin(),
-                0.4 * (1.3 * f).cos(),
-                0.6 * (0.3 * f).sin(),
-                0.5 + 0.1 * f.cos(),
-                0.2 * f.sin(),
-                0.6,
-            ])
-        })
-        .collect();
-    let camera = robot.iter().map(|a| (a * x).inverse() * y).collect();
-    (robot, camera, x, y)
 }
 
 fn close(a: &Iso3, b: &Iso3) -> (f64, f64) {
