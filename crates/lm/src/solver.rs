@@ -37,6 +37,8 @@ pub struct Settings {
     pub null_space_tolerance: f64,
     /// Normal-equation solver: `auto` (dense below 300 coordinates), `dense` or `sparse`.
     pub linear_solver: LinearSolver,
+    /// Log every iteration to standard error (argmin observer).
+    pub verbose: bool,
 }
 
 impl Default for Settings {
@@ -52,6 +54,7 @@ impl Default for Settings {
             parameter_tolerance: lm.parameter_tolerance,
             null_space_tolerance: lm.null_space_tolerance,
             linear_solver: lm.linear_solver,
+            verbose: lm.verbose,
         }
     }
 }
@@ -75,6 +78,7 @@ impl Lm {
             initial_damping: LmSettings::default().initial_damping,
             null_space_tolerance: settings.null_space_tolerance,
             linear_solver: settings.linear_solver,
+            verbose: settings.verbose,
         })
         .map_err(|e| match e {
             armcal_lsq::LmError::Settings(key, message) => SpecError::at(key, message),

@@ -2,6 +2,7 @@
 
 use std::time::Instant;
 
+use argmin::core::observers::{Observe, ObserverMode};
 use argmin::core::{
     Executor, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus,
 };
@@ -32,6 +33,8 @@ pub struct LmSettings {
     pub null_space_tolerance: f64,
     /// How to solve the normal equations.
     pub linear_solver: LinearSolver,
+    /// Log every iteration to standard error through an argmin observer.
+    pub verbose: bool,
 }
 
 /// How to solve the normal equations.
@@ -62,6 +65,7 @@ impl Default for LmSettings {
             initial_damping: 1e-4,
             null_space_tolerance: 1e-7,
             linear_solver: LinearSolver::Auto,
+            verbose: false,
         }
     }
 }
@@ -317,12 +321,18 @@ impl LevenbergMarquardt {
     ) -> (LmCore<'m, 'r>, Option<TerminationReason>) {
         let initial_cost = first.cost;
         let mut core = LmCore::new(model, self.settings.clone(), null, first, blocks);
+        let mode = if self.settings.verbose {
+            ObserverMode::Always
+        } else {
+            ObserverMode::Never
+        };
         let result = Executor::new(LsqProblem, &mut core)
             .configure(|s| {
                 s.param(0)
                     .max_iters(self.settings.max_iterations as u64)
                     .cost(initial_cost)
             })
+            .add_observer(Progress, mode)
             .run();
         let reason = result
             .as_ref()
@@ -612,6 +622,32 @@ impl NullSpace {
             directions: Vec::new(),
             basis: None,
         }
+    }
+}
+
+/// Logs each iteration (argmin's observer protocol) to standard error.
+struct Progress;
+
+impl Observe<LmState> for Progress {
+    fn observe_init(
+        &mut self,
+        name: &str,
+        state: &LmState,
+        _kv: &KV,
+    ) -> Result<(), argmin::core::Error> {
+        eprintln!("{name}: initial cost {:.6e}", state.get_cost());
+        Ok(())
+    }
+
+    fn observe_iter(&mut self, state: &LmState, _kv: &KV) -> Result<(), argmin::core::Error> {
+        eprintln!(
+            "  iteration {:>3}: cost {:.6e}, best {:.6e}, accepted steps {}",
+            state.get_iter(),
+            state.get_cost(),
+            state.get_best_cost(),
+            state.get_param().copied().unwrap_or(0)
+        );
+        Ok(())
     }
 }
 

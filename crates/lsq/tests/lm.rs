@@ -462,3 +462,22 @@ fn a_rank_deficient_sparse_problem_is_numerically_singular_and_dense_names_it() 
     assert_eq!(dense.status, LmStatus::Converged);
     assert_eq!(dense.null_space.len(), 2);
 }
+
+#[test]
+fn logging_through_the_argmin_observer_changes_nothing() {
+    let problem = Points::new(20, true);
+    let run = |verbose| {
+        LevenbergMarquardt::new(LmSettings {
+            verbose,
+            ..LmSettings::default()
+        })
+        .unwrap()
+        .solve(&problem, problem.blocks())
+        .unwrap()
+    };
+    let (quiet, logged) = (run(false), run(true));
+    assert_eq!(quiet.iterations, logged.iterations);
+    for (a, b) in quiet.blocks.iter().zip(&logged.blocks) {
+        assert_eq!(a.value, b.value);
+    }
+}
