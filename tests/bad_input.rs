@@ -1,8 +1,8 @@
 //! Bad input gives a clear error, never a panic or a silent wrong answer.
 
-use armcal::problem::{DataError, Dataset, SimPlan, SolveError, Solver};
+use armcal::problem::{DataError, SimPlan, SolveError, Solver};
 
-use crate::common::{reference_path, reference_table, scenario_from, simulate};
+use crate::common::{parallel_lines, reference_path, reference_table, scenario_from, simulate};
 
 fn load_text(text: &str) -> String {
     armcal::scenario::from_str(
@@ -99,21 +99,7 @@ fn fewer_than_three_virtual_constraints_is_an_error() {
 #[test]
 fn parallel_optical_axes_name_the_unobservable_parameters() {
     let scenario = scenario_from(&reference_table());
-    let plan = SimPlan {
-        constraints: 1,
-        ..scenario.simulation.as_ref().unwrap().plan.clone()
-    };
-    let one = simulate(&scenario, &plan, "measurements", 3).dataset;
-    // Three virtual constraints along the same axis: every μ_k is parallel.
-    let rows = (1..=3)
-        .flat_map(|id| {
-            one.rows.iter().cloned().map(move |mut r| {
-                r.line = id;
-                r
-            })
-        })
-        .collect();
-    let data = Dataset { rows, source: None };
+    let data = parallel_lines(&scenario, 3);
     let err = armcal::zhu2019::Zhu2019::new(Default::default())
         .unwrap()
         .solve(&scenario.problem, &data, &scenario.problem.system.nominal)

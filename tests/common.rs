@@ -1,6 +1,6 @@
 //! Loading the reference scenario, with edits, and running it.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use armcal::metrics::{MismatchComparison, TransformError, truth_errors};
 use armcal::problem::{Dataset, SimOutput, SimPlan, SolveReport, Values};
@@ -95,7 +95,30 @@ pub fn truth(scenario: &Scenario) -> &Values {
     &scenario.simulation.as_ref().unwrap().truth
 }
 
-#[allow(dead_code)]
-pub fn relative(path: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
+/// Removes the alignment noise of the reference scenario's optical-axis simulation.
+pub fn make_noise_free(table: &mut toml::Table) {
+    let sim = table_at(table, &["constraints", "simulation"]);
+    sim.insert(
+        "alignment".into(),
+        toml::Value::Table(toml::from_str(r#"model = "none""#).unwrap()),
+    );
+}
+
+/// Three virtual constraints along one and the same axis (every μ_k parallel): one simulated
+/// line copied under ids 1, 2, 3.
+pub fn parallel_lines(scenario: &Scenario, seed: u64) -> Dataset {
+    let plan = SimPlan {
+        constraints: 1,
+        ..scenario.simulation.as_ref().unwrap().plan.clone()
+    };
+    let one = simulate(scenario, &plan, "measurements", seed).dataset;
+    let rows = (1..=3)
+        .flat_map(|id| {
+            one.rows.iter().cloned().map(move |mut r| {
+                r.line = id;
+                r
+            })
+        })
+        .collect();
+    Dataset { rows, source: None }
 }

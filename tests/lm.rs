@@ -4,17 +4,13 @@ use armcal::geometry::{Iso3, Vector3};
 use armcal::problem::{SolveReport, Status};
 use armcal::scenario::Scenario;
 
-use crate::common::{reference_table, scenario_from, simulate, table_at};
+use crate::common::{make_noise_free, parallel_lines, reference_table, scenario_from, simulate};
 
 /// The reference scenario with `zhu2019` and `lm` (from nominal), optionally noise-free.
 fn both(noise_free: bool) -> Scenario {
     let mut t = reference_table();
     if noise_free {
-        let sim = table_at(&mut t, &["constraints", "simulation"]);
-        sim.insert(
-            "alignment".into(),
-            toml::Value::Table(toml::from_str(r#"model = "none""#).unwrap()),
-        );
+        make_noise_free(&mut t);
     }
     let solvers: toml::Table =
         toml::from_str("[[solvers]]\nname = \"zhu2019\"\n[[solvers]]\nname = \"lm\"\n").unwrap();
@@ -230,20 +226,7 @@ fn lm_seeded_by_zhu2019_recovers_from_30_degrees_and_200_mm() {
 #[test]
 fn parallel_axes_name_what_lm_cannot_determine() {
     let s = both(false);
-    let plan = armcal::problem::SimPlan {
-        constraints: 1,
-        ..s.simulation.as_ref().unwrap().plan.clone()
-    };
-    let one = simulate(&s, &plan, "measurements", 3).dataset;
-    let rows = (1..=3)
-        .flat_map(|id| {
-            one.rows.iter().cloned().map(move |mut r| {
-                r.line = id;
-                r
-            })
-        })
-        .collect();
-    let data = armcal::problem::Dataset { rows, source: None };
+    let data = parallel_lines(&s, 3);
     let report = s.solvers[1]
         .solver
         .solve(&s.problem, &data, &s.problem.system.nominal)

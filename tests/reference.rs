@@ -2,15 +2,11 @@
 
 use armcal::problem::Status;
 
-use crate::common::{error_of, reference_table, run, scenario_from, table_at};
+use crate::common::{error_of, make_noise_free, reference_table, run, scenario_from, table_at};
 
 fn noise_free() -> armcal::scenario::Scenario {
     let mut t = reference_table();
-    let sim = table_at(&mut t, &["constraints", "simulation"]);
-    sim.insert(
-        "alignment".into(),
-        toml::Value::Table(toml::from_str(r#"model = "none""#).unwrap()),
-    );
+    make_noise_free(&mut t);
     scenario_from(&t)
 }
 
