@@ -288,7 +288,7 @@ impl LevenbergMarquardt {
         let covariance = if sparse { None } else { core.covariance() };
         // Without a null-space analysis, a singular JᵀJ at the solution is the only sign that
         // some parameters are not determined: say so rather than return them as estimated.
-        if sparse && status == LmStatus::Converged && core.normal().solve_damped(0.0).is_none() {
+        if sparse && status == LmStatus::Converged && core.normal.solve_damped(0.0).is_none() {
             status = LmStatus::NumericallySingular;
             termination = ("singular_normal_equations".into(), 0.0, 0.0);
         }
@@ -651,6 +651,15 @@ impl Observe<LmState> for Progress {
     }
 }
 
+/// The normal equations of a linearisation in the reduced coordinates.
+fn normal_equations(model: &Model<'_>, null: &NullSpace, lin: &Linearization) -> Normal {
+    match (&lin.sparse, &null.basis) {
+        (Some((entries, g)), _) => Normal::sparse(model.layout.n, entries, g),
+        (None, Some(basis)) => Normal::dense(&(&lin.j * basis), &lin.r),
+        (None, None) => Normal::dense(&lin.j, &lin.r),
+    }
+}
+
 /// argmin's view of the problem: the LM core does the work, argmin runs the loop.
 struct LsqProblem;
 
@@ -662,6 +671,9 @@ struct LmCore<'m, 'r> {
     settings: LmSettings,
     null: NullSpace,
     current: Linearization,
+    /// The normal equations of `current`, rebuilt only when a step is accepted (a rejected
+    /// step only changes the damping).
+    normal: Normal,
     blocks: Vec<ParameterBlock>,
     mu: f64,
     nu: f64,
@@ -686,26 +698,19 @@ impl<'m, 'r> LmCore<'m, 'r> {
         current: Linearization,
         blocks: Vec<ParameterBlock>,
     ) -> Self {
+        let normal = normal_equations(model, &null, &current);
         LmCore {
             model,
             settings,
             null,
             current,
+            normal,
             blocks,
             mu: 0.0,
             nu: 2.0,
             y_norm: 0.0,
             history: Vec::new(),
             stop: None,
-        }
-    }
-
-    /// The normal equations in the reduced coordinates.
-    fn normal(&self) -> Normal {
-        match (&self.current.sparse, &self.null.basis) {
-            (Some((entries, g)), _) => Normal::sparse(self.model.layout.n, entries, g),
-            (None, Some(basis)) => Normal::dense(&(&self.current.j * basis), &self.current.r),
-            (None, None) => Normal::dense(&self.current.j, &self.current.r),
         }
     }
 
@@ -786,8 +791,7 @@ impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
         _problem: &mut Problem<LsqProblem>,
         state: LmState,
     ) -> Result<(LmState, Option<KV>), argmin::core::Error> {
-        let normal = self.normal();
-        self.mu = self.settings.initial_damping * normal.max_diagonal().max(1e-300);
+        self.mu = self.settings.initial_damping * self.normal.max_diagonal().max(1e-300);
         Ok((state, None))
     }
 
@@ -796,8 +800,7 @@ impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
         _problem: &mut Problem<LsqProblem>,
         state: LmState,
     ) -> Result<(LmState, Option<KV>), argmin::core::Error> {
-        let normal = self.normal();
-        let g_inf = normal.gradient_inf_norm();
+        let g_inf = self.normal.gradient_inf_norm();
         if g_inf <= self.settings.gradient_tolerance {
             self.finish(
                 LmStatus::Converged,
@@ -808,7 +811,7 @@ impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
             return Ok((state, None));
         }
         let iteration = self.history.len() + 1;
-        let Some(h) = normal.solve_damped(self.mu) else {
+        let Some(h) = self.normal.solve_damped(self.mu) else {
             // Not factorable even with damping: raise it once more, give up past a bound.
             self.mu *= self.nu;
             self.nu *= 2.0;
@@ -844,7 +847,7 @@ impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
             return Ok((state, None));
         }
         // L(0) − L(h) = ½·hᵀ(μ·D·h − g) for the damped Gauss–Newton model.
-        let predicted = 0.5 * normal.predicted_decrease(&h, self.mu);
+        let predicted = 0.5 * self.normal.predicted_decrease(&h, self.mu);
         let cost = self.current.cost;
         if predicted <= f64::EPSILON * cost {
             // Not even the model expects progress: a minimum to working precision.
@@ -871,6 +874,7 @@ impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
                 let rho = (cost - t.cost) / predicted;
                 let decrease = (cost - t.cost) / cost.max(1e-300);
                 self.blocks = candidate;
+                self.normal = normal_equations(self.model, &self.null, &t);
                 self.current = t;
                 self.y_norm = (self.y_norm * self.y_norm + step * step).sqrt();
                 self.mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
