@@ -484,13 +484,19 @@ fn degenerate(reason: &str, unobservable: Vec<Unobservable>) -> SolveError {
     }
 }
 
-/// Names the base-base rotation `w` (a right perturbation of `R_P^A`, in P) on the stored unknown.
-fn y_rotation_direction(w: &Vector3<f64>, r_p_a: &Matrix3<f64>, layout: &Layout) -> [f64; 3] {
-    // Stored as P_from_A: R_A^P·Exp(δ) = (R_P^A·Exp(w))ᵀ gives δ = −R_P^A·w (in A).
-    // Stored as A_from_P: its rotation is R_P^A itself, so δ = w (in P).
-    let axis = if layout.y_reversed { *w } else { r_p_a * w };
-    let axis = axis.normalize();
-    [axis.x, axis.y, axis.z]
+/// A unit axis as an array.
+fn axis_of(v: &Vector3<f64>) -> [f64; 3] {
+    let a = v.normalize();
+    [a.x, a.y, a.z]
+}
+
+/// A direction `d` given in P (a rotation axis of `R_P^A`'s right perturbation, or a change of
+/// `^P p_A^P`) as a unit axis in the child frame of the stored robot-robot unknown.
+fn y_direction(d: &Vector3<f64>, r_p_a: &Matrix3<f64>, layout: &Layout) -> [f64; 3] {
+    // Stored as P_from_A (child A): R_A^P·Exp(δ) = (R_P^A·Exp(w))ᵀ gives δ = −R_P^A·w, and a
+    // translation change Δp (in P) is R_P^A·Δp in A. Stored as A_from_P (child P): the axis
+    // is d itself, up to sign. Axes are reported up to sign.
+    axis_of(&if layout.y_reversed { *d } else { r_p_a * d })
 }
 
 fn parallel_axes(
@@ -508,14 +514,14 @@ fn parallel_axes(
                 &y.name,
                 &y.parent_name,
                 DirectionKind::Rotation,
-                y_rotation_direction(&w, r_p_a, layout),
+                y_direction(&w, r_p_a, layout),
                 "base-base rotation about the common direction of the optical axes",
             ),
             Unobservable::along(
                 &y.name,
                 &y.parent_name,
                 DirectionKind::Translation,
-                y_rotation_direction(&w, r_p_a, layout),
+                y_direction(&w, r_p_a, layout),
                 "base-base translation along the common direction of the optical axes",
             ),
             Unobservable::along(
@@ -542,31 +548,30 @@ fn translation_degenerate(
     for null in nulls {
         let d_a = Vector3::new(null[0], null[1], null[2]);
         let d_e = Vector3::new(null[3], null[4], null[5]);
-        if d_a.norm() > 0.1 {
-            // Δp_A^P is in P; on the stored unknown's child frame it is R_P^A·Δp (or −Δp reversed).
-            let axis = if layout.y_reversed {
-                -d_a
-            } else {
-                rotation.r_p_a * d_a
+        let parts = [
+            (
+                y,
+                y_direction(&d_a, &rotation.r_p_a, layout),
+                d_a.norm(),
+                "base-base translation",
+            ),
+            (
+                xu,
+                axis_of(&(x.rotation.inverse() * d_e)),
+                d_e.norm(),
+                "hand-eye translation",
+            ),
+        ];
+        for (unknown, axis, weight, what) in parts {
+            if weight > 0.1 {
+                out.push(Unobservable::along(
+                    &unknown.name,
+                    &unknown.parent_name,
+                    DirectionKind::Translation,
+                    axis,
+                    format!("{what} (a combination the virtual lines do not constrain)"),
+                ));
             }
-            .normalize();
-            out.push(Unobservable::along(
-                &y.name,
-                &y.parent_name,
-                DirectionKind::Translation,
-                [axis.x, axis.y, axis.z],
-                "base-base translation (a combination the virtual lines do not constrain)",
-            ));
-        }
-        if d_e.norm() > 0.1 {
-            let axis = (x.rotation.inverse() * d_e).normalize();
-            out.push(Unobservable::along(
-                &xu.name,
-                &xu.parent_name,
-                DirectionKind::Translation,
-                [axis.x, axis.y, axis.z],
-                "hand-eye translation (a combination the virtual lines do not constrain)",
-            ));
         }
     }
     degenerate("the translation equations (eq. 12) have rank below 5", out)
