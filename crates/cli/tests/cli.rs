@@ -142,6 +142,19 @@ fn simulate_then_calibrate_reproduces_run() {
     assert_eq!(c["mismatch"], r["mismatch"]);
     assert!(c.get("truth_errors").is_none());
 
+    // A registered solver the scenario does not list runs with its defaults, quietly.
+    let o = armcal(&[
+        "calibrate",
+        &reference(),
+        "--data",
+        sim_dir.join("measurements.csv").to_str().unwrap(),
+        "--solver",
+        "lm",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(o.stderr.is_empty(), "unexpected output on stderr: {}", stderr(&o));
+    assert!(stdout(&o).contains("solver `lm`: converged"), "{}", stdout(&o));
+
     // A scenario with [data] (paths relative to the scenario file) runs on those files.
     let text = std::fs::read_to_string(reference()).unwrap()
         + "\n[data]\nmeasurements = \"sim/measurements.csv\"\nvalidation = \"sim/validation.csv\"\n";

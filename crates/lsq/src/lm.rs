@@ -321,19 +321,16 @@ impl LevenbergMarquardt {
     ) -> (LmCore<'m, 'r>, Option<TerminationReason>) {
         let initial_cost = first.cost;
         let mut core = LmCore::new(model, self.settings.clone(), null, first, blocks);
-        let mode = if self.settings.verbose {
-            ObserverMode::Always
-        } else {
-            ObserverMode::Never
-        };
-        let result = Executor::new(LsqProblem, &mut core)
-            .configure(|s| {
-                s.param(0)
-                    .max_iters(self.settings.max_iterations as u64)
-                    .cost(initial_cost)
-            })
-            .add_observer(Progress, mode)
-            .run();
+        let mut executor = Executor::new(LsqProblem, &mut core).configure(|s| {
+            s.param(0)
+                .max_iters(self.settings.max_iterations as u64)
+                .cost(initial_cost)
+        });
+        // argmin calls an observer's init even with ObserverMode::Never: attach it only when asked.
+        if self.settings.verbose {
+            executor = executor.add_observer(Progress, ObserverMode::Always);
+        }
+        let result = executor.run();
         let reason = result
             .as_ref()
             .ok()
