@@ -152,8 +152,16 @@ fn simulate_then_calibrate_reproduces_run() {
         "lm",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(o.stderr.is_empty(), "unexpected output on stderr: {}", stderr(&o));
-    assert!(stdout(&o).contains("solver `lm`: converged"), "{}", stdout(&o));
+    assert!(
+        o.stderr.is_empty(),
+        "unexpected output on stderr: {}",
+        stderr(&o)
+    );
+    assert!(
+        stdout(&o).contains("solver `lm`: converged"),
+        "{}",
+        stdout(&o)
+    );
 
     // A scenario with [data] (paths relative to the scenario file) runs on those files.
     let text = std::fs::read_to_string(reference()).unwrap()
