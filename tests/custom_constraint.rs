@@ -145,6 +145,7 @@ fn a_constraint_from_outside_the_core_loads_and_evaluates() {
             joints: vec![vec![0.3]],
             measured: vec![],
         },
+        measurement: Vec::new(),
         source_line: 0,
     };
     let mut r = [f64::NAN];

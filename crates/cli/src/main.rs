@@ -123,14 +123,20 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::List => {
-            println!(
-                "constraint types: {}",
-                registry.constraint_names().collect::<Vec<_>>().join(", ")
-            );
-            println!(
-                "solvers: {}",
-                registry.solver_names().collect::<Vec<_>>().join(", ")
-            );
+            println!("constraint types:");
+            for name in registry.constraint_names() {
+                let kind = registry.constraint(name)?;
+                println!("  {name:<14} {}", kind.summary());
+            }
+            println!("solvers:");
+            for name in registry.solver_names() {
+                let kind = registry.solver(name)?;
+                let accepts = match kind.accepts() {
+                    [] => "any constraint type".to_string(),
+                    kinds => kinds.join(", "),
+                };
+                println!("  {name:<14} {} (accepts: {accepts})", kind.summary());
+            }
             Ok(())
         }
         Command::Simulate { scenario, out } => simulate_command(&load(&scenario, &registry)?, &out),
@@ -217,10 +223,7 @@ fn load(path: &Path, registry: &Registry) -> Result<Scenario> {
 }
 
 fn read(scenario: &Scenario, path: &Path) -> Result<Dataset> {
-    Ok(armcal_scenario::read_dataset(
-        path,
-        &scenario.problem.system,
-    )?)
+    Ok(armcal_scenario::read_dataset(path, &scenario.problem)?)
 }
 
 /// A solver from the scenario's list, or a registered one with its default settings.
@@ -324,7 +327,7 @@ fn simulate_command(scenario: &Scenario, out: &Path) -> Result<()> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let system = &scenario.problem.system;
     let measurements = out.join("measurements.csv");
-    armcal_scenario::write_dataset(&measurements, system, &sim.measurements.dataset)?;
+    armcal_scenario::write_dataset(&measurements, &scenario.problem, &sim.measurements.dataset)?;
     println!(
         "wrote {} ({} rows, {} candidate poses rejected)",
         measurements.display(),
@@ -333,7 +336,7 @@ fn simulate_command(scenario: &Scenario, out: &Path) -> Result<()> {
     );
     if let Some(v) = &sim.validation {
         let path = out.join("validation.csv");
-        armcal_scenario::write_dataset(&path, system, &v.dataset)?;
+        armcal_scenario::write_dataset(&path, &scenario.problem, &v.dataset)?;
         println!("wrote {} ({} rows)", path.display(), v.dataset.rows.len());
     }
     let truth = out.join("truth.json");

@@ -9,7 +9,7 @@ use nalgebra::DMatrix;
 
 use crate::Loss;
 
-use crate::{DataError, Dataset, Row, System, Unobservable};
+use crate::{Column, DataError, Dataset, FrameId, Row, System, Unobservable};
 
 /// How much data a simulation should produce; kind-specific settings (distances, angles,
 /// noise) live in the constraint itself.
@@ -119,6 +119,17 @@ pub trait Constraint: Send + Sync + Debug + Any {
 
     /// Residuals per row.
     fn residual_dim(&self) -> usize;
+
+    /// The frames it relates, by role (`("camera", id)`), for listings and solvers.
+    fn frames(&self) -> Vec<(&'static str, FrameId)> {
+        Vec::new()
+    }
+
+    /// The data columns it reads besides the joint angles, in the order of
+    /// [`Row::measurement`]. Default none.
+    fn columns(&self) -> Vec<Column> {
+        Vec::new()
+    }
 
     /// Checks that the data can support the calibration (enough virtual constraints, enough
     /// points on each), naming what is missing.

@@ -12,6 +12,10 @@ pub struct Row {
     pub line: u32,
     /// Joint angles (and measured transforms) at this stop.
     pub sample: Sample,
+    /// The values of the constraint's measurement columns ([`crate::Constraint::columns`]),
+    /// in their declared order and in SI units; empty for constraints without any (the
+    /// optical axis records joint angles only).
+    pub measurement: Vec<f64>,
     /// The 1-based line of the data file the row came from (0 when simulated).
     pub source_line: usize,
 }
@@ -40,6 +44,47 @@ impl Dataset {
         match (&self.source, self.rows.get(i)) {
             (Some(path), Some(r)) => format!("{}:{}", path.display(), r.source_line),
             _ => format!("simulated row {}", i + 1),
+        }
+    }
+}
+
+/// What a measurement column holds, which fixes its SI unit in data files.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Quantity {
+    /// A length, in metres.
+    Length,
+    /// An angle, in radians.
+    Angle,
+    /// A pure number (a quaternion component, a pixel count).
+    Unitless,
+}
+
+impl Quantity {
+    /// The unit's name for messages (`metres`).
+    pub fn unit(self) -> &'static str {
+        match self {
+            Quantity::Length => "metres",
+            Quantity::Angle => "radians",
+            Quantity::Unitless => "units",
+        }
+    }
+}
+
+/// A data column that a constraint reads besides the joint angles.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Column {
+    /// The CSV header (`camera.qw`, `psd.u`).
+    pub name: String,
+    /// What it holds.
+    pub quantity: Quantity,
+}
+
+impl Column {
+    /// A column named `name` holding `quantity`.
+    pub fn new(name: impl Into<String>, quantity: Quantity) -> Self {
+        Column {
+            name: name.into(),
+            quantity,
         }
     }
 }

@@ -22,7 +22,7 @@ pub use armcal_lsq::Loss;
 pub use constraint::{
     Constraint, Linearization, SimError, SimOutput, SimPlan, Weighting, finite_differences,
 };
-pub use data::{DataError, Dataset, Row};
+pub use data::{Column, DataError, Dataset, Quantity, Row};
 pub use registry::{
     BuildContext, ConstraintKind, Plugin, Registry, RegistryError, SolverKind, SpecError,
     parse_spec,

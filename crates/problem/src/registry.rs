@@ -86,6 +86,11 @@ pub trait SolverKind: Send + Sync {
     fn name(&self) -> &'static str;
     /// One line for `--help` and error messages.
     fn summary(&self) -> &'static str;
+    /// The constraint kinds it solves (by [`ConstraintKind::name`]); empty for any kind
+    /// (a general least-squares solver).
+    fn accepts(&self) -> &'static [&'static str] {
+        &[]
+    }
     /// Builds a solver from its settings (an empty table means defaults).
     fn build(
         &self,

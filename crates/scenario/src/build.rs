@@ -212,10 +212,24 @@ impl Cx<'_> {
                     error: Box::new(error),
                 }
             })?;
-            constraints.push(
-                kind.build(&spec, &ctx)
-                    .map_err(|e| self.spec_error(&key, e))?,
-            );
+            let constraint = kind
+                .build(&spec, &ctx)
+                .map_err(|e| self.spec_error(&key, e))?;
+            // A row holds one constraint's measurement columns.
+            let measured = |c: &Box<dyn armcal_problem::Constraint>| !c.columns().is_empty();
+            if measured(&constraint) {
+                if let Some(j) = constraints.iter().position(measured) {
+                    return Err(self.invalid(
+                        format!("{key}.type"),
+                        format!(
+                            "`{kind_name}` reads measurement columns, and so does constraints[{j}]; \
+                             a scenario may hold one such constraint block (put the other in a \
+                             scenario of its own)"
+                        ),
+                    ));
+                }
+            }
+            constraints.push(constraint);
         }
 
         let base = self.file.parent().unwrap_or_else(|| Path::new(""));

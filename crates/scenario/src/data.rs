@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use armcal_kinematics::JointKind;
-use armcal_problem::{Dataset, Row, Sample, System};
+use armcal_problem::{Column, Dataset, Problem, Row, Sample, System};
 
 /// The name of the column holding the virtual-constraint id.
 pub const CONSTRAINT_COLUMN: &str = "constraint";
@@ -147,22 +147,39 @@ fn joint_columns(system: &System) -> Vec<JointColumn> {
     out
 }
 
-/// The columns a data file for `system` must have, in the order [`write_dataset`] writes
-/// them: `constraint`, then `<robot>.q1`, `<robot>.q2`, … for every robot in id order.
-pub fn expected_columns(system: &System) -> Vec<String> {
+/// The measurement columns of a problem's constraints (see [`armcal_problem::Constraint::columns`]).
+///
+/// At most one constraint may declare any, since [`Row::measurement`] holds one constraint's
+/// values; the scenario loader rejects a second.
+pub fn measurement_columns(problem: &Problem) -> Vec<Column> {
+    problem
+        .constraints
+        .iter()
+        .map(|c| c.columns())
+        .find(|c| !c.is_empty())
+        .unwrap_or_default()
+}
+
+/// The columns a data file for `problem` must have, in the order [`write_dataset`] writes
+/// them: `constraint`, then `<robot>.q1`, `<robot>.q2`, … for every robot in id order, then
+/// the constraint's measurement columns.
+pub fn expected_columns(problem: &Problem) -> Vec<String> {
     std::iter::once(CONSTRAINT_COLUMN.to_string())
-        .chain(joint_columns(system).into_iter().map(|c| c.name))
+        .chain(joint_columns(&problem.system).into_iter().map(|c| c.name))
+        .chain(measurement_columns(problem).into_iter().map(|c| c.name))
         .collect()
 }
 
-/// Reads a measurement CSV for `system`.
+/// Reads a measurement CSV for `problem`.
 ///
 /// Columns may come in any order and extra columns are ignored. Each row becomes a [`Row`]
 /// with `line` = the `constraint` cell, the joint values per robot (in [`armcal_problem::RobotId`]
-/// order) and `source_line` = its 1-based line in the file.
-pub fn read_dataset(path: &Path, system: &System) -> Result<Dataset, DataFileError> {
+/// order), the measurement columns' values and `source_line` = its 1-based line in the file.
+pub fn read_dataset(path: &Path, problem: &Problem) -> Result<Dataset, DataFileError> {
+    let system = &problem.system;
     let joints = joint_columns(system);
-    let expected = expected_columns(system);
+    let measured = measurement_columns(problem);
+    let expected = expected_columns(problem);
     let mut rows = Vec::new();
     for (line, cells) in read_table(path, &expected)? {
         let bad = |column: &str, text: &str, expected: String| DataFileError::BadCell {
@@ -183,6 +200,18 @@ pub fn read_dataset(path: &Path, system: &System) -> Result<Dataset, DataFileErr
             joints: vec![Vec::new(); system.robots.len()],
             measured: vec![],
         };
+        let measurement_cells = &cells[1 + joints.len()..];
+        let mut measurement = Vec::with_capacity(measured.len());
+        for (col, text) in measured.iter().zip(measurement_cells) {
+            let v = parse_finite(text).map_err(|e| {
+                bad(
+                    &col.name,
+                    text,
+                    e.unwrap_or_else(|| format!("expected a number in {}", col.quantity.unit())),
+                )
+            })?;
+            measurement.push(v);
+        }
         for (col, text) in joints.iter().zip(&cells[1..]) {
             let v = parse_finite(text).map_err(|e| {
                 bad(
@@ -198,6 +227,7 @@ pub fn read_dataset(path: &Path, system: &System) -> Result<Dataset, DataFileErr
         rows.push(Row {
             line: id,
             sample,
+            measurement,
             source_line: line,
         });
     }
@@ -343,11 +373,13 @@ fn csv_error(path: &Path, lines: &Lines<'_>, e: csv::Error) -> DataFileError {
     }
 }
 
-/// Writes a dataset as a measurement CSV for `system`, with the columns of
+/// Writes a dataset as a measurement CSV for `problem`, with the columns of
 /// [`expected_columns`]. Values are written with the shortest representation that reads back
 /// to the same `f64`, so [`read_dataset`] returns exactly what was written.
-pub fn write_dataset(path: &Path, system: &System, data: &Dataset) -> Result<(), DataFileError> {
+pub fn write_dataset(path: &Path, problem: &Problem, data: &Dataset) -> Result<(), DataFileError> {
+    let system = &problem.system;
     let joints = joint_columns(system);
+    let measured = measurement_columns(problem);
     let mut records = Vec::with_capacity(data.rows.len());
     for (i, row) in data.rows.iter().enumerate() {
         let bad = |message: String| DataFileError::BadRow {
@@ -379,6 +411,22 @@ pub fn write_dataset(path: &Path, system: &System, data: &Dataset) -> Result<(),
             // `{:?}` is Rust's shortest round-trip formatting of an f64.
             record.extend(q.iter().map(|v| format!("{v:?}")));
         }
+        if row.measurement.len() != measured.len() {
+            return Err(bad(format!(
+                "{} measurement values, expected {} ({})",
+                row.measurement.len(),
+                measured.len(),
+                measured
+                    .iter()
+                    .map(|c| c.name.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        if let Some(v) = row.measurement.iter().find(|v| !v.is_finite()) {
+            return Err(bad(format!("a non-finite measurement value {v}")));
+        }
+        record.extend(row.measurement.iter().map(|v| format!("{v:?}")));
         records.push(record);
     }
     let write_error = |e: csv::Error| {
@@ -394,7 +442,7 @@ pub fn write_dataset(path: &Path, system: &System, data: &Dataset) -> Result<(),
     };
     let mut writer = csv::Writer::from_path(path).map_err(write_error)?;
     writer
-        .write_record(expected_columns(system))
+        .write_record(expected_columns(problem))
         .map_err(write_error)?;
     for record in &records {
         writer.write_record(record).map_err(write_error)?;

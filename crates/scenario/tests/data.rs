@@ -4,12 +4,12 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use armcal_problem::{Dataset, Row, Sample, System};
+use armcal_problem::{Dataset, Problem, Row, Sample};
 use armcal_scenario::{DataFileError, read_dataset, write_dataset};
 use common::{fixture, registry};
 
 /// Robots `active` (3 revolute joints and a fixed link) and `passive` (revolute + prismatic).
-fn system() -> System {
+fn system() -> Problem {
     let text = r#"
 schema_version = 1
 name = "csv"
@@ -39,7 +39,6 @@ name = "test_solver"
     armcal_scenario::from_str(text, Path::new("csv.toml"), &registry())
         .unwrap()
         .problem
-        .system
 }
 
 fn write_file(dir: &tempfile::TempDir, text: &str) -> PathBuf {
@@ -78,6 +77,7 @@ fn write_then_read_is_exact() {
                     joints: vec![vec![v(0), v(1), v(2)], vec![v(3), v(4)]],
                     measured: vec![],
                 },
+                measurement: Vec::new(),
                 source_line: 0,
             }
         })
@@ -137,7 +137,7 @@ fn columns_in_any_order_and_extra_columns_ignored() {
 #[test]
 fn fixture_measurements_read() {
     let s = armcal_scenario::load(&fixture("full.toml"), &registry()).unwrap();
-    let d = read_dataset(&s.data.unwrap().measurements, &s.problem.system).unwrap();
+    let d = read_dataset(&s.data.unwrap().measurements, &s.problem).unwrap();
     assert_eq!(d.rows.len(), 3);
     assert_eq!(d.rows[2].sample.joints[0][0], std::f64::consts::PI);
     assert_eq!(d.rows[1].sample.joints[1][0], 0.11);
@@ -256,6 +256,7 @@ fn writing_checks_the_rows() {
             joints,
             measured: vec![],
         },
+        measurement: Vec::new(),
         source_line: 0,
     };
     let data = Dataset {

@@ -146,6 +146,7 @@ pub fn simulate(
                     joints,
                     measured: Vec::new(),
                 },
+                measurement: Vec::new(),
                 source_line: 0,
             });
         }
