@@ -58,6 +58,58 @@ pub fn adjoint(t: &Iso3) -> Matrix6<f64> {
     ad
 }
 
+/// Barfoot's `Q(θ, ρ)`, the lower-left block of the SE(3) left Jacobian in `[θ; ρ]` order.
+fn q_block(theta: &Vector3<f64>, rho: &Vector3<f64>) -> Matrix3<f64> {
+    let t2 = theta.norm_squared();
+    let (p, r) = (skew(theta), skew(rho));
+    let (pr, rp, prp) = (p * r, r * p, p * r * p);
+    // Series coefficients below 1e-3 rad keep full precision where the closed forms cancel.
+    let (a, b, c) = if t2 < 1e-6 {
+        (
+            1.0 / 6.0 - t2 / 120.0,
+            1.0 / 24.0 - t2 / 720.0,
+            1.0 / 120.0 - t2 / 2520.0,
+        )
+    } else {
+        let t = t2.sqrt();
+        let (s, co) = t.sin_cos();
+        (
+            (t - s) / (t2 * t),
+            (t2 + 2.0 * co - 2.0) / (2.0 * t2 * t2),
+            (2.0 * t - 3.0 * s + t * co) / (2.0 * t2 * t2 * t),
+        )
+    };
+    // b and c enter with Barfoot's signs: −(1 − θ²/2 − cos θ)/θ⁴ = (θ² + 2cos θ − 2)/(2θ⁴).
+    r * 0.5 + (pr + rp + prp) * a + (p * pr + rp * p - prp * 3.0) * b + (prp * p + p * prp) * c
+}
+
+/// The right Jacobian of SE(3) in `[θ; ρ]` order: `Exp(ξ + δ) ≈ Exp(ξ)·Exp(J_r(ξ)·δ)`.
+pub fn right_jacobian(xi: &Vector6<f64>) -> Matrix6<f64> {
+    let (theta, rho) = split(xi);
+    // J_r(ξ) = J_l(−ξ).
+    let j = so3::left_jacobian(&-theta);
+    let mut out = Matrix6::zeros();
+    out.fixed_view_mut::<3, 3>(0, 0).copy_from(&j);
+    out.fixed_view_mut::<3, 3>(3, 3).copy_from(&j);
+    out.fixed_view_mut::<3, 3>(3, 0)
+        .copy_from(&q_block(&-theta, &-rho));
+    out
+}
+
+/// The inverse of [`right_jacobian`]: `Log(Exp(ξ)·Exp(δ)) ≈ ξ + J_r⁻¹(ξ)·δ`, the derivative
+/// of a log residual with respect to a right perturbation.
+pub fn right_jacobian_inverse(xi: &Vector6<f64>) -> Matrix6<f64> {
+    let (theta, rho) = split(xi);
+    let j_inv = so3::right_jacobian_inverse(&theta);
+    let q = q_block(&-theta, &-rho);
+    let mut out = Matrix6::zeros();
+    out.fixed_view_mut::<3, 3>(0, 0).copy_from(&j_inv);
+    out.fixed_view_mut::<3, 3>(3, 3).copy_from(&j_inv);
+    out.fixed_view_mut::<3, 3>(3, 0)
+        .copy_from(&(-j_inv * q * j_inv));
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -77,6 +129,39 @@ mod tests {
 
     fn close(a: &Iso3, b: &Iso3, tol: f64) -> bool {
         (a.to_homogeneous() - b.to_homogeneous()).norm() < tol
+    }
+
+    #[test]
+    fn right_jacobian_matches_finite_differences() {
+        for xi in [
+            Vector6::new(0.3, -0.7, 1.1, 0.2, -0.5, 0.9),
+            Vector6::new(1e-5, 2e-5, -1e-5, 0.4, 0.1, -0.3),
+            Vector6::new(0.0, 0.0, 0.0, 1.0, 2.0, 3.0),
+            Vector6::new(2.5, 0.3, -0.2, -1.0, 0.5, 0.2),
+        ] {
+            let jr = right_jacobian(&xi);
+            let jr_inv = right_jacobian_inverse(&xi);
+            let t = exp(&xi);
+            let h = 1e-6;
+            for k in 0..6 {
+                let mut d = Vector6::zeros();
+                d[k] = h;
+                let col = (log(&(t.inverse() * exp(&(xi + d))))
+                    - log(&(t.inverse() * exp(&(xi - d)))))
+                    / (2.0 * h);
+                assert!(
+                    (col - jr.column(k)).norm() < 1e-7,
+                    "J_r column {k} at {xi:?}"
+                );
+                let col_inv = (log(&(t * exp(&d))) - log(&(t * exp(&-d)))) / (2.0 * h);
+                assert!(
+                    (col_inv - jr_inv.column(k)).norm() < 1e-7,
+                    "J_r⁻¹ column {k} at {xi:?}"
+                );
+            }
+            let e = (jr * jr_inv - Matrix6::identity()).norm();
+            assert!(e < 1e-10, "{e}");
+        }
     }
 
     proptest! {
