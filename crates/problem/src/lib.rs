@@ -12,6 +12,7 @@
 //!   program registers plugins explicitly; nothing is discovered by linker tricks.
 
 mod constraint;
+pub mod measured_pose;
 mod data;
 mod registry;
 mod report;

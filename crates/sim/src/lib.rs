@@ -87,6 +87,21 @@ pub fn uniform<R: Rng + ?Sized>(rng: &mut R, lo: f64, hi: f64) -> f64 {
     }
 }
 
+/// A pose measured with Gaussian noise as a PnP solve reports it: `R ← R·Exp(w)`,
+/// `t ← t + n`, with `w ~ N(0, σ_rot²·I₃)` (rad, in the measured frame) and
+/// `n ~ N(0, σ_pos²·I₃)` (m). Zero sigmas return the pose unchanged (and draw nothing).
+pub fn noisy_pose<R: Rng + ?Sized>(rng: &mut R, t: &Iso3, sigma_rot: f64, sigma_pos: f64) -> Iso3 {
+    if sigma_rot == 0.0 && sigma_pos == 0.0 {
+        return *t;
+    }
+    let w = normal3(rng) * sigma_rot;
+    let n = normal3(rng) * sigma_pos;
+    Iso3::from_parts(
+        Translation3::from(t.translation.vector + n),
+        t.rotation * nalgebra::UnitQuaternion::from_scaled_axis(w),
+    )
+}
+
 /// The angle between two rotations, re-exported for simulations that check poses.
 pub fn rotation_angle(a: &Iso3, b: &Iso3) -> f64 {
     so3::angle_between(
