@@ -16,7 +16,9 @@
 //! | [`zhu2019`] | armcal-zhu2019 (plugin) | the paper's rotation + SVD solver |
 //! | [`lsq`] | armcal-lsq | nonlinear least squares on manifolds (LM on argmin + faer) |
 //! | [`lm`] | armcal-lm | the `lm` solver: joint LM over transforms and kinematics |
-//! | [`handeye`] | armcal-handeye (plugin) | closed-form AX = XB and AX = YB solvers |
+//! | [`handeye`] | armcal-handeye (plugin) | AX = XB and AX = YB: constraints, closed forms, ML |
+//! | [`laser_line`] | armcal-laser-line (plugin) | the laser-line constraint |
+//! | [`axbycz`] | armcal-axbycz (plugin) | the dual-arm AXB = YCZ constraint and solver |
 //!
 //! ```
 //! let registry = armcal::default_registry().unwrap();
@@ -24,10 +26,12 @@
 //! assert!(registry.constraint("optical_axis").is_ok());
 //! ```
 
+pub use armcal_axbycz as axbycz;
 pub use armcal_geometry as geometry;
 pub use armcal_graph as graph;
 pub use armcal_handeye as handeye;
 pub use armcal_kinematics as kinematics;
+pub use armcal_laser_line as laser_line;
 pub use armcal_lm as lm;
 pub use armcal_lsq as lsq;
 pub use armcal_metrics as metrics;
@@ -43,6 +47,9 @@ pub fn default_registry() -> Result<problem::Registry, problem::RegistryError> {
     registry
         .add_plugin(&optical_axis::OpticalAxisPlugin)?
         .add_plugin(&zhu2019::Zhu2019Plugin)?
+        .add_plugin(&handeye::HandEyePlugin)?
+        .add_plugin(&laser_line::LaserLinePlugin)?
+        .add_plugin(&axbycz::AxbyczPlugin)?
         .add_plugin(&lm::LmPlugin)?;
     Ok(registry)
 }

@@ -91,6 +91,9 @@ fn registry() -> Result<Registry> {
     registry
         .add_plugin(&armcal_optical_axis::OpticalAxisPlugin)?
         .add_plugin(&armcal_zhu2019::Zhu2019Plugin)?
+        .add_plugin(&armcal_handeye::HandEyePlugin)?
+        .add_plugin(&armcal_laser_line::LaserLinePlugin)?
+        .add_plugin(&armcal_axbycz::AxbyczPlugin)?
         .add_plugin(&armcal_lm::LmPlugin)?;
     Ok(registry)
 }

@@ -12,8 +12,8 @@
 //!   program registers plugins explicitly; nothing is discovered by linker tricks.
 
 mod constraint;
-pub mod measured_pose;
 mod data;
+pub mod measured_pose;
 mod registry;
 mod report;
 mod system;

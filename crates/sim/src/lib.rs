@@ -14,6 +14,8 @@ use rand_distr::{Distribution, StandardNormal};
 /// on every platform.
 pub type SimRng = ChaCha8Rng;
 
+pub mod viewpoint;
+
 /// A generator for one named purpose (`"measurements"`, `"validation"`), derived from the
 /// scenario's seed so that adding a validation set does not change the measurements.
 pub fn stream(seed: u64, purpose: &str) -> SimRng {

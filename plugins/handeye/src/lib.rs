@@ -9,7 +9,10 @@
 
 pub mod axxb;
 pub mod axyb;
+mod plugin;
 pub mod testing;
+
+pub use plugin::HandEyePlugin;
 
 use armcal_geometry::Iso3;
 
