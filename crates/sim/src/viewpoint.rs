@@ -24,9 +24,12 @@ pub fn joint_box(chain: &Chain, ranges: Option<&[[f64; 2]]>) -> Result<Vec<[f64;
             r.len(),
             chain.dof()
         )),
-        Some(r) => match r.iter().position(|[lo, hi]| !(lo <= hi)) {
+        Some(r) => match r
+            .iter()
+            .position(|[lo, hi]| !lo.is_finite() || !hi.is_finite() || lo > hi)
+        {
             Some(i) => Err(format!(
-                "joint range {} is [{}, {}]: expected lo ≤ hi",
+                "joint range {} is [{}, {}]: expected finite lo ≤ hi",
                 i + 1,
                 r[i][0],
                 r[i][1]
