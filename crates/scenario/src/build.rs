@@ -216,9 +216,8 @@ impl Cx<'_> {
                 .build(&spec, &ctx)
                 .map_err(|e| self.spec_error(&key, e))?;
             // A row holds one constraint's measurement columns.
-            let measured = |c: &Box<dyn armcal_problem::Constraint>| !c.columns().is_empty();
-            if measured(&constraint) {
-                if let Some(j) = constraints.iter().position(measured) {
+            if !constraint.columns().is_empty() {
+                if let Some(j) = constraints.iter().position(|c| !c.columns().is_empty()) {
                     return Err(self.invalid(
                         format!("{key}.type"),
                         format!(
