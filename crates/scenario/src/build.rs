@@ -198,7 +198,8 @@ impl Cx<'_> {
             units,
             registry,
         };
-        let mut constraints = Vec::with_capacity(raw.constraints.len());
+        let mut constraints: Vec<Box<dyn armcal_problem::Constraint>> =
+            Vec::with_capacity(raw.constraints.len());
         for (i, block) in raw.constraints.into_iter().enumerate() {
             let key = format!("constraints[{i}]");
             let (kind_name, spec) = self.plugin_name(&key, "type", block, || {
