@@ -423,6 +423,68 @@ impl FrameGraph {
         self.compose(&self.path(from, to)?, values, sample)
     }
 
+    /// The unknowns on the path `from → to`, in path order.
+    pub fn unknowns_on_path(
+        &self,
+        from: FrameId,
+        to: FrameId,
+    ) -> Result<Vec<UnknownId>, GraphError> {
+        Ok(self
+            .path(from, to)?
+            .steps
+            .iter()
+            .filter_map(|s| match self.edge(s.edge).2 {
+                Link::Unknown(id) => Some(*id),
+                _ => None,
+            })
+            .collect())
+    }
+
+    /// The value of the single unknown on the path `from → to` that makes the composed
+    /// transform equal `from_from_to`, every other link evaluated at `values` and `sample`:
+    /// how a closed-form solver that estimates a composite (a hand-eye `X`, a robot-world `Y`)
+    /// stores it on the link the scenario declares unknown.
+    ///
+    /// `Ok(None)` if the path holds no unknown or more than one (the composite does not fix
+    /// any single link; see [`FrameGraph::unknowns_on_path`]).
+    pub fn solve_unknown(
+        &self,
+        from: FrameId,
+        to: FrameId,
+        values: &Values,
+        sample: &Sample,
+        from_from_to: &Iso3,
+    ) -> Result<Option<(UnknownId, Iso3)>, GraphError> {
+        let path = self.path(from, to)?;
+        let mut unknown = None;
+        for (i, s) in path.steps.iter().enumerate() {
+            if let Link::Unknown(id) = self.edge(s.edge).2 {
+                if unknown.is_some() {
+                    return Ok(None);
+                }
+                unknown = Some((i, *id, s.forward));
+            }
+        }
+        let Some((k, id, forward)) = unknown else {
+            return Ok(None);
+        };
+        let factor = |s: &Step| -> Result<Iso3, GraphError> {
+            let t = self.evaluate_edge(s.edge, values, sample)?;
+            Ok(if s.forward { t } else { t.inverse() })
+        };
+        // from_from_to = P·F·S with F the unknown's step: F = P⁻¹·T·S⁻¹.
+        let mut prefix = Iso3::identity();
+        for s in &path.steps[..k] {
+            prefix *= factor(s)?;
+        }
+        let mut suffix = Iso3::identity();
+        for s in &path.steps[k + 1..] {
+            suffix *= factor(s)?;
+        }
+        let f = prefix.inverse() * from_from_to * suffix.inverse();
+        Ok(Some((id, if forward { f } else { f.inverse() })))
+    }
+
     /// `from_from_to` with its derivatives with respect to every unknown and every robot
     /// chain's kinematic parameters on the path (see [`PathJacobian`]).
     ///
@@ -586,6 +648,55 @@ mod tests {
             g.transform(cam, cam, &values, &sample).unwrap(),
             Iso3::identity()
         );
+    }
+
+    #[test]
+    fn solve_unknown_inverts_the_composition() {
+        let g = sample_graph();
+        let values = Values {
+            unknowns: vec![
+                se3::exp(&nalgebra::Vector6::new(0.1, 0.2, -0.3, 1.0, 0.5, 0.0)),
+                se3::exp(&nalgebra::Vector6::new(-0.4, 0.1, 0.2, 0.05, 0.0, 0.1)),
+            ],
+            chains: vec![],
+        };
+        let sample = Sample {
+            joints: vec![],
+            measured: vec![se3::exp(&nalgebra::Vector6::new(
+                0.3, 0.0, 0.1, 0.5, 0.0, 0.3,
+            ))],
+        };
+        let (cam, tgt, abase, pbase) = (
+            g.frame("camera").unwrap(),
+            g.frame("target").unwrap(),
+            g.frame("a.base").unwrap(),
+            g.frame("p.base").unwrap(),
+        );
+        // Backward step (a.base → p.base crosses p.base → a.base against its direction).
+        let wanted = g.transform(abase, tgt, &values, &sample).unwrap();
+        let mut start = values.clone();
+        start.unknowns[0] = Iso3::identity();
+        let (id, value) = g
+            .solve_unknown(abase, tgt, &start, &sample, &wanted)
+            .unwrap()
+            .unwrap();
+        assert_eq!(id, UnknownId(0));
+        assert!((value.to_homogeneous() - values.unknowns[0].to_homogeneous()).norm() < 1e-12);
+        // Two unknowns on the path: no single link is fixed by the composite.
+        assert_eq!(g.unknowns_on_path(cam, pbase).unwrap().len(), 2);
+        assert!(
+            g.solve_unknown(cam, pbase, &start, &sample, &wanted)
+                .unwrap()
+                .is_none()
+        );
+        // Forward step.
+        let wanted = g.transform(abase, cam, &values, &sample).unwrap();
+        let (id, value) = g
+            .solve_unknown(abase, cam, &start, &sample, &wanted)
+            .unwrap()
+            .unwrap();
+        assert_eq!(id, UnknownId(1));
+        assert!((value.to_homogeneous() - values.unknowns[1].to_homogeneous()).norm() < 1e-12);
     }
 
     #[test]
