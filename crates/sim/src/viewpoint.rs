@@ -1,7 +1,9 @@
 //! Poses a simulation draws: joint vectors in a box, and camera viewpoints on a target.
 
 use armcal_geometry::{Iso3, Unit, UnitQuaternion, Vector3, s2};
-use armcal_kinematics::Chain;
+use armcal_graph::{FrameId, GraphError, Sample, Values};
+use armcal_kinematics::{Chain, IkOptions};
+use armcal_problem::{Robot, System};
 use nalgebra::Translation3;
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -112,6 +114,60 @@ pub fn viewpoint<R: Rng + ?Sized>(
     Iso3::from_parts(Translation3::from(position), rotation)
 }
 
+/// How [`camera_joints_viewing`] searches for a camera-robot pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViewSearch {
+    /// Where the camera may stand.
+    pub viewing: Viewing,
+    /// The camera robot's joint box (for IK restarts; see [`joint_box`]).
+    pub joint_box: Vec<[f64; 2]>,
+    /// Viewpoints tried before giving up.
+    pub tries: usize,
+    /// IK restarts per viewpoint.
+    pub ik_restarts: usize,
+}
+
+/// Joint values of `robot` (the camera robot) on the TRUE system `truth` that put `camera`
+/// at a random [`viewpoint`] on `target`, the other robots' joints taken from `sample`; `None`
+/// when no drawn viewpoint is reachable (the caller counts a rejected pose).
+///
+/// The target's pose must not depend on the camera robot's joints (it sits on another robot
+/// or in the world), and the camera must hang below the robot's flange.
+#[allow(clippy::too_many_arguments)]
+pub fn camera_joints_viewing<R: Rng + ?Sized>(
+    rng: &mut R,
+    system: &System,
+    truth: &Values,
+    sample: &Sample,
+    robot: &Robot,
+    camera: FrameId,
+    target: FrameId,
+    search: &ViewSearch,
+) -> Result<Option<Vec<f64>>, GraphError> {
+    let graph = &system.graph;
+    let base_from_target = graph.transform(robot.base, target, truth, sample)?;
+    let flange_from_camera = graph.transform(robot.flange, camera, truth, sample)?;
+    let chain = &truth.chains[robot.id.0];
+    let seed: Vec<f64> = search
+        .joint_box
+        .iter()
+        .map(|[lo, hi]| 0.5 * (lo + hi))
+        .collect();
+    let ik = IkOptions::default();
+    for _ in 0..search.tries {
+        let base_from_camera = viewpoint(rng, &base_from_target, &search.viewing);
+        let base_from_flange = base_from_camera * flange_from_camera.inverse();
+        let solution =
+            chain.inverse_with_restarts(&base_from_flange, &seed, &ik, search.ik_restarts, || {
+                random_joints(rng, &search.joint_box)
+            });
+        if let Ok(solution) = solution {
+            return Ok(Some(solution.q));
+        }
+    }
+    Ok(None)
+}
+
 /// A random direction, re-exported for simulations that need one.
 pub fn direction<R: Rng + ?Sized>(rng: &mut R) -> Vector3<f64> {
     unit_vector(rng)
@@ -141,5 +197,82 @@ mod tests {
             let tilt = (-normal_in_camera.z).clamp(-1.0, 1.0).acos();
             assert!(tilt <= 0.6 + 1e-9, "{tilt}");
         }
+    }
+    #[test]
+    fn camera_robot_reaches_a_view_of_the_target() {
+        use armcal_graph::{FrameGraph, Link, RobotId};
+        let chain = armcal_kinematics::testing::reinovo_table1();
+        let mut b = FrameGraph::builder();
+        b.frame("a.base")
+            .frame("a.flange")
+            .frame("camera")
+            .frame("target");
+        // The target 0.6 m in front of the robot, its plate normal facing back at the robot.
+        let target = Iso3::from_parts(
+            Translation3::new(0.6, 0.0, 0.3),
+            UnitQuaternion::from_scaled_axis(Vector3::y() * -std::f64::consts::FRAC_PI_2),
+        );
+        b.link("a.base", "a.flange", Link::Chain(RobotId(0)))
+            .link(
+                "a.flange",
+                "camera",
+                Link::Fixed(Iso3::translation(0.0, 0.05, 0.03)),
+            )
+            .link("a.base", "target", Link::Fixed(target));
+        let graph = b.build().unwrap();
+        let robot = Robot {
+            name: "a".into(),
+            id: RobotId(0),
+            base: graph.frame("a.base").unwrap(),
+            flange: graph.frame("a.flange").unwrap(),
+        };
+        let values = Values {
+            unknowns: vec![],
+            chains: vec![chain.clone()],
+        };
+        let system = System {
+            graph,
+            robots: vec![robot.clone()],
+            unknowns: vec![],
+            nominal: values.clone(),
+            kinematic_unknowns: vec![],
+        };
+        let search = ViewSearch {
+            viewing: Viewing {
+                distance: [0.25, 0.35],
+                max_tilt: 0.4,
+            },
+            joint_box: joint_box(&chain, None).unwrap(),
+            tries: 20,
+            ik_restarts: 5,
+        };
+        let (camera, tgt) = (
+            system.graph.frame("camera").unwrap(),
+            system.graph.frame("target").unwrap(),
+        );
+        let mut rng = crate::stream(3, "view");
+        let sample = Sample {
+            joints: vec![vec![]],
+            measured: vec![],
+        };
+        let q = camera_joints_viewing(
+            &mut rng, &system, &values, &sample, &robot, camera, tgt, &search,
+        )
+        .unwrap()
+        .expect("a reachable view");
+        let at = Sample {
+            joints: vec![q],
+            measured: vec![],
+        };
+        let p = system
+            .graph
+            .transform(camera, tgt, &values, &at)
+            .unwrap()
+            .translation
+            .vector;
+        assert!(
+            p.x.hypot(p.y) < 1e-6 && (0.25 - 1e-6..=0.35 + 1e-6).contains(&p.z),
+            "{p:?}"
+        );
     }
 }
