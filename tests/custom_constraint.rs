@@ -1,14 +1,15 @@
 //! A new constraint type needs no edit of the core: this one is written, registered and used
-//! from outside it.
+//! from outside it, with a data column of its own.
 
 use std::any::Any;
 
 use armcal::problem::{
-    BuildContext, Constraint, ConstraintKind, DataError, Dataset, FrameId, GraphError, Row,
-    SimError, SimOutput, SimPlan, SpecError, System, Values,
+    BuildContext, Column, Constraint, ConstraintKind, DataError, Dataset, FrameId, GraphError,
+    Quantity, Row, SimError, SimOutput, SimPlan, SpecError, System, Values,
 };
 
-/// The origin of `point` lies on the plane z = 0 of frame `plane`.
+/// The origin of `point` lies `probe.gap` above the plane z = 0 of frame `plane` (a feeler
+/// gauge reads the gap).
 #[derive(Debug)]
 struct PointOnPlane {
     plane: FrameId,
@@ -21,6 +22,12 @@ impl Constraint for PointOnPlane {
     }
     fn residual_dim(&self) -> usize {
         1
+    }
+    fn frames(&self) -> Vec<(&'static str, FrameId)> {
+        vec![("plane", self.plane), ("point", self.point)]
+    }
+    fn columns(&self) -> Vec<Column> {
+        vec![Column::new("probe.gap", Quantity::Length)]
     }
     fn check(&self, _: &System, data: &Dataset) -> Result<(), DataError> {
         if data.rows.len() < 3 {
@@ -44,7 +51,8 @@ impl Constraint for PointOnPlane {
             .transform(self.plane, self.point, values, &row.sample)?
             .translation
             .vector
-            .z;
+            .z
+            - row.measurement[0];
         Ok(())
     }
     fn simulate(
@@ -124,6 +132,8 @@ plane = "table"
 point = "probe"
 [[solvers]]
 name = "zhu2019"
+[[solvers]]
+name = "lm"
 "#;
 
 fn registry() -> armcal::problem::Registry {
@@ -145,7 +155,7 @@ fn a_constraint_from_outside_the_core_loads_and_evaluates() {
             joints: vec![vec![0.3]],
             measured: vec![],
         },
-        measurement: Vec::new(),
+        measurement: vec![0.0],
         source_line: 0,
     };
     let mut r = [f64::NAN];
@@ -189,6 +199,71 @@ fn an_unregistered_type_lists_the_registered_ones() {
     .to_string();
     assert!(
         err.contains("point_on_plane") && err.contains("optical_axis"),
+        "{err}"
+    );
+}
+
+/// Its column is read from the CSV by the core's reader (and a missing one is named), and `lm`
+/// calibrates with it: the base's height comes out of the measured gaps.
+#[test]
+fn its_data_column_is_read_and_calibrated_from() {
+    let registry = registry();
+    let scenario = armcal::scenario::from_str(SCENARIO, "probe.toml".as_ref(), &registry).unwrap();
+    let problem = &scenario.problem;
+    assert_eq!(
+        armcal::scenario::expected_columns(problem),
+        ["constraint", "arm.q1", "probe.gap"]
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("gaps.csv");
+    // The true base is 2 mm higher than nominal: every gap reads 2 mm.
+    let rows: String = (0..6)
+        .map(|i| format!("{i},{},0.002\n", 0.5 * i as f64))
+        .collect();
+    std::fs::write(&path, format!("constraint,arm.q1,probe.gap\n{rows}")).unwrap();
+    let data = armcal::scenario::read_dataset(&path, problem).unwrap();
+    assert!(data.rows.iter().all(|r| r.measurement == [0.002]));
+    let lm = &scenario.solvers[1].solver;
+    let report = lm.solve(problem, &data, &problem.system.nominal).unwrap();
+    let z = report.values.unknowns[0].translation.vector.z;
+    assert!((z - 0.102).abs() < 1e-9, "base height {z}");
+    // The directions a plane contact cannot see are named, not guessed.
+    assert!(
+        report
+            .unobservable
+            .iter()
+            .any(|u| u.parameter.contains("pos_x")),
+        "{:?}",
+        report.unobservable
+    );
+
+    std::fs::write(&path, "constraint,arm.q1\n0,0.1\n").unwrap();
+    let err = armcal::scenario::read_dataset(&path, problem)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("missing column `probe.gap`"), "{err}");
+    std::fs::write(&path, "constraint,arm.q1,probe.gap\n0,0.1,thick\n").unwrap();
+    let err = armcal::scenario::read_dataset(&path, problem)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains(":2: column `probe.gap`") && err.contains("metres"),
+        "{err}"
+    );
+}
+
+/// A row holds one constraint's measurement columns, so a second measuring block is refused
+/// with its key rather than silently sharing the first one's columns.
+#[test]
+fn two_measuring_blocks_are_refused_with_the_key() {
+    let block =
+        "[[constraints]]\ntype = \"point_on_plane\"\nplane = \"table\"\npoint = \"probe\"\n";
+    let text = SCENARIO.replacen(block, &format!("{block}{block}"), 1);
+    let err = armcal::scenario::from_str(&text, "probe.toml".as_ref(), &registry())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("constraints[1].type") && err.contains("constraints[0]"),
         "{err}"
     );
 }

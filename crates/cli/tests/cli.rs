@@ -182,6 +182,22 @@ fn simulate_then_calibrate_reproduces_run() {
 }
 
 #[test]
+fn list_names_each_kind_with_what_its_solvers_accept() {
+    let o = armcal(&["list"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = stdout(&o);
+    let line = |name: &str| {
+        out.lines()
+            .find(|l| l.trim_start().starts_with(&format!("{name} ")))
+            .unwrap_or_else(|| panic!("no line for {name} in\n{out}"))
+            .to_string()
+    };
+    assert!(line("optical_axis").contains("optical axis"), "{out}");
+    assert!(line("zhu2019").contains("accepts: optical_axis"), "{out}");
+    assert!(line("lm").contains("accepts: any constraint type"), "{out}");
+}
+
+#[test]
 fn every_subcommand_has_help() {
     for sub in [
         &["--help"][..],

@@ -50,6 +50,10 @@ impl SolverKind for Zhu2019Kind {
         "iterative rotation estimation + SVD translation estimation (Zhu, Xie & Li 2019)"
     }
 
+    fn accepts(&self) -> &'static [&'static str] {
+        &["optical_axis"]
+    }
+
     fn build(
         &self,
         settings: &toml::Table,
