@@ -138,9 +138,13 @@ pub fn print_run(
     }
     if let Some(m) = &result.mismatch {
         println!();
-        println!(
-            "Validation mismatch (distance of the feature point from the camera's axis, eqs. 39–42):"
-        );
+        let meaning: Vec<String> = scenario
+            .problem
+            .constraints
+            .iter()
+            .map(|c| c.mismatch_meaning())
+            .collect();
+        println!("Validation mismatch ({}):", meaning.join("; "));
         println!(
             "  before: mean {:.3} {len}, max {:.3} {len}   after: mean {:.4} {len}, max {:.4} {len}   reduction of the mean: {:.2}%",
             units.length_from_si(m.before.mean),

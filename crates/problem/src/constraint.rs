@@ -152,6 +152,12 @@ pub trait Constraint: Send + Sync + Debug + Any {
         Ok(r.iter().map(|x| x * x).sum::<f64>().sqrt())
     }
 
+    /// What [`Constraint::mismatch`] measures, for reports ("distance of the feature point
+    /// from the camera's axis, eqs. 39–42").
+    fn mismatch_meaning(&self) -> String {
+        format!("norm of each {} residual", self.kind())
+    }
+
     /// How least-squares solvers should weigh this constraint's residuals.
     fn weighting(&self) -> Weighting {
         Weighting {

@@ -177,6 +177,10 @@ impl Constraint for OpticalAxis {
         Ok(())
     }
 
+    fn mismatch_meaning(&self) -> String {
+        "distance of the feature point from the camera's axis, eqs. 39–42".into()
+    }
+
     fn weighting(&self) -> Weighting {
         self.weighting
     }
