@@ -40,8 +40,28 @@ pub struct Termination {
     pub threshold: f64,
 }
 
+impl Termination {
+    /// The termination of a direct method, which runs no test: reason `closed form`, value and
+    /// threshold NaN (`null` in JSON).
+    ///
+    /// ```
+    /// let t = armcal_problem::Termination::closed_form();
+    /// assert_eq!(t.to_string(), "closed form");
+    /// ```
+    pub fn closed_form() -> Self {
+        Termination {
+            reason: "closed form".into(),
+            value: f64::NAN,
+            threshold: f64::NAN,
+        }
+    }
+}
+
 impl fmt::Display for Termination {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.value.is_nan() && self.threshold.is_nan() {
+            return write!(f, "{}", self.reason);
+        }
         write!(
             f,
             "{}: {:.3e} (threshold {:.3e})",

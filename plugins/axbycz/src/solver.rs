@@ -1,0 +1,489 @@
+//! The `wu2016` solver: [`crate::wu2016`] on a problem with one `axbycz` constraint.
+
+use std::time::Instant;
+
+use armcal_geometry::{Iso3, Vector6, se3};
+use armcal_graph::{FrameId, Link, Sample, UnknownId, Values};
+use armcal_problem::{
+    Constraint, DataError, Dataset, DirectionKind, Iteration, Problem, ResidualStatistics,
+    SolveError, SolveReport, Solver, SpecError, Unobservable, Unsupported,
+};
+use serde::Deserialize;
+
+use crate::wu2016::{self, AxbyczError, Estimate, NullDirection, Options, Start};
+use crate::{Axbycz, SOLVER};
+
+/// Where the iteration starts (`start = "closed_form" | "init"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StartFrom {
+    /// The closed form (at least 10 stops, rotations of every data set about several axes).
+    ClosedForm,
+    /// The values the solver is given (the scenario's nominal values, or an initialiser's).
+    Init,
+}
+
+/// Settings of the `wu2016` solver (`[[solvers]] name = "wu2016"`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Settings {
+    /// Where the iteration starts.
+    pub start: StartFrom,
+    /// Iteration limit.
+    pub max_iterations: usize,
+    /// Stop when the update `‖ξ‖` is at most this (rad; translations in units of
+    /// `σ_position/σ_rotation`).
+    pub step_tolerance: f64,
+    /// Eigenvalue ratio below which a normal matrix counts as singular (degenerate data).
+    pub rank_tolerance: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        let o = Options::default();
+        Settings {
+            start: StartFrom::ClosedForm,
+            max_iterations: o.max_iterations,
+            step_tolerance: o.step_tolerance,
+            rank_tolerance: o.rank_tolerance,
+        }
+    }
+}
+
+/// The closed form and iteration of Wu et al. (2016) for AXB = YCZ.
+///
+/// ```
+/// use armcal_axbycz::{Settings, Wu2016};
+/// assert!(Wu2016::new(Settings::default()).is_ok());
+/// let bad = Settings { step_tolerance: 0.0, ..Settings::default() };
+/// assert_eq!(Wu2016::new(bad).unwrap_err().key.as_deref(), Some("step_tolerance"));
+/// ```
+#[derive(Debug, Clone)]
+pub struct Wu2016 {
+    settings: Settings,
+}
+
+impl Wu2016 {
+    /// A solver with checked settings.
+    pub fn new(settings: Settings) -> Result<Self, SpecError> {
+        if !(settings.step_tolerance.is_finite() && settings.step_tolerance > 0.0) {
+            return Err(SpecError::at(
+                "step_tolerance",
+                format!(
+                    "expected a positive number, got {}",
+                    settings.step_tolerance
+                ),
+            ));
+        }
+        if settings.max_iterations == 0 {
+            return Err(SpecError::at("max_iterations", "expected at least 1"));
+        }
+        if !(settings.rank_tolerance > 0.0 && settings.rank_tolerance < 1.0) {
+            return Err(SpecError::at(
+                "rank_tolerance",
+                "expected a number in (0, 1)",
+            ));
+        }
+        Ok(Wu2016 { settings })
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+}
+
+/// One segment of the loop that the solver estimates as a whole: `X`, `Y` or `Z`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Segment {
+    /// `X`, `Y` or `Z`.
+    pub letter: &'static str,
+    /// The frame the composite maps into (`from_from_to`).
+    pub from: FrameId,
+    /// The frame it maps from.
+    pub to: FrameId,
+    /// The unknown on the segment, if any (none: the segment is known and its estimate only
+    /// checks the data).
+    pub unknown: Option<UnknownId>,
+}
+
+/// Where AXB = YCZ lives in the graph.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Layout {
+    /// Index of the `axbycz` constraint in `Problem::constraints`.
+    pub constraint: usize,
+    /// `X` (active flange → camera), `Y` (active base → passive base), `Z` (passive flange →
+    /// target).
+    pub segments: [Segment; 3],
+}
+
+impl Layout {
+    /// Finds the layout, or says why the problem does not have the shape `wu2016` solves.
+    pub fn find(problem: &Problem) -> Result<Layout, Unsupported> {
+        let refuse = |reason: String| Unsupported {
+            solver: SOLVER.into(),
+            reason,
+        };
+        let system = &problem.system;
+        let graph = &system.graph;
+        let [(constraint, axbycz)] = problem
+            .constraints
+            .iter()
+            .enumerate()
+            .filter_map(|(i, c)| c.as_any().downcast_ref::<Axbycz>().map(|a| (i, a)))
+            .collect::<Vec<_>>()[..]
+        else {
+            return Err(refuse(
+                "it needs exactly one constraint, of type `axbycz`".into(),
+            ));
+        };
+        if problem.constraints.len() > 1 {
+            return Err(refuse(format!(
+                "it handles exactly one constraint block, of type `axbycz`; the problem has {} (use lm to combine them)",
+                problem.constraints.len()
+            )));
+        }
+        if !system.kinematic_unknowns.is_empty() {
+            return Err(refuse(format!(
+                "the scenario frees {} kinematic parameters ([[robots.calibrate]]); wu2016 estimates X, Y and Z only: use lm",
+                system.kinematic_unknowns.len()
+            )));
+        }
+        let mut segments = Vec::with_capacity(3);
+        for (letter, from, to) in axbycz.segments(system) {
+            let path = graph.path(from, to).map_err(|e| refuse(e.to_string()))?;
+            let mut unknowns = Vec::new();
+            for step in &path.steps {
+                match graph.edge(step.edge).2 {
+                    Link::Unknown(id) => unknowns.push(*id),
+                    Link::Fixed(_) => {}
+                    Link::Chain(_) | Link::Measured(_) => {
+                        return Err(refuse(format!(
+                            "the path `{}` → `{}` ({letter}) must hold fixed transforms only, not a robot chain or a measured link",
+                            graph.name(from),
+                            graph.name(to)
+                        )));
+                    }
+                }
+            }
+            if unknowns.len() > 1 {
+                let names: Vec<&str> = unknowns
+                    .iter()
+                    .map(|id| system.unknowns[id.0].name.as_str())
+                    .collect();
+                return Err(refuse(format!(
+                    "the path `{}` → `{}` ({letter}) crosses {} unknowns ({}): AXB = YCZ determines only their product",
+                    graph.name(from),
+                    graph.name(to),
+                    names.len(),
+                    names.join(", ")
+                )));
+            }
+            segments.push(Segment {
+                letter,
+                from,
+                to,
+                unknown: unknowns.first().copied(),
+            });
+        }
+        if segments.iter().all(|s| s.unknown.is_none()) {
+            return Err(refuse(
+                "none of X (active flange → camera), Y (active base → passive base), Z (passive flange → target) is unknown: nothing to estimate".into(),
+            ));
+        }
+        Ok(Layout {
+            constraint,
+            segments: [segments[0], segments[1], segments[2]],
+        })
+    }
+}
+
+impl Solver for Wu2016 {
+    fn name(&self) -> &str {
+        SOLVER
+    }
+
+    fn supports(&self, problem: &Problem) -> Result<(), Unsupported> {
+        Layout::find(problem).map(|_| ())
+    }
+
+    fn solve(
+        &self,
+        problem: &Problem,
+        data: &Dataset,
+        init: &Values,
+    ) -> Result<SolveReport, SolveError> {
+        let started = Instant::now();
+        let layout = Layout::find(problem)?;
+        let system = &problem.system;
+        let constraint = &problem.constraints[layout.constraint];
+        constraint.check(system, data)?;
+        let axbycz = constraint
+            .as_any()
+            .downcast_ref::<Axbycz>()
+            .expect("the layout found an axbycz constraint");
+        let (active, passive) = (axbycz.camera_robot(system), axbycz.target_robot(system));
+        let graph = &system.graph;
+
+        // A_i, B_i, C_i on the init kinematics, in one pass.
+        let n = data.rows.len();
+        let (mut a, mut b, mut c) = (
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+            Vec::with_capacity(n),
+        );
+        for (i, row) in data.rows.iter().enumerate() {
+            a.push(graph.transform(active.base, active.flange, init, &row.sample)?);
+            c.push(graph.transform(passive.base, passive.flange, init, &row.sample)?);
+            b.push(axbycz.measured(row).map_err(|message| DataError::BadRow {
+                location: data.locate(i),
+                message,
+            })?);
+        }
+        // The segments hold fixed links only: any sample evaluates them.
+        let sample = &data.rows[0].sample;
+        let composite = |s: &Segment| graph.transform(s.from, s.to, init, sample);
+        let [sx, sy, sz] = &layout.segments;
+        let initial = Estimate {
+            x: composite(sx)?,
+            y: composite(sy)?,
+            z: composite(sz)?,
+        };
+        let options = Options {
+            max_iterations: self.settings.max_iterations,
+            step_tolerance: self.settings.step_tolerance,
+            rank_tolerance: self.settings.rank_tolerance,
+            length_scale: axbycz.rotation_scale(),
+            start: match self.settings.start {
+                StartFrom::ClosedForm => Start::ClosedForm,
+                StartFrom::Init => Start::From(initial),
+            },
+            reference: Some(initial),
+            ..Options::default()
+        };
+        let solution = wu2016::solve(&a, &b, &c, &options)
+            .map_err(|e| solve_error(e, problem, &layout, data, init))?;
+
+        // Each estimated composite onto its segment's unknown; known segments are checks.
+        let mut values = init.clone();
+        let mut checks = Vec::new();
+        for (segment, estimate, known) in [
+            (sx, solution.x, initial.x),
+            (sy, solution.y, initial.y),
+            (sz, solution.z, initial.z),
+        ] {
+            match graph.solve_unknown(segment.from, segment.to, init, sample, &estimate)? {
+                Some((id, value)) => values.unknowns[id.0] = value,
+                None => {
+                    let d = known.inverse() * estimate;
+                    checks.push((
+                        format!("known_{}_mismatch", segment.letter.to_lowercase()),
+                        vec![d.rotation.angle(), d.translation.vector.norm()],
+                    ));
+                }
+            }
+        }
+        let mut history: Vec<Iteration> = solution
+            .history
+            .iter()
+            .enumerate()
+            .map(|(k, s)| Iteration {
+                iteration: k + 1,
+                step: s.step,
+                cost: Some(s.cost),
+                quantities: [
+                    ("rotation_step_rad".to_string(), vec![s.rotation_step]),
+                    ("translation_step_m".to_string(), vec![s.translation_step]),
+                    ("fraction".to_string(), vec![s.fraction]),
+                ]
+                .into_iter()
+                .collect(),
+            })
+            .collect();
+        if let Some(last) = history.last_mut() {
+            last.quantities.extend(checks);
+        }
+        let residuals = residual_statistics(axbycz, problem, data, init, &values)?;
+        Ok(SolveReport {
+            solver: SOLVER.into(),
+            status: solution.status,
+            termination: solution.termination,
+            iterations: solution.iterations,
+            history,
+            values,
+            unobservable: constraint.unobservable(system),
+            residuals: Some(residuals),
+            standard_deviations: Vec::new(),
+            elapsed_secs: started.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// The constraint's whitened residuals at the start and at the estimate (not the algebraic
+/// cost the iteration minimises, which is in the history).
+fn residual_statistics(
+    constraint: &Axbycz,
+    problem: &Problem,
+    data: &Dataset,
+    init: &Values,
+    values: &Values,
+) -> Result<ResidualStatistics, SolveError> {
+    let w = constraint.weighting();
+    let cost = |v: &Values| -> Result<(f64, f64), SolveError> {
+        let mut r = [0.0; 6];
+        let (mut cost, mut squares) = (0.0, 0.0);
+        for row in &data.rows {
+            constraint.residual(&problem.system, v, row, &mut r)?;
+            let s: f64 = r.iter().map(|x| (x / w.sigma).powi(2)).sum();
+            cost += 0.5 * w.loss.evaluate(s).0;
+            squares += s;
+        }
+        Ok((cost, squares))
+    };
+    let (initial_cost, _) = cost(init)?;
+    let (final_cost, squares) = cost(values)?;
+    let rows = 6 * data.rows.len();
+    Ok(ResidualStatistics {
+        rows,
+        initial_cost,
+        final_cost,
+        rms: (squares / rows as f64).sqrt(),
+    })
+}
+
+/// A composite's right tangent `δ` as the right tangent `ε` of the segment's unknown `U`:
+/// with the composite `T = P·F·S`, `F = U` gives `ε = Ad(S)·δ` and `F = U⁻¹` gives
+/// `ε = −Ad(U⁻¹·S)·δ`.
+fn onto_unknown(
+    problem: &Problem,
+    segment: &Segment,
+    values: &Values,
+    sample: &Sample,
+    delta: &Vector6<f64>,
+) -> Option<(UnknownId, Vector6<f64>)> {
+    let graph = &problem.system.graph;
+    let path = graph.path(segment.from, segment.to).ok()?;
+    let k = path
+        .steps
+        .iter()
+        .position(|s| matches!(graph.edge(s.edge).2, Link::Unknown(_)))?;
+    let Link::Unknown(id) = graph.edge(path.steps[k].edge).2 else {
+        return None;
+    };
+    let mut suffix = Iso3::identity();
+    for s in &path.steps[k + 1..] {
+        let t = graph.evaluate_edge(s.edge, values, sample).ok()?;
+        suffix *= if s.forward { t } else { t.inverse() };
+    }
+    let u = graph
+        .evaluate_edge(path.steps[k].edge, values, sample)
+        .ok()?;
+    Some(if path.steps[k].forward {
+        (*id, se3::adjoint(&suffix) * delta)
+    } else {
+        (*id, -(se3::adjoint(&(u.inverse() * suffix)) * delta))
+    })
+}
+
+/// Each undetermined direction as a direction of the first unknown it moves (in the order X,
+/// Y, Z), naming the unknowns it is traded with.
+fn unobservables(
+    directions: &[NullDirection],
+    problem: &Problem,
+    layout: &Layout,
+    values: &Values,
+    sample: &Sample,
+) -> Vec<Unobservable> {
+    let system = &problem.system;
+    let mut out = Vec::new();
+    for d in directions {
+        let moved: Vec<(UnknownId, Vector6<f64>)> = layout
+            .segments
+            .iter()
+            .zip([d.x, d.y, d.z])
+            .filter(|(_, t)| t.norm() > 1e-6)
+            .filter_map(|(s, t)| onto_unknown(problem, s, values, sample, &t))
+            .collect();
+        let Some((id, e)) = moved.first() else {
+            continue;
+        };
+        let u = &system.unknowns[id.0];
+        let partners: Vec<&str> = moved[1..]
+            .iter()
+            .map(|(p, _)| system.unknowns[p.0].name.as_str())
+            .collect();
+        let traded = if partners.is_empty() {
+            String::new()
+        } else {
+            format!(", traded with {}", partners.join(" and "))
+        };
+        let (theta, rho) = se3::split(e);
+        let (kind, axis, what) = if theta.norm() > 1e-9 {
+            (DirectionKind::Rotation, theta.normalize(), "rotation")
+        } else {
+            (DirectionKind::Translation, rho.normalize(), "translation")
+        };
+        out.push(Unobservable::along(
+            &u.name,
+            &u.parent_name,
+            kind,
+            [axis.x, axis.y, axis.z],
+            format!("{what} of `{}` in its own frame{traded}", u.name),
+        ));
+    }
+    out
+}
+
+fn solve_error(
+    e: AxbyczError,
+    problem: &Problem,
+    layout: &Layout,
+    data: &Dataset,
+    init: &Values,
+) -> SolveError {
+    let bad_row = |index: usize, message: String| {
+        SolveError::Data(DataError::BadRow {
+            location: data.locate(index),
+            message,
+        })
+    };
+    match e {
+        AxbyczError::TooFewStops { what, needed, got } => SolveError::Data(DataError::TooFew {
+            what: format!("stops (rows) for {what} ({SOLVER})"),
+            needed,
+            got,
+        }),
+        AxbyczError::NonFinite { data: which, index } => {
+            bad_row(index, format!("{which} is not finite"))
+        }
+        AxbyczError::NotOrthonormal {
+            data: which,
+            index,
+            deviation,
+        } => bad_row(
+            index,
+            format!("{which} has a rotation that is not orthonormal (off by {deviation:.3e})"),
+        ),
+        AxbyczError::Degenerate { kind, directions } => {
+            let names: Vec<String> = layout
+                .segments
+                .iter()
+                .map(|s| match s.unknown {
+                    Some(id) => format!("{} = `{}`", s.letter, problem.system.unknowns[id.0].name),
+                    None => format!("{} known", s.letter),
+                })
+                .collect();
+            SolveError::Degenerate {
+                reason: format!("{kind} ({})", names.join(", ")),
+                unobservable: unobservables(
+                    &directions,
+                    problem,
+                    layout,
+                    init,
+                    &data.rows[0].sample,
+                ),
+            }
+        }
+        other => bad_row(0, other.to_string()),
+    }
+}
