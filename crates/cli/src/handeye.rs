@@ -1,10 +1,11 @@
-//! `armcal handeye`: closed-form hand-eye calibration from plain pose pairs.
+//! `armcal handeye`: hand-eye calibration from plain pose pairs, by a closed form or by
+//! maximum likelihood over both pose streams (`--method lm`).
 
 use std::path::Path;
 
 use anyhow::{Result, bail};
 use armcal_geometry::{Iso3, pose};
-use armcal_handeye::{axxb, axyb};
+use armcal_handeye::{axxb, axyb, ml};
 use armcal_problem::{LengthUnit, Units};
 use serde_json::{Value, json};
 
@@ -17,7 +18,7 @@ pub enum Problem {
     Axyb,
 }
 
-/// The closed-form method.
+/// The method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Method {
     /// Tsai & Lenz 1989 (axxb).
@@ -28,6 +29,10 @@ pub enum Method {
     Daniilidis,
     /// Shah 2013, Kronecker product (axyb).
     Shah,
+    /// Li, Wang & Wu 2010, Kronecker product with the translations (axyb).
+    Li,
+    /// Maximum likelihood over both noisy pose streams, noise levels estimated (axxb, axyb).
+    Lm,
 }
 
 impl Method {
@@ -37,6 +42,8 @@ impl Method {
             Method::Park => "park",
             Method::Daniilidis => "daniilidis",
             Method::Shah => "shah",
+            Method::Li => "li",
+            Method::Lm => "lm",
         }
     }
 }
@@ -51,6 +58,8 @@ pub struct HandEye {
     /// RMS over the stops (or motions) of the loop's rotation (deg) and translation (mm) misfit.
     pub rms_rot_deg: f64,
     pub rms_pos_mm: f64,
+    /// The maximum-likelihood report (`--method lm`).
+    pub ml: Option<ml::MlReport>,
 }
 
 pub fn run(
@@ -82,6 +91,13 @@ pub fn run(
         ("gripper", "target", "base")
     };
     let context = |e: armcal_handeye::HandEyeError| anyhow::anyhow!("{}: {e}", file.display());
+    let motion_misfit = |x: &Iso3| -> Vec<(Iso3, Iso3)> {
+        axxb::motions(&robot, &camera)
+            .into_iter()
+            .map(|(a, b)| (a * x, x * b))
+            .collect()
+    };
+    let mut report = None;
     let (transforms, misfit) = match (problem, method) {
         (Problem::Axxb, Method::Tsai | Method::Park | Method::Daniilidis) => {
             let solve = match method {
@@ -90,16 +106,47 @@ pub fn run(
                 _ => axxb::daniilidis,
             };
             let x = solve(&robot, &camera).map_err(context)?;
-            let misfit: Vec<(Iso3, Iso3)> = axxb::motions(&robot, &camera)
-                .into_iter()
-                .map(|(a, b)| (a * x, x * b))
-                .collect();
-            (vec![("camera", camera_parent, x)], misfit)
+            (vec![("camera", camera_parent, x)], motion_misfit(&x))
         }
-        (Problem::Axyb, Method::Shah) => {
+        (_, Method::Lm) => {
+            // Eye-to-hand inverts the robot poses, which moves their noise to the left.
+            let options = ml::Options {
+                robot_side: if eye_to_hand {
+                    ml::Side::Left
+                } else {
+                    ml::Side::Right
+                },
+                ..ml::Options::default()
+            };
+            let r = match problem {
+                Problem::Axxb => ml::axxb(&robot, &camera, &options),
+                Problem::Axyb => ml::axyb(&robot, &camera, &options),
+            }
+            .map_err(context)?;
+            let (x, y) = (r.x, r.y);
+            report = Some(r);
+            match problem {
+                // Y is a nuisance unknown of AX = XB: reported in the lm block only.
+                Problem::Axxb => (vec![("camera", camera_parent, x)], motion_misfit(&x)),
+                Problem::Axyb => (
+                    vec![("camera", camera_parent, x), (other, other_parent, y)],
+                    robot
+                        .iter()
+                        .zip(&camera)
+                        .map(|(a, b)| (a * x, y * b.inverse()))
+                        .collect(),
+                ),
+            }
+        }
+        (Problem::Axyb, Method::Shah | Method::Li) => {
             // A·X·B = Y, i.e. A·X = Y·B⁻¹.
             let b_inv: Vec<Iso3> = camera.iter().map(|b| b.inverse()).collect();
-            let (x, y) = axyb::shah(&robot, &b_inv).map_err(context)?;
+            let solve = if method == Method::Shah {
+                axyb::shah
+            } else {
+                axyb::li
+            };
+            let (x, y) = solve(&robot, &b_inv).map_err(context)?;
             let misfit = robot
                 .iter()
                 .zip(&b_inv)
@@ -111,7 +158,7 @@ pub fn run(
             )
         }
         (p, m) => bail!(
-            "method `{}` does not solve {p:?}; use tsai, park or daniilidis for axxb, shah for axyb",
+            "method `{}` does not solve {p:?}; use tsai, park, daniilidis or lm for axxb, shah, li or lm for axyb",
             m.name()
         ),
     };
@@ -137,6 +184,7 @@ pub fn run(
         transforms,
         rms_rot_deg,
         rms_pos_mm,
+        ml: report,
     })
 }
 
@@ -164,6 +212,44 @@ pub fn print(r: &HandEye) {
         "  loop misfit (RMS): {:.4} deg, {:.3} mm",
         r.rms_rot_deg, r.rms_pos_mm
     );
+    if let Some(m) = &r.ml {
+        println!(
+            "  maximum likelihood from {}: {:?} after {} iterations ({})",
+            m.start, m.status, m.iterations, m.termination
+        );
+        println!(
+            "  noise ({}): robot {:.4} deg, camera {:.4} deg, position {:.3} mm per axis",
+            if m.noise.estimated {
+                "estimated"
+            } else {
+                "given"
+            },
+            m.noise.robot_rot.to_degrees(),
+            m.noise.camera_rot.to_degrees(),
+            m.noise.pos * 1e3
+        );
+        for (child, _, _) in &r.transforms {
+            let s = sigma(m, child);
+            println!(
+                "  {child} standard deviations (own frame): rot [{:.4}, {:.4}, {:.4}] deg, pos [{:.3}, {:.3}, {:.3}] mm",
+                s[0].to_degrees(),
+                s[1].to_degrees(),
+                s[2].to_degrees(),
+                s[3] * 1e3,
+                s[4] * 1e3,
+                s[5] * 1e3
+            );
+        }
+    }
+}
+
+/// The standard deviations of `X` (the camera) or `Y` (the other frame), `[θ (rad); ρ (m)]`.
+fn sigma(m: &ml::MlReport, child: &str) -> armcal_geometry::Vector6<f64> {
+    if child == "camera" {
+        m.sigma_x()
+    } else {
+        m.sigma_y()
+    }
 }
 
 /// The same shape as `armcal calibrate`'s JSON: `transforms.<frame> = { parent, matrix }`.
@@ -182,13 +268,45 @@ pub fn to_json(r: &HandEye) -> Value {
             )
         })
         .collect();
-    json!({
+    let mut out = json!({
         "solver": r.method.name(),
         "problem": format!("{:?}", r.problem).to_lowercase(),
-        "converged": true,
+        "converged": r.ml.as_ref().is_none_or(|m| m.status.is_usable()),
         "poses": r.poses,
         "units": { "length": "mm" },
         "transforms": transforms,
         "misfit": { "rot_deg_rms": r.rms_rot_deg, "pos_mm_rms": r.rms_pos_mm },
-    })
+    });
+    if let Some(m) = &r.ml {
+        let deviations: serde_json::Map<String, Value> = r
+            .transforms
+            .iter()
+            .map(|(child, _, _)| {
+                let s = sigma(m, child);
+                (
+                    child.to_string(),
+                    json!({
+                        "rot_deg": [s[0].to_degrees(), s[1].to_degrees(), s[2].to_degrees()],
+                        "pos_mm": [s[3] * 1e3, s[4] * 1e3, s[5] * 1e3],
+                    }),
+                )
+            })
+            .collect();
+        out["lm"] = json!({
+            "start": m.start,
+            "status": m.status,
+            "termination": m.termination,
+            "iterations": m.iterations,
+            "cost_history": m.cost_history,
+            "noise": {
+                "estimated": m.noise.estimated,
+                "robot_rot_deg": m.noise.robot_rot.to_degrees(),
+                "camera_rot_deg": m.noise.camera_rot.to_degrees(),
+                "pos_mm": m.noise.pos * 1e3,
+            },
+            "rms_whitened": m.rms_whitened,
+            "standard_deviations": deviations,
+        });
+    }
+    out
 }

@@ -206,11 +206,7 @@ impl Solver for Lm {
         Ok(SolveReport {
             solver: self.label(),
             status,
-            termination: Termination {
-                reason,
-                value,
-                threshold,
-            },
+            termination: Termination::new(reason, value, threshold),
             iterations: report.iterations,
             history,
             values,

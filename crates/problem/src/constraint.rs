@@ -4,7 +4,7 @@ use std::any::Any;
 use std::fmt::Debug;
 
 use armcal_geometry::{Vector6, se3};
-use armcal_graph::{GraphError, RobotId, UnknownId, Values};
+use armcal_graph::{GraphError, PathJacobian, RobotId, UnknownId, Values};
 use nalgebra::DMatrix;
 
 use crate::Loss;
@@ -58,6 +58,17 @@ pub enum SimError {
     Graph(#[from] GraphError),
 }
 
+impl SimError {
+    /// The error of a constraint whose block has no `[constraints.simulation]` table, asked
+    /// to simulate all the same.
+    pub fn no_simulation_block<C: Constraint + ?Sized>(constraint: &C) -> Self {
+        SimError::Structure(format!(
+            "constraint {} has no [constraints.simulation] block: nothing says how to simulate it",
+            constraint.label()
+        ))
+    }
+}
+
 /// How least-squares solvers weigh a constraint's residuals.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Weighting {
@@ -78,6 +89,59 @@ pub struct Linearization {
     pub unknowns: Vec<(UnknownId, DMatrix<f64>)>,
     /// `∂r/∂κ` per robot chain.
     pub chains: Vec<(RobotId, DMatrix<f64>)>,
+}
+
+impl Linearization {
+    /// The linearization of a residual `r(T)` of one transform `T = from_from_to`, carried
+    /// to every unknown and chain on its path by the chain rule: with `D = ∂r/∂[θ; ρ]` at `T`
+    /// (right tangent, `residual.len()` × 6) and the path's `∂T/∂ε`, `∂T/∂κ`
+    /// ([`FrameGraph::transform_jacobian`](armcal_graph::FrameGraph::transform_jacobian)),
+    /// `∂r/∂ε = D·∂T/∂ε` and `∂r/∂κ = D·∂T/∂κ`.
+    ///
+    /// # Panics
+    /// If `d_residual` does not have 6 columns.
+    ///
+    /// ```
+    /// use armcal_geometry::Iso3;
+    /// use armcal_graph::{PathJacobian, UnknownId};
+    /// use armcal_problem::Linearization;
+    /// use nalgebra::{DMatrix, Matrix6};
+    ///
+    /// // r = the translation of T: ∂r/∂[θ; ρ] = [0 | R] = [0 | I] at T = I.
+    /// let path = PathJacobian {
+    ///     transform: Iso3::identity(),
+    ///     unknowns: vec![(UnknownId(0), Matrix6::identity() * 2.0)],
+    ///     chains: vec![],
+    /// };
+    /// let d = DMatrix::from_fn(3, 6, |i, j| if j == i + 3 { 1.0 } else { 0.0 });
+    /// let l = Linearization::through(vec![0.0; 3], &d, &path);
+    /// assert_eq!(l.unknowns[0].1, &d * 2.0);
+    /// ```
+    pub fn through(residual: Vec<f64>, d_residual: &DMatrix<f64>, path: &PathJacobian) -> Self {
+        assert_eq!(
+            d_residual.ncols(),
+            6,
+            "∂r/∂[θ; ρ] has one column per tangent coordinate"
+        );
+        Linearization {
+            residual,
+            unknowns: path
+                .unknowns
+                .iter()
+                .map(|(id, m)| {
+                    (
+                        *id,
+                        d_residual * DMatrix::from_column_slice(6, 6, m.as_slice()),
+                    )
+                })
+                .collect(),
+            chains: path
+                .chains
+                .iter()
+                .map(|(id, m)| (*id, d_residual * m))
+                .collect(),
+        }
+    }
 }
 
 /// A residual-producing model of one kind of measurement.

@@ -11,6 +11,7 @@
 //! - [`Registry`] and [`Plugin`]: how constraint kinds and solvers are found by name. The
 //!   program registers plugins explicitly; nothing is discovered by linker tricks.
 
+pub mod check;
 mod constraint;
 mod data;
 pub mod measured_pose;

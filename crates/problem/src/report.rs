@@ -6,7 +6,7 @@ use std::fmt;
 use armcal_graph::{GraphError, Values};
 use serde::Serialize;
 
-use crate::{DataError, Dataset, Problem};
+use crate::{Constraint, DataError, Dataset, Problem, System};
 
 /// How a solve ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -41,6 +41,20 @@ pub struct Termination {
 }
 
 impl Termination {
+    /// The test `reason` ended the solve with `value` against `threshold`.
+    ///
+    /// ```
+    /// let t = armcal_problem::Termination::new("rotation_step", 1e-13, 1e-12);
+    /// assert_eq!(t.to_string(), "rotation_step: 1.000e-13 (threshold 1.000e-12)");
+    /// ```
+    pub fn new(reason: impl Into<String>, value: f64, threshold: f64) -> Self {
+        Termination {
+            reason: reason.into(),
+            value,
+            threshold,
+        }
+    }
+
     /// The termination of a direct method, which runs no test: reason `closed form`, value and
     /// threshold NaN (`null` in JSON).
     ///
@@ -155,6 +169,34 @@ impl Unobservable {
             }),
         }
     }
+
+    /// The rotation about and the translation along one axis of an unknown transform (in its
+    /// child frame): what a measurement of a line along that axis (an optical axis, a laser
+    /// beam) or motions all about that axis never determine.
+    ///
+    /// ```
+    /// use armcal_problem::Unobservable;
+    /// let [roll, depth] = Unobservable::about_and_along(
+    ///     "camera",
+    ///     "active.flange",
+    ///     [0.0, 0.0, 1.0],
+    ///     "a line has no roll",
+    ///     "the depth is not measured",
+    /// );
+    /// assert_eq!((roll.parameter.as_str(), depth.parameter.as_str()), ("camera.rot_z", "camera.pos_z"));
+    /// ```
+    pub fn about_and_along(
+        frame: &str,
+        parent: &str,
+        axis: [f64; 3],
+        rotation: impl Into<String>,
+        translation: impl Into<String>,
+    ) -> [Unobservable; 2] {
+        [
+            Unobservable::along(frame, parent, DirectionKind::Rotation, axis, rotation),
+            Unobservable::along(frame, parent, DirectionKind::Translation, axis, translation),
+        ]
+    }
 }
 
 /// What is left of the residuals at the solution.
@@ -168,6 +210,96 @@ pub struct ResidualStatistics {
     pub final_cost: f64,
     /// Root mean square of the whitened data residuals (≈ 1 when the noise model is right).
     pub rms: f64,
+}
+
+impl ResidualStatistics {
+    /// The statistics of one constraint's whitened residuals `r/σ` over `data`, from `init`
+    /// to `values`, with its [`Weighting`](crate::Weighting): the cost `½Σρ(‖r/σ‖²)` (one
+    /// term per row) at both, the RMS of the whitened residuals at `values`. For solvers that
+    /// minimise something else (a closed form, an algebraic cost), so that their reports
+    /// compare with least-squares ones.
+    ///
+    /// ```
+    /// use armcal_problem::*;
+    /// use std::any::Any;
+    ///
+    /// /// The height of `point` above the plane z = 0 of `plane`, σ = 1 mm.
+    /// #[derive(Debug)]
+    /// struct Height { plane: FrameId, point: FrameId }
+    ///
+    /// impl Constraint for Height {
+    ///     fn kind(&self) -> &'static str { "height" }
+    ///     fn residual_dim(&self) -> usize { 1 }
+    ///     fn weighting(&self) -> Weighting { Weighting { sigma: 1e-3, loss: Loss::Trivial } }
+    ///     fn check(&self, _: &System, _: &Dataset) -> Result<(), DataError> { Ok(()) }
+    ///     fn residual(&self, s: &System, v: &Values, row: &Row, out: &mut [f64]) -> Result<(), GraphError> {
+    ///         out[0] = s.graph.transform(self.plane, self.point, v, &row.sample)?.translation.vector.z;
+    ///         Ok(())
+    ///     }
+    ///     fn simulate(&self, _: &System, _: &Values, _: &SimPlan, _: &mut dyn rand::RngCore) -> Result<SimOutput, SimError> {
+    ///         Err(SimError::Structure("not simulated".into()))
+    ///     }
+    ///     fn as_any(&self) -> &dyn Any { self }
+    /// }
+    ///
+    /// let mut b = FrameGraph::builder();
+    /// b.frame("plane").frame("point").link("plane", "point", Link::Unknown(UnknownId(0)));
+    /// let graph = b.build().unwrap();
+    /// let c = Height { plane: graph.frame("plane").unwrap(), point: graph.frame("point").unwrap() };
+    /// let at = |z: f64| Values {
+    ///     unknowns: vec![armcal_geometry::Iso3::translation(0.0, 0.0, z)],
+    ///     chains: vec![],
+    /// };
+    /// let system = System {
+    ///     graph,
+    ///     robots: vec![],
+    ///     unknowns: vec![],
+    ///     nominal: at(0.0),
+    ///     kinematic_unknowns: vec![],
+    /// };
+    /// let row = Row {
+    ///     line: 0,
+    ///     sample: Sample { joints: vec![], measured: vec![] },
+    ///     measurement: vec![],
+    ///     source_line: 0,
+    /// };
+    /// let data = Dataset { rows: vec![row.clone(), row], source: None };
+    /// // Two rows 2 mm off at the start, on the plane at the estimate: ½·2·(2 mm / 1 mm)² = 4.
+    /// let stats = ResidualStatistics::of_constraint(&c, &system, &data, &at(2e-3), &at(0.0)).unwrap();
+    /// assert_eq!(stats.rows, 2);
+    /// assert!((stats.initial_cost - 4.0).abs() < 1e-9);
+    /// assert_eq!((stats.final_cost, stats.rms), (0.0, 0.0));
+    /// ```
+    pub fn of_constraint<C: Constraint + ?Sized>(
+        constraint: &C,
+        system: &System,
+        data: &Dataset,
+        init: &Values,
+        values: &Values,
+    ) -> Result<Self, GraphError> {
+        let w = constraint.weighting();
+        let dim = constraint.residual_dim();
+        let mut r = vec![0.0; dim];
+        let mut cost = |v: &Values| -> Result<(f64, f64), GraphError> {
+            let (mut cost, mut squares) = (0.0, 0.0);
+            for row in &data.rows {
+                constraint.residual(system, v, row, &mut r)?;
+                let s: f64 = r.iter().map(|x| (x / w.sigma).powi(2)).sum();
+                cost += 0.5 * w.loss.evaluate(s).0;
+                squares += s;
+            }
+            Ok((cost, squares))
+        };
+        let (initial_cost, _) = cost(init)?;
+        let (final_cost, squares) = cost(values)?;
+        let rows = dim * data.rows.len();
+        Ok(ResidualStatistics {
+            rows,
+            initial_cost,
+            final_cost,
+            rms: (squares / rows.max(1) as f64).sqrt(),
+        })
+    }
 }
 
 /// The outcome of a solve. Non-convergence is a [`Status`], not an error.

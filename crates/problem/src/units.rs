@@ -1,5 +1,6 @@
 //! The units a scenario file is written in. Everything inside armcal is SI (m, rad).
 
+use armcal_kinematics::{Chain, JointKind};
 use serde::{Deserialize, Serialize};
 
 /// A length unit.
@@ -76,6 +77,29 @@ impl Units {
     /// Radians in the file's angle unit.
     pub fn angle_from_si(&self, v: f64) -> f64 {
         v / self.radians_per_angle()
+    }
+
+    /// A value of joint `j` (0-based among the joints) of `chain`, written in the file's
+    /// units, in SI: an angle for a revolute joint, a length for a prismatic one.
+    ///
+    /// ```
+    /// use armcal_problem::Units;
+    /// let chain = armcal_kinematics::testing::reinovo_table1();
+    /// let u = Units::default(); // mm, deg
+    /// assert!((u.joint_to_si(&chain, 0, 90.0) - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+    /// ```
+    pub fn joint_to_si(&self, chain: &Chain, j: usize, v: f64) -> f64 {
+        let prismatic = chain
+            .links
+            .iter()
+            .filter(|l| l.is_joint())
+            .nth(j)
+            .is_some_and(|l| l.joint == JointKind::Prismatic);
+        if prismatic {
+            self.length_to_si(v)
+        } else {
+            self.angle_to_si(v)
+        }
     }
 
     /// The length unit's name as written in files (`mm`, `m`).

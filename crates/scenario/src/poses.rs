@@ -3,7 +3,8 @@
 
 use std::path::Path;
 
-use armcal_geometry::{Iso3, pose};
+use armcal_geometry::Iso3;
+use armcal_problem::measured_pose::{self, QUATERNION_NORM_TOLERANCE};
 
 use crate::data::{DataFileError, parse_finite, read_table};
 
@@ -33,7 +34,10 @@ pub fn pose_columns() -> Vec<String> {
 }
 
 /// Reads a pose-pair CSV (`docs/data-format.md`): positions in mm, quaternions `[w, x, y, z]`
-/// of unit norm (to 1e-3; they are normalised). Other columns are ignored.
+/// of unit norm (to [`QUATERNION_NORM_TOLERANCE`] = 1e-3, as every measured pose; they are
+/// normalised). Other columns are ignored. A quaternion off unit norm is an error naming the
+/// file, the line and its four columns: a norm far from 1 is a wrong column or order, not
+/// rounding.
 ///
 /// ```
 /// let dir = tempfile::tempdir().unwrap();
@@ -66,16 +70,25 @@ pub fn read_pose_pairs(path: &Path) -> Result<Vec<PosePair>, DataFileError> {
         }
         let make = |k: usize| {
             let v = &values[7 * k..7 * k + 7];
-            pose::from_xyz_quat_wxyz(
-                [v[0] * 1e-3, v[1] * 1e-3, v[2] * 1e-3],
-                [v[3], v[4], v[5], v[6]],
-            )
-            .map_err(|e| DataFileError::BadCell {
+            let si = [
+                v[0] * 1e-3,
+                v[1] * 1e-3,
+                v[2] * 1e-3,
+                v[3],
+                v[4],
+                v[5],
+                v[6],
+            ];
+            measured_pose::decode(&si).map_err(|e| DataFileError::BadCell {
                 path: path.into(),
                 line,
-                column: format!("{}.qw", POSE_PREFIXES[k]),
+                column: ["qw", "qx", "qy", "qz"]
+                    .map(|c| format!("{}.{c}", POSE_PREFIXES[k]))
+                    .join("`, `"),
                 text: format!("[{}, {}, {}, {}]", v[3], v[4], v[5], v[6]),
-                expected: format!("expected a unit quaternion [w, x, y, z]: {e}"),
+                expected: format!(
+                    "expected a unit quaternion [w, x, y, z] (norm within {QUATERNION_NORM_TOLERANCE:.0e} of 1): {e}"
+                ),
             })
         };
         out.push(PosePair {

@@ -3,7 +3,7 @@
 use armcal_geometry::{Iso3, Unit, UnitQuaternion, Vector3, s2};
 use armcal_graph::{FrameId, GraphError, Sample, Values};
 use armcal_kinematics::{Chain, IkOptions};
-use armcal_problem::{Robot, System};
+use armcal_problem::{Robot, SpecError, System, Units, check};
 use nalgebra::Translation3;
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -44,6 +44,16 @@ pub fn joint_box(chain: &Chain, ranges: Option<&[[f64; 2]]>) -> Result<Vec<[f64;
             .map(|l| l.unwrap_or([-std::f64::consts::PI, std::f64::consts::PI]))
             .collect()),
     }
+}
+
+/// The middle of each joint's range in `joint_box`: a seed for IK that stays clear of the
+/// limits.
+///
+/// ```
+/// assert_eq!(armcal_sim::viewpoint::middle(&[[-1.0, 3.0], [0.0, 0.0]]), vec![1.0, 0.0]);
+/// ```
+pub fn middle(joint_box: &[[f64; 2]]) -> Vec<f64> {
+    joint_box.iter().map(|[lo, hi]| 0.5 * (lo + hi)).collect()
 }
 
 /// A joint vector drawn uniformly in `joint_box`.
@@ -148,11 +158,7 @@ pub fn camera_joints_viewing<R: Rng + ?Sized>(
     let base_from_target = graph.transform(robot.base, target, truth, sample)?;
     let flange_from_camera = graph.transform(robot.flange, camera, truth, sample)?;
     let chain = &truth.chains[robot.id.0];
-    let seed: Vec<f64> = search
-        .joint_box
-        .iter()
-        .map(|[lo, hi]| 0.5 * (lo + hi))
-        .collect();
+    let seed = middle(&search.joint_box);
     let ik = IkOptions::default();
     for _ in 0..search.tries {
         let base_from_camera = viewpoint(rng, &base_from_target, &search.viewing);
@@ -166,6 +172,196 @@ pub fn camera_joints_viewing<R: Rng + ?Sized>(
         }
     }
     Ok(None)
+}
+
+/// The default `max_tilt` of a simulated PnP camera: 30°, a checkerboard still detected
+/// reliably.
+pub const DEFAULT_MAX_TILT_RAD: f64 = 30.0 * std::f64::consts::PI / 180.0;
+
+/// The simulation keys of a camera that measures a target's pose (a PnP solve on a
+/// checkerboard), as a plugin's `[constraints.simulation]` table gives them: in the scenario
+/// file's units, unchecked. [`PnpViews::from_keys`] checks and converts them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PnpKeys<'a> {
+    /// `distance`: `[lo, hi]`, camera origin to target origin (length unit).
+    pub distance: [f64; 2],
+    /// `max_tilt`: the largest angle between the viewing ray and the plate normal (angle
+    /// unit); [`DEFAULT_MAX_TILT_RAD`] if absent.
+    pub max_tilt: Option<f64>,
+    /// `camera_robot_joints`: `[lo, hi]` per joint of the camera robot, for IK restarts (angle
+    /// unit, length unit for a prismatic joint); its joint limits if absent.
+    pub camera_robot_joints: Option<&'a [[f64; 2]]>,
+    /// `rotation_noise`: PnP rotation noise σ per axis (angle unit).
+    pub rotation_noise: f64,
+    /// `position_noise`: PnP position noise σ per axis (length unit).
+    pub position_noise: f64,
+    /// `tries`: viewpoints drawn per view before it is given up.
+    pub tries: usize,
+    /// `ik_restarts`: random IK restarts per viewpoint.
+    pub ik_restarts: usize,
+}
+
+impl PnpKeys<'_> {
+    /// The default `tries`, for `#[serde(default = "…")]`.
+    pub fn default_tries() -> usize {
+        20
+    }
+
+    /// The default `ik_restarts`, for `#[serde(default = "…")]`.
+    pub fn default_ik_restarts() -> usize {
+        4
+    }
+}
+
+/// How a simulated camera on a robot views a target and measures its pose, in SI units:
+/// where it may stand, how the camera robot searches for such a pose
+/// ([`PnpViews::search`]), and the PnP noise of the measurement ([`PnpViews::measure`]).
+///
+/// ```
+/// use armcal_sim::viewpoint::{PnpKeys, PnpViews};
+/// let chain = armcal_kinematics::testing::reinovo_table1();
+/// let keys = PnpKeys {
+///     distance: [300.0, 600.0],
+///     max_tilt: None,
+///     camera_robot_joints: None,
+///     rotation_noise: 0.05,
+///     position_noise: 0.3,
+///     tries: 20,
+///     ik_restarts: 4,
+/// };
+/// let units = armcal_problem::Units::default(); // mm, deg
+/// let views = PnpViews::from_keys(&keys, &units, ("active", &chain)).unwrap();
+/// assert_eq!(views.viewing.distance, [0.3, 0.6]);
+/// assert_eq!(views.search(&chain).unwrap().joint_box.len(), chain.dof());
+/// let bad = PnpKeys { max_tilt: Some(90.0), ..keys };
+/// let e = PnpViews::from_keys(&bad, &units, ("active", &chain)).unwrap_err();
+/// assert_eq!(e.key.as_deref(), Some("simulation.max_tilt"));
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct PnpViews {
+    /// Where the camera may stand (distance range in m, largest tilt in rad).
+    pub viewing: Viewing,
+    /// Sampling box of the camera robot's joints (rad, or m for a prismatic joint); its joint
+    /// limits if `None`.
+    pub camera_robot_joints: Option<Vec<[f64; 2]>>,
+    /// PnP rotation noise σ per axis (rad), applied as [`crate::noisy_pose`] does.
+    pub rotation_noise: f64,
+    /// PnP position noise σ per axis (m).
+    pub position_noise: f64,
+    /// Viewpoints tried per view.
+    pub tries: usize,
+    /// IK restarts per viewpoint.
+    pub ik_restarts: usize,
+}
+
+impl PnpViews {
+    /// Checks the keys and converts them to SI; errors name their key under `simulation.`.
+    /// `camera_robot` is the name and nominal chain of the robot carrying the camera, whose
+    /// joint count and joint kinds the joint box must match.
+    ///
+    /// `distance` needs `0 < lo ≤ hi`; `max_tilt` is in `[0°, 90°)`, since from 90° on the
+    /// camera would see the plate edge-on or from behind; the noises are `≥ 0`; `tries ≥ 1`.
+    pub fn from_keys(
+        keys: &PnpKeys<'_>,
+        units: &Units,
+        (robot, chain): (&str, &Chain),
+    ) -> Result<Self, SpecError> {
+        let [lo, hi] =
+            check::positive_interval("simulation.distance", keys.distance, ["lo", "hi"])?;
+        let max_tilt = match keys.max_tilt {
+            None => DEFAULT_MAX_TILT_RAD,
+            Some(t) => {
+                let t_si = units.angle_to_si(t);
+                if !(t_si.is_finite() && (0.0..std::f64::consts::FRAC_PI_2).contains(&t_si)) {
+                    return Err(SpecError::at(
+                        "simulation.max_tilt",
+                        format!(
+                            "expected an angle in [0°, 90°) between the viewing ray and the plate normal, got {t}"
+                        ),
+                    ));
+                }
+                t_si
+            }
+        };
+        let noise = |key: &str, v: f64| check::non_negative(key, v, "standard deviation");
+        let rotation_noise = noise("simulation.rotation_noise", keys.rotation_noise)?;
+        let position_noise = noise("simulation.position_noise", keys.position_noise)?;
+        let camera_robot_joints = keys
+            .camera_robot_joints
+            .map(|ranges| {
+                let si: Vec<[f64; 2]> = ranges
+                    .iter()
+                    .enumerate()
+                    .map(|(j, r)| r.map(|v| units.joint_to_si(chain, j, v)))
+                    .collect();
+                joint_box(chain, Some(&si)).map_err(|e| {
+                    SpecError::at(
+                        "simulation.camera_robot_joints",
+                        format!("robot `{robot}`: {e}"),
+                    )
+                })?;
+                Ok(si)
+            })
+            .transpose()?;
+        Ok(PnpViews {
+            viewing: Viewing {
+                distance: [units.length_to_si(lo), units.length_to_si(hi)],
+                max_tilt,
+            },
+            camera_robot_joints,
+            rotation_noise: units.angle_to_si(rotation_noise),
+            position_noise: units.length_to_si(position_noise),
+            tries: check::at_least_one("simulation.tries", keys.tries)?,
+            ik_restarts: keys.ik_restarts,
+        })
+    }
+
+    /// The search for camera-robot poses of [`camera_joints_viewing`] on `camera_chain` (the
+    /// TRUE chain of the robot carrying the camera).
+    pub fn search(&self, camera_chain: &Chain) -> Result<ViewSearch, String> {
+        Ok(ViewSearch {
+            viewing: self.viewing,
+            joint_box: joint_box(camera_chain, self.camera_robot_joints.as_deref())
+                .map_err(|e| format!("camera_robot_joints: {e}"))?,
+            tries: self.tries,
+            ik_restarts: self.ik_restarts,
+        })
+    }
+
+    /// The pose a PnP solve reports for the true `camera_from_target`: [`crate::noisy_pose`]
+    /// with `rotation_noise` and `position_noise`.
+    pub fn measure<R: Rng + ?Sized>(&self, rng: &mut R, camera_from_target: &Iso3) -> Iso3 {
+        crate::noisy_pose(
+            rng,
+            camera_from_target,
+            self.rotation_noise,
+            self.position_noise,
+        )
+    }
+}
+
+/// Where a robot's reach is measured from and how far it goes: the origin of the first
+/// link's frame at zero joint angle (the first joint turns about the base z axis, so it does
+/// not move), and an upper bound on the flange's distance from it, the sum of `|a| + |d|` of
+/// the links after the first.
+///
+/// ```
+/// let chain = armcal_kinematics::testing::reinovo_table1();
+/// let (shoulder, reach) = armcal_sim::viewpoint::shoulder_and_reach(&chain);
+/// assert!(reach > 0.0 && shoulder.norm() < reach);
+/// ```
+pub fn shoulder_and_reach(chain: &Chain) -> (Vector3<f64>, f64) {
+    let shoulder = chain
+        .links
+        .first()
+        .map_or_else(Vector3::zeros, |l| l.transform(0.0).translation.vector);
+    let reach = chain
+        .links
+        .iter()
+        .skip(1)
+        .map(|l| l.a.abs() + l.d.abs())
+        .sum();
+    (shoulder, reach)
 }
 
 /// A random direction, re-exported for simulations that need one.
@@ -198,6 +394,116 @@ mod tests {
             assert!(tilt <= 0.6 + 1e-9, "{tilt}");
         }
     }
+    fn pnp_keys() -> PnpKeys<'static> {
+        PnpKeys {
+            distance: [300.0, 600.0],
+            max_tilt: Some(35.0),
+            camera_robot_joints: None,
+            rotation_noise: 0.05,
+            position_noise: 0.3,
+            tries: 20,
+            ik_restarts: 4,
+        }
+    }
+
+    #[test]
+    fn pnp_keys_convert_to_si_and_bad_ones_are_named() {
+        let chain = armcal_kinematics::testing::reinovo_table1();
+        let units = Units::default();
+        let robot = ("active", &chain);
+        let views = PnpViews::from_keys(&pnp_keys(), &units, robot).unwrap();
+        assert_eq!(views.viewing.distance, [0.3, 0.6]);
+        assert!((views.viewing.max_tilt - 35f64.to_radians()).abs() < 1e-15);
+        assert!((views.rotation_noise - 0.05f64.to_radians()).abs() < 1e-15);
+        assert!((views.position_noise - 3e-4).abs() < 1e-15);
+        assert_eq!((views.tries, views.ik_restarts), (20, 4));
+        let default_tilt = PnpKeys {
+            max_tilt: None,
+            ..pnp_keys()
+        };
+        assert_eq!(
+            PnpViews::from_keys(&default_tilt, &units, robot)
+                .unwrap()
+                .viewing
+                .max_tilt,
+            DEFAULT_MAX_TILT_RAD
+        );
+        let ranges = vec![[-90.0, 90.0]; chain.dof()];
+        let boxed = PnpKeys {
+            camera_robot_joints: Some(&ranges),
+            ..pnp_keys()
+        };
+        let views = PnpViews::from_keys(&boxed, &units, robot).unwrap();
+        let b = views.search(&chain).unwrap().joint_box;
+        assert!(
+            b.iter()
+                .all(|[lo, hi]| (hi - std::f64::consts::FRAC_PI_2).abs() < 1e-15 && *lo == -hi)
+        );
+
+        let error = |keys: PnpKeys<'_>| PnpViews::from_keys(&keys, &units, robot).unwrap_err();
+        let e = error(PnpKeys {
+            distance: [600.0, 300.0],
+            ..pnp_keys()
+        });
+        assert_eq!(e.key.as_deref(), Some("simulation.distance"));
+        for tilt in [-1.0, 90.0, f64::NAN] {
+            let e = error(PnpKeys {
+                max_tilt: Some(tilt),
+                ..pnp_keys()
+            });
+            assert_eq!(e.key.as_deref(), Some("simulation.max_tilt"), "{tilt}");
+        }
+        let e = error(PnpKeys {
+            position_noise: -0.1,
+            ..pnp_keys()
+        });
+        assert_eq!(e.key.as_deref(), Some("simulation.position_noise"));
+        let e = error(PnpKeys {
+            tries: 0,
+            ..pnp_keys()
+        });
+        assert_eq!(e.to_string(), "key `simulation.tries`: expected at least 1");
+        let short = [[0.0, 1.0]];
+        let e = error(PnpKeys {
+            camera_robot_joints: Some(&short),
+            ..pnp_keys()
+        });
+        assert_eq!(
+            e.to_string(),
+            "key `simulation.camera_robot_joints`: robot `active`: 1 joint ranges given; the robot has 6 joints"
+        );
+    }
+
+    #[test]
+    fn measurements_carry_the_pnp_noise_and_none_without_it() {
+        let chain = armcal_kinematics::testing::reinovo_table1();
+        let units = Units::default();
+        let t = armcal_geometry::se3::exp(&nalgebra::Vector6::new(0.3, -0.2, 0.1, 0.0, 0.05, 0.4));
+        let quiet = PnpKeys {
+            rotation_noise: 0.0,
+            position_noise: 0.0,
+            ..pnp_keys()
+        };
+        let views = PnpViews::from_keys(&quiet, &units, ("a", &chain)).unwrap();
+        let mut rng = crate::stream(5, "pnp");
+        assert_eq!(views.measure(&mut rng, &t), t);
+        let views = PnpViews::from_keys(&pnp_keys(), &units, ("a", &chain)).unwrap();
+        let n = 400;
+        let mean_square: f64 = (0..n)
+            .map(|_| {
+                (views.measure(&mut rng, &t).translation.vector - t.translation.vector)
+                    .norm_squared()
+            })
+            .sum::<f64>()
+            / n as f64;
+        // Three axes of σ = 0.3 mm: E‖n‖² = 3σ²; 400 draws put the estimate within ±15 %.
+        let expected = 3.0 * 3e-4 * 3e-4;
+        assert!(
+            (mean_square / expected - 1.0).abs() < 0.15,
+            "{mean_square} vs {expected}"
+        );
+    }
+
     #[test]
     fn camera_robot_reaches_a_view_of_the_target() {
         use armcal_graph::{FrameGraph, Link, RobotId};

@@ -4,17 +4,17 @@ use std::any::Any;
 
 use armcal_geometry::Iso3;
 use armcal_graph::{FrameId, GraphError, RobotId, Values};
-use armcal_problem::measured_pose::{self, pose_columns};
+use armcal_problem::measured_pose::{self, MeasuredPose};
 use armcal_problem::{
     BuildContext, Column, Constraint, DataError, Dataset, Linearization, Robot, Row, SimError,
     SimOutput, SimPlan, SpecError, System, Unobservable, Weighting,
 };
 
-use crate::spec::{self, SimulationSettings};
+use crate::spec::{RawSpec, SimulationSettings};
 
 /// The prefix of the measurement columns: `camera.x, camera.y, camera.z, camera.qw, camera.qx,
 /// camera.qy, camera.qz` hold `camera_from_target` (metres, Hamilton quaternion).
-pub const COLUMN_PREFIX: &str = "camera";
+pub const COLUMN_PREFIX: &str = measured_pose::CAMERA_PREFIX;
 
 /// Fewest distinct configurations of each arm: for a fixed passive configuration `C`,
 /// `Y' = Y·M`, `Z' = C⁻¹·M⁻¹·C·Z` leaves every equation unchanged (any `M`); a second
@@ -31,8 +31,8 @@ pub const CONFIGURATION_TOLERANCE: f64 = 1e-3;
 ///
 /// The residual of a row is `Log(B_i⁻¹·camera_from_target(predicted))` (6 rows, `[θ; ρ]`), the
 /// rotation rows scaled by `σ_position/σ_rotation` so that one weighting σ = `σ_position`
-/// serves all six ([`measured_pose::linearize`]). The mismatch is the distance between the
-/// measured and the predicted target origins.
+/// serves all six ([`MeasuredPose`]). The mismatch is the distance between the measured and
+/// the predicted target origins.
 #[derive(Debug, Clone)]
 pub struct Axbycz {
     /// The camera frame, and its name.
@@ -59,16 +59,10 @@ impl Axbycz {
     /// Builds the constraint from its scenario block; the camera and the target must hang
     /// below the flanges of two different robots.
     pub fn from_spec(table: &toml::Table, ctx: &BuildContext<'_>) -> Result<Self, SpecError> {
-        let parsed = spec::parse(table, &ctx.units)?;
+        let parsed: RawSpec = armcal_problem::parse_spec(table)?;
+        let weighting = parsed.weighting(&ctx.units)?;
         let system = ctx.system;
-        let frame = |key: &str, name: &str| {
-            system
-                .graph
-                .frame(name)
-                .map_err(|e| SpecError::at(key, e.to_string()))
-        };
-        let camera = frame("camera", &parsed.camera)?;
-        let target = frame("target", &parsed.target)?;
+        let (camera, target) = parsed.frames(system)?;
         let carrier = |key: &str, f: FrameId, name: &str| {
             system.robot_carrying(f).map(|r| r.id).ok_or_else(|| {
                 SpecError::at(
@@ -90,28 +84,17 @@ impl Axbycz {
                 ),
             ));
         }
-        if let Some(sim) = &parsed.simulation {
-            for (key, robot, ranges) in [
-                (
-                    "simulation.camera_robot_joints",
-                    camera_robot,
-                    &sim.camera_robot_joints,
-                ),
-                (
-                    "simulation.target_robot_joints",
-                    target_robot,
-                    &sim.target_robot_joints,
-                ),
-            ] {
-                armcal_sim::viewpoint::joint_box(
-                    &system.nominal.chains[robot.0],
-                    ranges.as_deref(),
-                )
-                .map_err(|e| {
-                    SpecError::at(key, format!("robot `{}`: {e}", system.robots[robot.0].name))
-                })?;
-            }
-        }
+        let robot = |r: RobotId| {
+            (
+                system.robots[r.0].name.as_str(),
+                &system.nominal.chains[r.0],
+            )
+        };
+        let simulation = parsed
+            .simulation
+            .as_ref()
+            .map(|s| s.resolve(&ctx.units, robot(camera_robot), robot(target_robot)))
+            .transpose()?;
         Ok(Axbycz {
             camera,
             target,
@@ -119,13 +102,10 @@ impl Axbycz {
             target_name: parsed.target,
             camera_robot,
             target_robot,
-            sigma_rotation: parsed.sigma_rotation,
-            sigma_position: parsed.sigma_position,
-            weighting: Weighting {
-                sigma: parsed.sigma_position,
-                loss: parsed.loss,
-            },
-            simulation: parsed.simulation,
+            sigma_rotation: weighting.sigma_rotation,
+            sigma_position: weighting.sigma_position,
+            weighting: weighting.into(),
+            simulation,
         })
     }
 
@@ -134,11 +114,19 @@ impl Axbycz {
         self.sigma_position / self.sigma_rotation
     }
 
+    /// The camera → target relation the rows measure.
+    pub fn pose(&self) -> MeasuredPose<'_> {
+        MeasuredPose::new(
+            self.camera,
+            self.target,
+            [&self.camera_name, &self.target_name],
+            self.rotation_scale(),
+        )
+    }
+
     /// The measured `camera_from_target` of a row.
     pub fn measured(&self, row: &Row) -> Result<Iso3, String> {
-        measured_pose::decode(&row.measurement).map_err(|e| {
-            format!("the measured pose (columns {COLUMN_PREFIX}.x … {COLUMN_PREFIX}.qz): {e}")
-        })
+        self.pose().measured(row)
     }
 
     /// The active arm (carrying the camera).
@@ -161,16 +149,6 @@ impl Axbycz {
             ("Y", a.base, p.base),
             ("Z", p.flange, self.target),
         ]
-    }
-
-    /// The measured pose for residuals: a row that does not decode (which `check` refuses
-    /// first) is a missing value of the camera → target loop.
-    fn loop_measurement(&self, row: &Row) -> Result<Iso3, GraphError> {
-        self.measured(row).map_err(|what| GraphError::MissingValue {
-            parent: self.camera_name.clone(),
-            child: self.target_name.clone(),
-            what,
-        })
     }
 }
 
@@ -216,7 +194,7 @@ impl Constraint for Axbycz {
     }
 
     fn columns(&self) -> Vec<Column> {
-        pose_columns(COLUMN_PREFIX)
+        MeasuredPose::columns()
     }
 
     /// Every row's pose decodes, and each arm takes at least [`MIN_CONFIGURATIONS`] distinct
@@ -230,10 +208,7 @@ impl Constraint for Axbycz {
             });
         }
         for (i, row) in data.rows.iter().enumerate() {
-            self.measured(row).map_err(|message| DataError::BadRow {
-                location: data.locate(i),
-                message,
-            })?;
+            self.pose().measured_at(data, i)?;
             for robot in [self.camera_robot, self.target_robot] {
                 let dof = system.nominal.chains[robot.0].dof();
                 let got = row.sample.joints.get(robot.0).map_or(0, Vec::len);
@@ -274,30 +249,23 @@ impl Constraint for Axbycz {
         row: &Row,
         out: &mut [f64],
     ) -> Result<(), GraphError> {
-        let b = self.loop_measurement(row)?;
-        let (camera, target, scale) = (self.camera, self.target, self.rotation_scale());
-        measured_pose::residual(system, values, &row.sample, camera, target, &b, scale, out)
+        self.pose().residual(system, values, row, out)
     }
 
     /// The distance (m) between the measured and the predicted target origin in the camera.
     fn mismatch(&self, system: &System, values: &Values, row: &Row) -> Result<f64, GraphError> {
-        let b = self.loop_measurement(row)?;
-        let camera_from_target =
-            system
-                .graph
-                .transform(self.camera, self.target, values, &row.sample)?;
-        Ok((camera_from_target.translation.vector - b.translation.vector).norm())
+        self.pose().mismatch(system, values, row)
     }
 
     fn mismatch_meaning(&self) -> String {
-        "distance between the measured and the predicted target origin in the camera frame".into()
+        MeasuredPose::MISMATCH_MEANING.into()
     }
 
     fn weighting(&self) -> Weighting {
         self.weighting
     }
 
-    /// Analytic, through [`measured_pose::linearize`]: `∂r/∂ε = S·J_r⁻¹(r)·M` with `M` the
+    /// Analytic, through [`MeasuredPose::linearize`]: `∂r/∂ε = S·J_r⁻¹(r)·M` with `M` the
     /// graph's path Jacobian of `camera_from_target`.
     fn linearize(
         &self,
@@ -306,18 +274,7 @@ impl Constraint for Axbycz {
         row: &Row,
         kinematics: bool,
     ) -> Result<Linearization, GraphError> {
-        let b = self.loop_measurement(row)?;
-        let (camera, target, scale) = (self.camera, self.target, self.rotation_scale());
-        measured_pose::linearize(
-            system,
-            values,
-            &row.sample,
-            camera,
-            target,
-            &b,
-            scale,
-            kinematics,
-        )
+        self.pose().linearize(system, values, row, kinematics)
     }
 
     /// With generic motions AXB = YCZ determines `X`, `Y` and `Z` fully: nothing is structurally

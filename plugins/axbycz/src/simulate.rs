@@ -13,7 +13,8 @@
 //!    on the TRUE system. A view that no drawn viewpoint reaches is rejected; a configuration
 //!    with `points_per_constraint` rejected views is rejected.
 //! 3. The camera measures `B = camera_from_target` on the true system, with PnP noise
-//!    ([`armcal_sim::noisy_pose`]: `R·Exp(w)`, `t + n`, σ = `rotation_noise`, `position_noise`).
+//!    ([`PnpViews::measure`](armcal_sim::viewpoint::PnpViews::measure): `R·Exp(w)`, `t + n`,
+//!    σ = `rotation_noise`, `position_noise`).
 //!    The logged joints of both arms get the plan's joint noise.
 //!
 //! `rejected` counts the rejected configurations and views. Configurations drawn count
@@ -21,32 +22,14 @@
 
 use armcal_geometry::Vector3;
 use armcal_graph::{Sample, Values};
-use armcal_kinematics::Chain;
 use armcal_problem::measured_pose::encode;
 use armcal_problem::{Dataset, Row, SimError, SimOutput, SimPlan, System};
-use armcal_sim::noisy_pose;
 use armcal_sim::viewpoint::{
-    ViewSearch, Viewing, camera_joints_viewing, joint_box, random_joints, with_joint_noise,
+    camera_joints_viewing, joint_box, random_joints, shoulder_and_reach, with_joint_noise,
 };
 use rand::RngCore;
 
 use crate::Axbycz;
-
-/// The origin of the first link's frame at zero joint angle (it does not move with joint 1),
-/// and an upper bound on the flange's distance from it.
-fn shoulder_and_reach(chain: &Chain) -> (Vector3<f64>, f64) {
-    let shoulder = chain
-        .links
-        .first()
-        .map_or_else(Vector3::zeros, |l| l.transform(0.0).translation.vector);
-    let reach = chain
-        .links
-        .iter()
-        .skip(1)
-        .map(|l| l.a.abs() + l.d.abs())
-        .sum();
-    (shoulder, reach)
-}
 
 /// Runs the simulation; see the module documentation.
 pub fn simulate(
@@ -56,12 +39,10 @@ pub fn simulate(
     plan: &SimPlan,
     rng: &mut dyn RngCore,
 ) -> Result<SimOutput, SimError> {
-    let settings = constraint.simulation.as_ref().ok_or_else(|| {
-        SimError::Structure(format!(
-            "constraint {} has no [constraints.simulation] block: nothing says how to simulate it",
-            armcal_problem::Constraint::label(constraint)
-        ))
-    })?;
+    let settings = constraint
+        .simulation
+        .as_ref()
+        .ok_or_else(|| SimError::no_simulation_block(constraint))?;
     let m = plan.points_per_constraint;
     if m == 0 {
         return Err(SimError::Structure(
@@ -76,16 +57,10 @@ pub fn simulate(
         settings.target_robot_joints.as_deref(),
     )
     .map_err(|e| SimError::Structure(format!("target_robot_joints: {e}")))?;
-    let search = ViewSearch {
-        viewing: Viewing {
-            distance: settings.distance,
-            max_tilt: settings.max_tilt,
-        },
-        joint_box: joint_box(active_chain, settings.camera_robot_joints.as_deref())
-            .map_err(|e| SimError::Structure(format!("camera_robot_joints: {e}")))?,
-        tries: settings.tries,
-        ik_restarts: settings.ik_restarts,
-    };
+    let search = settings
+        .views
+        .search(active_chain)
+        .map_err(SimError::Structure)?;
     let zeros: Vec<Vec<f64>> = truth.chains.iter().map(|c| vec![0.0; c.dof()]).collect();
     let at = |joints: Vec<Vec<f64>>| Sample {
         joints,
@@ -96,7 +71,7 @@ pub fn simulate(
             .graph
             .transform(active.flange, constraint.camera, truth, &at(zeros.clone()))?;
     let (shoulder, reach) = shoulder_and_reach(active_chain);
-    let reach = reach + flange_from_camera.translation.vector.norm() + settings.distance[1];
+    let reach = reach + flange_from_camera.translation.vector.norm() + search.viewing.distance[1];
     let cos_facing = settings.max_facing_angle.cos();
 
     let mut rows = Vec::with_capacity(plan.constraints * m);
@@ -171,12 +146,7 @@ pub fn simulate(
                 truth,
                 &true_sample,
             )?;
-            let measured = noisy_pose(
-                rng,
-                &camera_from_target,
-                settings.rotation_noise,
-                settings.position_noise,
-            );
+            let measured = settings.views.measure(rng, &camera_from_target);
             let logged = true_sample
                 .joints
                 .iter()

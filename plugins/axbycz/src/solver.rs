@@ -5,8 +5,8 @@ use std::time::Instant;
 use armcal_geometry::{Iso3, Vector6, se3};
 use armcal_graph::{FrameId, Link, Sample, UnknownId, Values};
 use armcal_problem::{
-    Constraint, DataError, Dataset, DirectionKind, Iteration, Problem, ResidualStatistics,
-    SolveError, SolveReport, Solver, SpecError, Unobservable, Unsupported,
+    DataError, Dataset, DirectionKind, Iteration, Problem, ResidualStatistics, SolveError,
+    SolveReport, Solver, SpecError, Unobservable, Unsupported, check,
 };
 use serde::Deserialize;
 
@@ -66,24 +66,9 @@ pub struct Wu2016 {
 impl Wu2016 {
     /// A solver with checked settings.
     pub fn new(settings: Settings) -> Result<Self, SpecError> {
-        if !(settings.step_tolerance.is_finite() && settings.step_tolerance > 0.0) {
-            return Err(SpecError::at(
-                "step_tolerance",
-                format!(
-                    "expected a positive number, got {}",
-                    settings.step_tolerance
-                ),
-            ));
-        }
-        if settings.max_iterations == 0 {
-            return Err(SpecError::at("max_iterations", "expected at least 1"));
-        }
-        if !(settings.rank_tolerance > 0.0 && settings.rank_tolerance < 1.0) {
-            return Err(SpecError::at(
-                "rank_tolerance",
-                "expected a number in (0, 1)",
-            ));
-        }
+        check::positive("step_tolerance", settings.step_tolerance, "number")?;
+        check::at_least_one("max_iterations", settings.max_iterations)?;
+        check::fraction("rank_tolerance", settings.rank_tolerance)?;
         Ok(Wu2016 { settings })
     }
 
@@ -235,10 +220,7 @@ impl Solver for Wu2016 {
         for (i, row) in data.rows.iter().enumerate() {
             a.push(graph.transform(active.base, active.flange, init, &row.sample)?);
             c.push(graph.transform(passive.base, passive.flange, init, &row.sample)?);
-            b.push(axbycz.measured(row).map_err(|message| DataError::BadRow {
-                location: data.locate(i),
-                message,
-            })?);
+            b.push(axbycz.pose().measured_at(data, i)?);
         }
         // The segments hold fixed links only: any sample evaluates them.
         let sample = &data.rows[0].sample;
@@ -303,7 +285,9 @@ impl Solver for Wu2016 {
         if let Some(last) = history.last_mut() {
             last.quantities.extend(checks);
         }
-        let residuals = residual_statistics(axbycz, problem, data, init, &values)?;
+        // The whitened residuals at the start and at the estimate, not the algebraic cost the
+        // iteration minimises (which is in the history).
+        let residuals = ResidualStatistics::of_constraint(axbycz, system, data, init, &values)?;
         Ok(SolveReport {
             solver: SOLVER.into(),
             status: solution.status,
@@ -317,38 +301,6 @@ impl Solver for Wu2016 {
             elapsed_secs: started.elapsed().as_secs_f64(),
         })
     }
-}
-
-/// The constraint's whitened residuals at the start and at the estimate (not the algebraic
-/// cost the iteration minimises, which is in the history).
-fn residual_statistics(
-    constraint: &Axbycz,
-    problem: &Problem,
-    data: &Dataset,
-    init: &Values,
-    values: &Values,
-) -> Result<ResidualStatistics, SolveError> {
-    let w = constraint.weighting();
-    let cost = |v: &Values| -> Result<(f64, f64), SolveError> {
-        let mut r = [0.0; 6];
-        let (mut cost, mut squares) = (0.0, 0.0);
-        for row in &data.rows {
-            constraint.residual(&problem.system, v, row, &mut r)?;
-            let s: f64 = r.iter().map(|x| (x / w.sigma).powi(2)).sum();
-            cost += 0.5 * w.loss.evaluate(s).0;
-            squares += s;
-        }
-        Ok((cost, squares))
-    };
-    let (initial_cost, _) = cost(init)?;
-    let (final_cost, squares) = cost(values)?;
-    let rows = 6 * data.rows.len();
-    Ok(ResidualStatistics {
-        rows,
-        initial_cost,
-        final_cost,
-        rms: (squares / rows as f64).sqrt(),
-    })
 }
 
 /// A composite's right tangent `δ` as the right tangent `ε` of the segment's unknown `U`:

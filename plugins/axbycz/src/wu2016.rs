@@ -1141,11 +1141,7 @@ fn refine(a: &[Iso3], b: &[Iso3], c: &[Iso3], start: &Estimate, options: &Option
     let end = |state: State, status, reason: &str, value, threshold, history, cost| Refined {
         estimate: state.estimate(),
         status,
-        termination: Termination {
-            reason: reason.into(),
-            value,
-            threshold,
-        },
+        termination: Termination::new(reason, value, threshold),
         history,
         initial_cost,
         final_cost: cost,

@@ -7,7 +7,7 @@
 use armcal_geometry::{Iso3, Matrix3, Vector3, skew, so3};
 use nalgebra::{Matrix4, SMatrix, SymmetricEigen, Translation3, UnitQuaternion, Vector4};
 
-use crate::{HandEyeError, check};
+use crate::{HandEyeError, check, check_axes};
 
 /// A motion pair `(A, B)` with `A·X = X·B`.
 pub type Motion = (Iso3, Iso3);
@@ -21,35 +21,6 @@ pub fn motions(robot: &[Iso3], camera: &[Iso3]) -> Vec<Motion> {
         .collect()
 }
 
-/// Rotations smaller than this (rad) carry no axis.
-const MIN_ANGLE: f64 = 1e-6;
-
-/// The motions must rotate about at least two different axes.
-fn check_axes(motions: &[Motion]) -> Result<(), HandEyeError> {
-    let axes: Vec<Vector3<f64>> = motions
-        .iter()
-        .filter_map(|(a, _)| {
-            a.rotation
-                .axis()
-                .filter(|_| a.rotation.angle() > MIN_ANGLE)
-                .map(|x| x.into_inner())
-        })
-        .collect();
-    // All axes parallel to the first one is the same as all parallel to each other: O(N).
-    let spread = axes.first().map_or(0.0, |first| {
-        axes.iter()
-            .map(|y| first.cross(y).norm())
-            .fold(0.0, f64::max)
-    });
-    if spread < 1e-3 {
-        return Err(HandEyeError::Degenerate(
-            "all robot motions rotate about one axis: the rotation about it and the translation along it are not determined"
-                .into(),
-        ));
-    }
-    Ok(())
-}
-
 fn prepare(
     method: &'static str,
     robot: &[Iso3],
@@ -57,7 +28,7 @@ fn prepare(
 ) -> Result<Vec<Motion>, HandEyeError> {
     check(method, robot, camera, 3)?;
     let m = motions(robot, camera);
-    check_axes(&m)?;
+    check_axes("robot motions", m.iter().map(|(a, _)| a.rotation))?;
     Ok(m)
 }
 
@@ -156,14 +127,45 @@ fn dual(t: &Iso3) -> (Vector4<f64>, Vector4<f64>) {
 
 /// Daniilidis (1999): the dual-quaternion equation `a ⊗ x = x ⊗ b` is linear in `x`; its null
 /// space is two-dimensional and the unit-dual-quaternion constraint fixes the combination.
+///
+/// The two sides of each motion must use the same quaternion sign. The paper's test (equal
+/// rotation angles, so scalar parts of the same sign) is unreliable when a motion turns by
+/// nearly 180° (scalar parts within the noise of 0; one wrong sign turned X by 180° on 2 of
+/// the peers' 100 noisy scenes): such motions take their sign from a first estimate made
+/// without them, `q_A·(q_X ⊗ q_B ⊗ q_X*) > 0`.
 pub fn daniilidis(robot: &[Iso3], camera: &[Iso3]) -> Result<Iso3, HandEyeError> {
     let motions = prepare("daniilidis", robot, camera)?;
+    // |w| = |cos(θ/2)| below this (θ beyond 168.5°) is an ambiguous sign.
+    const AMBIGUOUS: f64 = 0.1;
+    let ambiguous = |(a, b): &&Motion| a.rotation.w.abs().min(b.rotation.w.abs()) < AMBIGUOUS;
+    let scalar_test = |(a, b): &Motion| a.rotation.w * b.rotation.w >= 0.0;
+    if !motions.iter().any(|m| ambiguous(&m)) {
+        return daniilidis_with_signs(motions.iter(), scalar_test);
+    }
+    let clear = motions.iter().filter(|m| !ambiguous(m));
+    let first = if clear.clone().count() >= 2 {
+        daniilidis_with_signs(clear, scalar_test)
+            .or_else(|_| daniilidis_with_signs(motions.iter(), scalar_test))?
+    } else {
+        daniilidis_with_signs(motions.iter(), scalar_test)?
+    };
+    let q_x = first.rotation;
+    daniilidis_with_signs(motions.iter(), |(a, b)| {
+        a.rotation.coords.dot(&(q_x * b.rotation * q_x.inverse()).coords) >= 0.0
+    })
+}
+
+/// Daniilidis on motions with `same_sign(motion)` saying whether `q_B` keeps its sign.
+fn daniilidis_with_signs<'a>(
+    motions: impl Iterator<Item = &'a Motion>,
+    same_sign: impl Fn(&Motion) -> bool,
+) -> Result<Iso3, HandEyeError> {
     let mut n = SMatrix::<f64, 8, 8>::zeros();
-    for (a, b) in &motions {
+    for m in motions {
+        let (a, b) = m;
         let (qa, qa2) = dual(a);
         let (mut qb, mut qb2) = dual(b);
-        // The two sides must use the same sign: equal rotation angles, equal scalar parts.
-        if qa[0] * qb[0] < 0.0 {
+        if !same_sign(m) {
             qb = -qb;
             qb2 = -qb2;
         }
@@ -199,10 +201,22 @@ pub fn daniilidis(robot: &[Iso3], camera: &[Iso3]) -> Result<Iso3, HandEyeError>
         vec![(-b + disc) / (2.0 * a), (-b - disc) / (2.0 * a)]
     };
     let norm = |s: f64| s * s * u1.dot(&u1) + 2.0 * s * u1.dot(&u2) + u2.dot(&u2);
+    // Of the two unit dual quaternions, the one that fits the data: the residual
+    // λ₁²·e₁ + λ₂²·e₂ of the normal matrix (eigenvalues e). The paper takes the larger
+    // `norm(s)`, which is the same without noise (the other root's rotation part vanishes)
+    // but with noise, when v1 is nearly (0, q), can pick the spurious root (X off by 180°);
+    // a tiny multiple of λ₁² + λ₂² (i.e. the paper's rule) breaks ties at zero noise.
+    let (e1, e2) = (eig.eigenvalues[order[0]].max(0.0), eig.eigenvalues[order[1]].max(0.0));
+    let tie = 1e-12 * eig.eigenvalues[order[7]].abs().max(1e-300);
+    let misfit = |s: f64| {
+        let l2 = 1.0 / norm(s).sqrt();
+        let l1 = s * l2;
+        l1 * l1 * (e1 + tie) + l2 * l2 * (e2 + tie)
+    };
     let s = roots
         .into_iter()
-        .filter(|s| s.is_finite())
-        .max_by(|x, y| norm(*x).total_cmp(&norm(*y)))
+        .filter(|s| s.is_finite() && norm(*s) > 0.0)
+        .min_by(|x, y| misfit(*x).total_cmp(&misfit(*y)))
         .ok_or_else(|| {
             HandEyeError::Degenerate("no unit dual quaternion in the null space".into())
         })?;

@@ -1,20 +1,25 @@
-//! Closed-form hand-eye calibration from pose pairs.
+//! Hand-eye calibration from pose pairs.
 //!
 //! - [`axxb`]: `A·X = X·B` from relative motions (Tsai–Lenz 1989, Park–Martin 1994, Daniilidis
 //!   1999): `A` the gripper's motion, `B` the camera's, `X` the camera in the gripper.
-//! - [`axyb`]: `A·X = Y·B` from absolute poses (Shah 2013, Kronecker product).
+//! - [`axyb`]: `A·X = Y·B` from absolute poses (Shah 2013, Kronecker product; Li, Wang & Wu
+//!   2010, Kronecker product with the translations in the same linear system).
+//! - [`ml`]: maximum likelihood over both noisy pose streams (robot and camera), for either
+//!   problem, started from a closed form.
 //!
-//! Every method holds O(1) memory beyond its input: motions are consecutive pairs and the
-//! linear systems are accumulated as normal equations.
+//! Every method holds O(N) memory at most (its input, and for AX = XB the N − 1 consecutive
+//! motions): the linear systems are accumulated as fixed-size normal equations.
 
 pub mod axxb;
 pub mod axyb;
+pub mod ml;
 mod plugin;
 pub mod testing;
 
 pub use plugin::HandEyePlugin;
 
-use armcal_geometry::Iso3;
+use armcal_geometry::{Iso3, Matrix3, Matrix4, Vector3, pose};
+use nalgebra::{SymmetricEigen, UnitQuaternion};
 
 /// Why a hand-eye problem cannot be solved.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -33,12 +38,57 @@ pub enum HandEyeError {
     /// A pose has a NaN or infinite entry.
     #[error("pose {index} (0-based) is not finite")]
     NonFinite { index: usize },
+    /// A pose's rotation is not a rotation: a quaternion far from unit norm (an `Iso3` built
+    /// unchecked), or a matrix that is not orthonormal with determinant +1.
+    #[error("pose {index} (0-based): {reason}")]
+    NotARotation { index: usize, reason: String },
     /// The rotations do not determine the solution.
     #[error("degenerate motions: {0}")]
     Degenerate(String),
+    /// An option is out of its range.
+    #[error("invalid option: {0}")]
+    InvalidOption(String),
 }
 
-/// Checks lengths and finiteness.
+/// Largest accepted `|‖q‖ − 1|` of a pose's quaternion: nalgebra keeps unit quaternions
+/// normalised to rounding, so anything worse was built unchecked.
+const QUATERNION_NORM_TOLERANCE: f64 = 1e-6;
+
+/// The pose `index` of a list from a homogeneous 4×4 matrix (rows as written, any length unit),
+/// checked: finite, last row `[0 0 0 1]`, the rotation block orthonormal with determinant +1
+/// (to [`pose::ROTATION_TOLERANCE`]).
+///
+/// ```
+/// use armcal_geometry::Matrix4;
+/// let mut m = Matrix4::identity();
+/// assert!(armcal_handeye::pose_from_matrix(&m, 0).is_ok());
+/// m[(0, 1)] = 0.1; // shear: not a rotation
+/// let err = armcal_handeye::pose_from_matrix(&m, 3).unwrap_err();
+/// assert!(err.to_string().starts_with("pose 3 (0-based): not a rotation matrix"));
+/// ```
+pub fn pose_from_matrix(m: &Matrix4<f64>, index: usize) -> Result<Iso3, HandEyeError> {
+    if m.iter().any(|v| !v.is_finite()) {
+        return Err(HandEyeError::NonFinite { index });
+    }
+    pose::from_matrix(m).map_err(|e| HandEyeError::NotARotation {
+        index,
+        reason: e.to_string(),
+    })
+}
+
+/// A pose from a 3×3 rotation matrix and a translation, checked like [`pose_from_matrix`].
+pub fn pose_from_parts(
+    rotation: &Matrix3<f64>,
+    translation: &Vector3<f64>,
+    index: usize,
+) -> Result<Iso3, HandEyeError> {
+    let mut m = Matrix4::identity();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(rotation);
+    m.fixed_view_mut::<3, 1>(0, 3).copy_from(translation);
+    pose_from_matrix(&m, index)
+}
+
+/// Checks lengths, finiteness and unit quaternions.
 pub(crate) fn check(
     method: &'static str,
     a: &[Iso3],
@@ -68,5 +118,130 @@ pub(crate) fn check(
     if let Some(index) = a.iter().zip(b).position(|(x, y)| !finite(x) || !finite(y)) {
         return Err(HandEyeError::NonFinite { index });
     }
+    let off_unit = |t: &Iso3| (t.rotation.coords.norm() - 1.0).abs() > QUATERNION_NORM_TOLERANCE;
+    if let Some(index) = a
+        .iter()
+        .zip(b)
+        .position(|(x, y)| off_unit(x) || off_unit(y))
+    {
+        let norm = |t: &Iso3| t.rotation.coords.norm();
+        return Err(HandEyeError::NotARotation {
+            index,
+            reason: format!(
+                "the rotation quaternions have norms {:.9} (robot) and {:.9} (camera); expected 1 \
+                 to {QUATERNION_NORM_TOLERANCE:.0e}",
+                norm(&a[index]),
+                norm(&b[index])
+            ),
+        });
+    }
     Ok(())
+}
+
+/// The smallest accepted spread of the rotation axes (degrees): the RMS angle of the axes from
+/// their principal direction, weighted by `sin²(θ/2)`. Below it the rotation about the common
+/// axis and the translation along it are determined only through noise (an error of
+/// `σ / sin(spread)`, 570× the noise at 0.1°), which is not an estimate.
+pub const MIN_AXIS_SPREAD_DEG: f64 = 0.1;
+
+/// Rotations all smaller than this (rad) carry no axis.
+const MIN_ROTATION: f64 = 1e-6;
+
+/// The rotations (of motions, or of poses relative to the first) must turn about at least two
+/// axes: from the scatter `S = Σ v·vᵀ` of `v = sin(θ/2)·n` (the quaternions' vector parts,
+/// sign-free in `v·vᵀ`) with eigenvalues `λ₁ ≥ λ₂ ≥ λ₃`, the spread is `atan(√(λ₂/λ₁))`.
+/// O(1) memory.
+pub(crate) fn check_axes(
+    what: &str,
+    rotations: impl Iterator<Item = UnitQuaternion<f64>>,
+) -> Result<(), HandEyeError> {
+    let mut scatter = Matrix3::zeros();
+    let mut largest: f64 = 0.0;
+    for q in rotations {
+        let v = q.imag();
+        scatter += v * v.transpose();
+        largest = largest.max(q.angle());
+    }
+    if largest < MIN_ROTATION {
+        return Err(HandEyeError::Degenerate(format!(
+            "the {what} do not rotate (largest rotation {:.2e}°): the rotations and the translations are not determined",
+            largest.to_degrees()
+        )));
+    }
+    let mut l = SymmetricEigen::new(scatter).eigenvalues;
+    l.as_mut_slice().sort_by(|a, b| b.total_cmp(a));
+    let spread = (l[1].max(0.0) / l[0]).sqrt().atan().to_degrees();
+    if spread < MIN_AXIS_SPREAD_DEG {
+        return Err(HandEyeError::Degenerate(format!(
+            "all {what} rotate about one axis (within {spread:.3}°, need {MIN_AXIS_SPREAD_DEG}°): the rotation about it and the translation along it are not determined"
+        )));
+    }
+    Ok(())
+}
+
+/// The robot's rotations relative to its first pose, for [`check_axes`] on absolute poses.
+pub(crate) fn relative_rotations(a: &[Iso3]) -> impl Iterator<Item = UnitQuaternion<f64>> + '_ {
+    let first = a[0].rotation.inverse();
+    a[1..].iter().map(move |t| first * t.rotation)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use armcal_geometry::Vector3;
+
+    fn about(axis: Vector3<f64>, angle: f64) -> UnitQuaternion<f64> {
+        UnitQuaternion::from_scaled_axis(axis.normalize() * angle)
+    }
+
+    #[test]
+    fn axis_spread_separates_one_axis_from_two() {
+        let z = Vector3::z();
+        let one: Vec<_> = (1..10).map(|i| about(z, 0.2 * i as f64)).collect();
+        let err = check_axes("motions", one.iter().copied()).unwrap_err();
+        assert!(err.to_string().contains("one axis"), "{err}");
+        // Tilted by 0.05°: still one axis for the purpose of calibration.
+        let tilt = Vector3::new(0.05f64.to_radians().tan(), 0.0, 1.0);
+        let mut nearly = one.clone();
+        nearly.push(about(tilt, 0.5));
+        assert!(check_axes("motions", nearly.iter().copied()).is_err());
+        // One motion about x among nine about z determines everything.
+        let mut two = one;
+        two.push(about(Vector3::x(), 0.5));
+        assert!(check_axes("motions", two.into_iter()).is_ok());
+        let none = [UnitQuaternion::identity(); 4];
+        let err = check_axes("motions", none.into_iter()).unwrap_err();
+        assert!(err.to_string().contains("do not rotate"), "{err}");
+    }
+
+    #[test]
+    fn unnormalised_quaternions_are_rejected() {
+        let (robot, camera, _, _) = testing::scene(5);
+        let mut bad = robot.clone();
+        bad[2].rotation = UnitQuaternion::new_unchecked(bad[2].rotation.into_inner() * 1.1);
+        let err = check("test", &bad, &camera, 3).unwrap_err();
+        assert!(
+            matches!(err, HandEyeError::NotARotation { index: 2, .. }),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn matrices_must_be_rigid() {
+        let mut m = Matrix4::identity();
+        m[(0, 3)] = 0.5;
+        assert!(pose_from_matrix(&m, 0).is_ok());
+        m[(0, 0)] = -1.0; // a reflection
+        assert!(matches!(
+            pose_from_matrix(&m, 1),
+            Err(HandEyeError::NotARotation { index: 1, .. })
+        ));
+        m[(0, 0)] = f64::NAN;
+        assert_eq!(
+            pose_from_matrix(&m, 2),
+            Err(HandEyeError::NonFinite { index: 2 })
+        );
+        let r = Matrix3::identity() * 1.01; // scaled
+        assert!(pose_from_parts(&r, &Vector3::zeros(), 0).is_err());
+    }
 }

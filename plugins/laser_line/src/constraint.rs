@@ -4,8 +4,8 @@ use std::any::Any;
 
 use armcal_graph::{FrameId, GraphError, Link, RobotId, Values};
 use armcal_problem::{
-    BuildContext, Column, Constraint, DataError, Dataset, DirectionKind, Linearization, Quantity,
-    Row, SimError, SimOutput, SimPlan, SpecError, System, Unobservable, Weighting,
+    BuildContext, Column, Constraint, DataError, Dataset, Linearization, Quantity, Row, SimError,
+    SimOutput, SimPlan, SpecError, System, Unobservable, Weighting,
 };
 use nalgebra::{DMatrix, Vector2};
 
@@ -390,44 +390,23 @@ impl Constraint for LaserLine {
             kinematics,
         )?;
         let (hit, d_uv) = beam_hit_with_jacobian(&path.transform);
-        let dynamic =
-            |m: &nalgebra::Matrix2xX<f64>| DMatrix::from_column_slice(2, m.ncols(), m.as_slice());
         let r = hit.uv - measured;
-        Ok(Linearization {
-            residual: vec![r.x, r.y],
-            unknowns: path
-                .unknowns
-                .iter()
-                .map(|(id, m)| (*id, DMatrix::from_column_slice(2, 6, (d_uv * m).as_slice())))
-                .collect(),
-            chains: path
-                .chains
-                .iter()
-                .map(|(id, m)| (*id, dynamic(&(d_uv * m))))
-                .collect(),
-        })
+        let d_uv = DMatrix::from_column_slice(2, 6, d_uv.as_slice());
+        Ok(Linearization::through(vec![r.x, r.y], &d_uv, &path))
     }
 
     fn unobservable(&self, system: &System) -> Vec<Unobservable> {
         let Some(x) = system.unknown_at(self.laser) else {
             return Vec::new();
         };
-        vec![
-            Unobservable::along(
-                &x.name,
-                &x.parent_name,
-                DirectionKind::Rotation,
-                [0.0, 0.0, 1.0],
-                "rotation of the laser about its own beam: a line has no roll",
-            ),
-            Unobservable::along(
-                &x.name,
-                &x.parent_name,
-                DirectionKind::Translation,
-                [0.0, 0.0, 1.0],
-                "laser origin along its own beam: any point of the line emits the same beam",
-            ),
-        ]
+        Unobservable::about_and_along(
+            &x.name,
+            &x.parent_name,
+            [0.0, 0.0, 1.0],
+            "rotation of the laser about its own beam: a line has no roll",
+            "laser origin along its own beam: any point of the line emits the same beam",
+        )
+        .to_vec()
     }
 
     fn simulate(

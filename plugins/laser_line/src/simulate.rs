@@ -25,9 +25,9 @@
 use armcal_geometry::{Iso3, Unit, UnitQuaternion, Vector3, s2};
 use armcal_graph::{RobotId, Sample, Values};
 use armcal_kinematics::{Chain, IkOptions, JointKind};
-use armcal_problem::{Constraint, Dataset, Row, SimError, SimOutput, SimPlan, System};
+use armcal_problem::{Dataset, Row, SimError, SimOutput, SimPlan, System};
 use armcal_sim::uniform;
-use armcal_sim::viewpoint::{joint_box, random_joints, with_joint_noise};
+use armcal_sim::viewpoint::{joint_box, middle, random_joints, with_joint_noise};
 use nalgebra::{Translation3, Vector2};
 use rand::RngCore;
 use rand_distr::{Distribution, StandardNormal};
@@ -42,12 +42,10 @@ pub fn simulate(
     plan: &SimPlan,
     rng: &mut dyn RngCore,
 ) -> Result<SimOutput, SimError> {
-    let settings = constraint.simulation.as_ref().ok_or_else(|| {
-        SimError::Structure(format!(
-            "constraint {} has no [constraints.simulation] block: nothing says how to simulate it",
-            constraint.label()
-        ))
-    })?;
+    let settings = constraint
+        .simulation
+        .as_ref()
+        .ok_or_else(|| SimError::no_simulation_block(constraint))?;
     let structure = constraint.structure(system).map_err(SimError::Structure)?;
     let detector_robot = &system.robots[structure.detector_robot.0];
     let detector_chain = &truth.chains[detector_robot.id.0];
@@ -110,10 +108,7 @@ pub fn simulate(
                 .graph
                 .transform(detector_robot.base, constraint.laser, truth, &sample)?;
         let mut readings = Vec::with_capacity(m);
-        let mut seed: Vec<f64> = detector_box
-            .iter()
-            .map(|[lo, hi]| 0.5 * (lo + hi))
-            .collect();
+        let mut seed = middle(&detector_box);
         for i in 0..m {
             let Some((q, reading)) =
                 collector.reading(&base_from_laser, &sample, (i, m), &seed, rng)?

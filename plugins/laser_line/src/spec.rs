@@ -6,7 +6,7 @@
 
 use serde::Deserialize;
 
-use armcal_problem::{BuildContext, Loss, SpecError, Units};
+use armcal_problem::{BuildContext, Loss, SpecError, Units, check};
 
 /// The default `sigma` (m): the paper's section 7 quotes a laser spot smaller than 0.2 mm at
 /// 0.5 m and sets it against the camera's 0.087 mm detection error, which armcal's optical
@@ -115,14 +115,11 @@ pub(crate) struct Parsed {
     pub simulation: Option<SimulationSettings>,
 }
 
+/// `v` (positive) in SI, `default` if absent.
 fn positive(key: &str, v: Option<f64>, default: f64, to_si: f64) -> Result<f64, SpecError> {
     match v {
         None => Ok(default),
-        Some(x) if x.is_finite() && x > 0.0 => Ok(x * to_si),
-        Some(x) => Err(SpecError::at(
-            key,
-            format!("expected a positive number, got {x}"),
-        )),
+        Some(x) => Ok(check::positive(key, x, "number")? * to_si),
     }
 }
 
@@ -135,13 +132,8 @@ impl RawSimulation {
         max_incidence: f64,
     ) -> Result<SimulationSettings, SpecError> {
         let (m, rad) = (units.metres_per_length(), units.radians_per_angle());
-        let [l0, l1] = self.distance;
-        if !(l0.is_finite() && l1.is_finite() && l0 > 0.0 && l1 >= l0) {
-            return Err(SpecError::at(
-                "simulation.distance",
-                format!("expected [L_min, L_max] with 0 < L_min <= L_max, got [{l0}, {l1}]"),
-            ));
-        }
+        let [l0, l1] =
+            check::positive_interval("simulation.distance", self.distance, ["L_min", "L_max"])?;
         let [t0, t1] = self.tilt.map(|t| t * rad);
         if !(t0.is_finite() && t1.is_finite() && t0 >= 0.0 && t1 >= t0 && t1 <= max_incidence) {
             return Err(SpecError::at(
@@ -209,16 +201,7 @@ pub(crate) fn parse(spec: &toml::Table, ctx: &BuildContext<'_>) -> Result<Parsed
         DEFAULT_SIGMA_M,
         units.metres_per_length(),
     )?;
-    let bad_scale = match raw.loss {
-        Loss::Trivial => false,
-        Loss::Huber { scale } | Loss::Cauchy { scale } => !(scale.is_finite() && scale > 0.0),
-    };
-    if bad_scale {
-        return Err(SpecError::at(
-            "loss.scale",
-            "expected a positive scale (in units of sigma)",
-        ));
-    }
+    check::loss(raw.loss)?;
     let half_size = positive(
         "half_size",
         raw.half_size,

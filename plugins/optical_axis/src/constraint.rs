@@ -4,8 +4,8 @@ use std::any::Any;
 
 use armcal_graph::{FrameId, GraphError, RobotId, Values};
 use armcal_problem::{
-    BuildContext, Constraint, DataError, Dataset, DirectionKind, Linearization, Loss, Row,
-    SimError, SimOutput, SimPlan, SpecError, System, Unobservable, Weighting,
+    BuildContext, Constraint, DataError, Dataset, DirectionKind, Linearization, Row, SimError,
+    SimOutput, SimPlan, SpecError, System, Unobservable, Weighting, check,
 };
 use nalgebra::DMatrix;
 
@@ -64,24 +64,11 @@ impl OpticalAxis {
         }
         let sigma = match raw.sigma {
             None => spec::DEFAULT_SIGMA_M,
-            Some(s) if s.is_finite() && s > 0.0 => ctx.units.length_to_si(s),
-            Some(s) => {
-                return Err(SpecError::at(
-                    "sigma",
-                    format!("expected a positive length, got {s}"),
-                ));
-            }
+            Some(s) => ctx
+                .units
+                .length_to_si(check::positive("sigma", s, "length")?),
         };
-        let loss_ok = match raw.loss {
-            Loss::Trivial => true,
-            Loss::Huber { scale } | Loss::Cauchy { scale } => scale.is_finite() && scale > 0.0,
-        };
-        if !loss_ok {
-            return Err(SpecError::at(
-                "loss.scale",
-                "expected a positive scale (in units of sigma)",
-            ));
-        }
+        check::loss(raw.loss)?;
         Ok(OpticalAxis {
             camera,
             point,
@@ -210,36 +197,17 @@ impl Constraint for OpticalAxis {
             }
         }
         let t = path.transform.translation.vector;
-        Ok(Linearization {
-            residual: vec![t.x, t.y],
-            unknowns: path
-                .unknowns
-                .iter()
-                .map(|(id, m)| (*id, (&d_r_d_t * m).resize(2, 6, 0.0)))
-                .collect(),
-            chains: path
-                .chains
-                .iter()
-                .map(|(id, m)| (*id, &d_r_d_t * m))
-                .collect(),
-        })
+        Ok(Linearization::through(vec![t.x, t.y], &d_r_d_t, &path))
     }
 
     fn unobservable(&self, system: &System) -> Vec<Unobservable> {
         let mut out = Vec::new();
         if let Some(x) = system.unknown_at(self.camera) {
-            out.push(Unobservable::along(
+            out.extend(Unobservable::about_and_along(
                 &x.name,
                 &x.parent_name,
-                DirectionKind::Rotation,
                 [0.0, 0.0, 1.0],
                 "rotation of the camera about its own optical axis: a line has no roll",
-            ));
-            out.push(Unobservable::along(
-                &x.name,
-                &x.parent_name,
-                DirectionKind::Translation,
-                [0.0, 0.0, 1.0],
                 "camera position along its own optical axis: the point's depth is not measured",
             ));
         }

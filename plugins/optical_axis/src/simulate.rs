@@ -16,8 +16,11 @@
 
 use armcal_geometry::{Iso3, Unit, UnitQuaternion, Vector3, s2};
 use armcal_graph::{RobotId, Sample, Values};
-use armcal_kinematics::{Chain, IkOptions};
+use armcal_kinematics::IkOptions;
 use armcal_problem::{Dataset, Row, SimError, SimOutput, SimPlan, System};
+use armcal_sim::viewpoint::{
+    joint_box, middle, random_joints, shoulder_and_reach, with_joint_noise,
+};
 use armcal_sim::{normal3, uniform};
 use nalgebra::Translation3;
 use rand::RngCore;
@@ -33,20 +36,18 @@ pub fn simulate(
     plan: &SimPlan,
     rng: &mut dyn RngCore,
 ) -> Result<SimOutput, SimError> {
-    let settings = constraint.simulation.as_ref().ok_or_else(|| {
-        SimError::Structure(format!(
-            "constraint {} has no [constraints.simulation] block: nothing says how to simulate it",
-            constraint.camera_name
-        ))
-    })?;
+    let settings = constraint
+        .simulation
+        .as_ref()
+        .ok_or_else(|| SimError::no_simulation_block(constraint))?;
     let structure = constraint.structure(system).map_err(SimError::Structure)?;
     let (active, passive) = (structure.camera_robot, structure.point_robot);
     let passive_robot = &system.robots[passive.0];
     let active_chain = &truth.chains[active.0];
     let passive_chain = &truth.chains[passive.0];
-    let box_active = sampling_box(active_chain, settings.camera_robot_joints.as_deref())
-        .map_err(SimError::Structure)?;
-    let box_passive = sampling_box(passive_chain, None).map_err(SimError::Structure)?;
+    let box_active = joint_box(active_chain, settings.camera_robot_joints.as_deref())
+        .map_err(|e| SimError::Structure(format!("camera_robot_joints: {e}")))?;
+    let box_passive = joint_box(passive_chain, None).map_err(SimError::Structure)?;
     let m = plan.points_per_constraint;
     if m < 2 {
         return Err(SimError::Structure(format!(
@@ -63,7 +64,8 @@ pub fn simulate(
         system
             .graph
             .transform(constraint.point, passive_robot.flange, truth, &fixed)?;
-    let reach = reach_bound(passive_chain) + point_from_flange.translation.vector.norm();
+    let (passive_shoulder, reach) = shoulder_and_reach(passive_chain);
+    let reach = reach + point_from_flange.translation.vector.norm();
     let ik = IkOptions::default();
 
     let mut rows = Vec::with_capacity(plan.constraints * m);
@@ -80,10 +82,7 @@ pub fn simulate(
             });
         }
         attempts += 1;
-        let q_active: Vec<f64> = box_active
-            .iter()
-            .map(|[lo, hi]| uniform(rng, *lo, *hi))
-            .collect();
+        let q_active = random_joints(rng, &box_active);
         let mut sample = Sample {
             joints: zeros.clone(),
             measured: Vec::new(),
@@ -103,13 +102,13 @@ pub fn simulate(
 
         let step = (settings.distance[1] - settings.distance[0]) / (m - 1) as f64;
         let mut line_rows = Vec::with_capacity(m);
-        let mut seed = mid_range(&box_passive);
+        let mut seed = middle(&box_passive);
         for i in 0..m {
             // Step 2 (eq. 15) with the alignment error across the axis.
             let depth = settings.distance[0] + step * i as f64;
             let (ex, ey) = alignment_error(&settings.alignment, depth, rng);
             let point = origin + axis.into_inner() * depth + across[0] * ex + across[1] * ey;
-            if (point - passive_shoulder(passive_chain)).norm() > reach {
+            if (point - passive_shoulder).norm() > reach {
                 break;
             }
             // Steps 3–4: an orientation satisfying C1 that the point robot can reach.
@@ -117,12 +116,7 @@ pub fn simulate(
                 let rotation = plate_orientation(&axis, settings.plate_angle, rng);
                 let base_from_point = Iso3::from_parts(Translation3::from(point), rotation);
                 let target = base_from_point * point_from_flange;
-                let mut restart = || {
-                    box_passive
-                        .iter()
-                        .map(|[lo, hi]| uniform(rng, *lo, *hi))
-                        .collect()
-                };
+                let mut restart = || random_joints(rng, &box_passive);
                 passive_chain
                     .inverse_with_restarts(&target, &seed, &ik, settings.ik_restarts, &mut restart)
                     .ok()
@@ -138,8 +132,8 @@ pub fn simulate(
         let id = plan.first_id + found as u32;
         for q_passive in line_rows {
             let mut joints = zeros.clone();
-            joints[active.0] = with_noise(&q_active, plan.joint_noise_rad, rng);
-            joints[passive.0] = with_noise(&q_passive, plan.joint_noise_rad, rng);
+            joints[active.0] = with_joint_noise(rng, &q_active, plan.joint_noise_rad);
+            joints[passive.0] = with_joint_noise(rng, &q_passive, plan.joint_noise_rad);
             rows.push(Row {
                 line: id,
                 sample: Sample {
@@ -156,47 +150,6 @@ pub fn simulate(
         dataset: Dataset { rows, source: None },
         rejected,
     })
-}
-
-/// The joint box to sample: the given ranges, else the joint limits, else ±π.
-fn sampling_box(chain: &Chain, ranges: Option<&[[f64; 2]]>) -> Result<Vec<[f64; 2]>, String> {
-    match ranges {
-        Some(r) if r.len() != chain.dof() => Err(format!(
-            "camera_robot_joints has {} ranges; the robot has {} joints",
-            r.len(),
-            chain.dof()
-        )),
-        Some(r) => Ok(r.to_vec()),
-        None => Ok(chain
-            .joint_limits()
-            .into_iter()
-            .map(|l| l.unwrap_or([-std::f64::consts::PI, std::f64::consts::PI]))
-            .collect()),
-    }
-}
-
-fn mid_range(b: &[[f64; 2]]) -> Vec<f64> {
-    b.iter().map(|[lo, hi]| 0.5 * (lo + hi)).collect()
-}
-
-/// An upper bound on how far the flange can be from the first joint's frame.
-fn reach_bound(chain: &Chain) -> f64 {
-    chain
-        .links
-        .iter()
-        .skip(1)
-        .map(|l| l.a.abs() + l.d.abs())
-        .sum()
-}
-
-/// The origin of the first link's frame at zero joint angle: where the reach bound is measured
-/// from (the first joint rotates about the base z axis, so its position does not change).
-fn passive_shoulder(chain: &Chain) -> Vector3<f64> {
-    chain
-        .links
-        .first()
-        .map(|l| l.transform(0.0).translation.vector)
-        .unwrap_or_else(Vector3::zeros)
 }
 
 /// The point frame's rotation in the point robot's base: its z axis (the plate normal) faces
@@ -252,18 +205,6 @@ fn truncated_normal(bound: f64, rng: &mut dyn RngCore) -> f64 {
             return x * bound / 3.0;
         }
     }
-}
-
-fn with_noise(q: &[f64], sigma: f64, rng: &mut dyn RngCore) -> Vec<f64> {
-    if sigma == 0.0 {
-        return q.to_vec();
-    }
-    q.iter()
-        .map(|v| {
-            let n: f64 = StandardNormal.sample(rng);
-            v + sigma * n
-        })
-        .collect()
 }
 
 /// The robot whose chain a row's joints belong to, for callers that want to inspect rows.

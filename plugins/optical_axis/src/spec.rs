@@ -2,7 +2,7 @@
 
 use serde::Deserialize;
 
-use armcal_problem::{BuildContext, SpecError, Units};
+use armcal_problem::{BuildContext, SpecError, Units, check};
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -129,13 +129,8 @@ pub struct SimulationSettings {
 
 impl RawSimulation {
     pub(crate) fn resolve(&self, units: &Units) -> Result<SimulationSettings, SpecError> {
-        let [l0, l1] = self.distance;
-        if !(l0.is_finite() && l1.is_finite() && l0 > 0.0 && l1 >= l0) {
-            return Err(SpecError::at(
-                "simulation.distance",
-                format!("expected [L_min, L_max] with 0 < L_min <= L_max, got [{l0}, {l1}]"),
-            ));
-        }
+        let [l0, l1] =
+            check::positive_interval("simulation.distance", self.distance, ["L_min", "L_max"])?;
         let [a0, a1] = self.plate_angle;
         let (a0, a1) = (units.angle_to_si(a0), units.angle_to_si(a1));
         if !(a0.is_finite() && a1.is_finite() && a0 > 0.0 && a1 >= a0 && a1 < std::f64::consts::PI)

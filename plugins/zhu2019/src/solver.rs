@@ -7,7 +7,7 @@ use armcal_graph::{Sample, Values};
 use armcal_optical_axis::{OpticalAxis, fit_line};
 use armcal_problem::{
     Dataset, DirectionKind, Iteration, Problem, SolveError, SolveReport, Solver, SpecError, Status,
-    Termination, Unobservable, Unsupported,
+    Termination, Unobservable, Unsupported, check,
 };
 use nalgebra::{Rotation3, Translation3, UnitQuaternion};
 use serde::Deserialize;
@@ -60,21 +60,9 @@ pub struct Zhu2019 {
 impl Zhu2019 {
     /// A solver with checked settings.
     pub fn new(settings: Settings) -> Result<Self, SpecError> {
-        if !(settings.epsilon_r.is_finite() && settings.epsilon_r > 0.0) {
-            return Err(SpecError::at(
-                "epsilon_r",
-                format!("expected a positive number, got {}", settings.epsilon_r),
-            ));
-        }
-        if settings.max_iterations == 0 {
-            return Err(SpecError::at("max_iterations", "expected at least 1"));
-        }
-        if !(settings.rank_tolerance > 0.0 && settings.rank_tolerance < 1.0) {
-            return Err(SpecError::at(
-                "rank_tolerance",
-                "expected a number in (0, 1)",
-            ));
-        }
+        check::positive("epsilon_r", settings.epsilon_r, "number")?;
+        check::at_least_one("max_iterations", settings.max_iterations)?;
+        check::fraction("rank_tolerance", settings.rank_tolerance)?;
         Ok(Zhu2019 { settings })
     }
 
@@ -468,11 +456,7 @@ fn finish(
         r_p_a,
         z,
         status,
-        termination: Termination {
-            reason: reason.into(),
-            value,
-            threshold,
-        },
+        termination: Termination::new(reason, value, threshold),
         history,
     }
 }

@@ -1,0 +1,1319 @@
+//! Maximum likelihood over both noisy pose streams (`--method lm`).
+//!
+//! The stops close the loop `A_i·X·B_i = Y` with `A_i = T_base_gripper` (robot), `B_i =
+//! T_camera_target` (camera), `X = T_gripper_camera`, `Y = T_base_target` (eye-in-hand; with
+//! the robot poses inverted, eye-to-hand). Both streams are measured with noise, as right
+//! perturbations `A_i = Ā_i·Exp(a_i)`, `B_i = B̄_i·Exp(b_i)` (`a ~ N(0, diag(σ²_ar·I, σ²_at·I))`,
+//! likewise `b`; tangent `[θ; ρ]`), or with the robot's on the left (`Exp(a_i)·Ā_i`, for
+//! inverted robot poses).
+//!
+//! **Residual.** `e_i = Log(Y⁻¹·A_i·X·B_i)` (6-vector, target frame).
+//!
+//! **Likelihood.** With the true poses as nuisance unknowns eliminated to first order
+//! (Gauss–Helmert), `e_i ≈ J_r⁻¹(e_i)·(Ad(T_i)·a_i + b_i)` with `T_i = (X·B_i)⁻¹` (robot noise
+//! on the right) or `(A_i·X·B_i)⁻¹` (on the left), so the negative log-likelihood is
+//! `Σ e_iᵀ·S_i⁻¹·e_i` with `S_i = Ad(T_i)·Σ_A·Ad(T_i)ᵀ + Σ_B` (the factor `J_r⁻¹(e)` cancels
+//! because `J_r(e)·e = e`). For per-axis isotropic noise,
+//! `S_i = σ²_ar·G(p_i) + σ²_br·D_r + σ²_t·D_t` with `p_i` the translation of `T_i`,
+//! `G(p) = [[I, −[p]×], [[p]×, −[p]×²]]`, `D_r = diag(I, 0)`, `D_t = diag(0, I)` and
+//! `σ²_t = σ²_at + σ²_bt` (the two translation noises are not separable from these data). The
+//! lever arm `p_i` (the gripper seen from the target, 0.4–0.8 m) makes the robot's rotation noise
+//! a translation residual of `|p|·σ_ar` correlated with the rotation residual: this weighting,
+//! per stop, is what the closed forms and an unweighted least squares lack.
+//!
+//! **Unknown noise.** When the levels are not given, the three variance components
+//! `(σ²_ar, σ²_br, σ²_t)` maximise the likelihood of the residuals,
+//! `Σ [e_iᵀ·S_i⁻¹·e_i + log det S_i]` (iterated feasible GLS), by the fixed point
+//! `s_k ← s_k·Σ z_iᵀ·G_ik·z_i / (c·Σ tr(S_i⁻¹·G_ik))`, `z_i = S_i⁻¹·e_i`, with
+//! `c = (6N − 12)/6N` for the 12 estimated parameters (so that `Σ e_iᵀ·S_i⁻¹·e_i = 6N − 12` at
+//! the solution, as REML would). They start from moment estimates on the starting point's
+//! residuals.
+//!
+//! **Solver.** Gauss–Newton with Levenberg–Marquardt damping on the 12 parameters (right
+//! perturbations of `X` then `Y`), Jacobian `[J_r⁻¹(e_i)·Ad(B_i⁻¹), −J_l⁻¹(e_i)]`, whitened
+//! per stop through the block-triangular factor of `S_i⁻¹` (closed form), and the weights
+//! re-evaluated at each estimate (the Gauss–Helmert iteration). One pass over the stops per
+//! iteration accumulates the 12×12 normal equations, the gradient, the cost and the variance
+//! statistics: O(N) time, O(1) memory, no allocation in the loop.
+
+use armcal_geometry::{Iso3, Matrix3, Vector3, Vector6, se3, so3};
+use armcal_problem::{Status, Termination};
+use nalgebra::{SMatrix, SVector, Translation3, UnitQuaternion};
+
+use crate::{HandEyeError, axxb, axyb, check, check_axes, relative_rotations};
+
+type Matrix12 = SMatrix<f64, 12, 12>;
+type Vector12 = SVector<f64, 12>;
+
+/// Standard deviations of one pose stream's noise, per axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Sigma {
+    /// Rotation, rad per axis.
+    pub rot: f64,
+    /// Position, m per axis.
+    pub pos: f64,
+}
+
+/// The noise of both streams.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Noise {
+    /// The robot poses `A_i`.
+    pub robot: Sigma,
+    /// The camera poses `B_i`.
+    pub camera: Sigma,
+}
+
+/// Which side of a measured pose its noise acts on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Side {
+    /// `T·Exp(δ)`: in the pose's child frame (a robot's `T_base_gripper` error in the gripper
+    /// frame; the peers' `R ← R·Exp(w)`, `t ← t + n` to first order).
+    #[default]
+    Right,
+    /// `Exp(δ)·T`: in the parent frame (the same error after inverting the pose, as the
+    /// eye-to-hand set-up does with `T_gripper_base`).
+    Left,
+}
+
+/// Options of the maximum-likelihood solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Options {
+    /// The noise levels, if known; `None` estimates them from the residuals.
+    pub noise: Option<Noise>,
+    /// Where the robot poses' noise acts (the camera's is on the right).
+    pub robot_side: Side,
+    /// Iteration limit (passes over the data after the start).
+    pub max_iterations: usize,
+    /// Converged when the step, in units of its own standard deviation (`√(δᵀ·H·δ)`), is
+    /// below this…
+    pub step_tolerance: f64,
+    /// …and no variance component changed by more than this fraction.
+    pub noise_tolerance: f64,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            noise: None,
+            robot_side: Side::Right,
+            max_iterations: 50,
+            step_tolerance: 1e-3,
+            noise_tolerance: 1e-3,
+        }
+    }
+}
+
+/// The noise levels used at the solution: estimated (ML, dof-corrected) or as given.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NoiseLevels {
+    /// The robot poses' rotation noise, rad per axis.
+    pub robot_rot: f64,
+    /// The camera poses' rotation noise, rad per axis.
+    pub camera_rot: f64,
+    /// `√(σ²_robot,pos + σ²_camera,pos)`, m per axis: the two translation noises enter the
+    /// residual alike and only their sum is determined.
+    pub pos: f64,
+    /// Whether they were estimated from the data.
+    pub estimated: bool,
+}
+
+/// The outcome of a maximum-likelihood solve. Non-convergence is a [`Status`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct MlReport {
+    /// `T_gripper_camera` (eye-in-hand).
+    pub x: Iso3,
+    /// `T_base_target` (eye-in-hand).
+    pub y: Iso3,
+    /// The closed form it started from.
+    pub start: &'static str,
+    /// How the solve ended.
+    pub status: Status,
+    /// The termination test, its value and threshold.
+    pub termination: Termination,
+    /// Iterations (passes over the data after the start).
+    pub iterations: usize,
+    /// The negative log-likelihood `Σ [e_iᵀ·S_i⁻¹·e_i + log det S_i]` (known noise: without
+    /// the log det) at the start and after each accepted iteration.
+    pub cost_history: Vec<f64>,
+    /// The noise levels of the weights.
+    pub noise: NoiseLevels,
+    /// `√(Σ e_iᵀ·S_i⁻¹·e_i / (6N − 12))`: 1 when the noise levels are right (by construction when
+    /// estimated).
+    pub rms_whitened: f64,
+    /// The covariance of the estimate, `(Σ J̃_iᵀ·J̃_i)⁻¹`, over the right perturbations
+    /// `[δX; δY]`, each `[θ (rad); ρ (m)]`.
+    pub covariance: Matrix12,
+}
+
+impl MlReport {
+    /// Standard deviations of `X`'s right perturbation `[θ; ρ]` (rad, m).
+    pub fn sigma_x(&self) -> Vector6<f64> {
+        Vector6::from_fn(|k, _| self.covariance[(k, k)].max(0.0).sqrt())
+    }
+
+    /// Standard deviations of `Y`'s right perturbation `[θ; ρ]` (rad, m).
+    pub fn sigma_y(&self) -> Vector6<f64> {
+        Vector6::from_fn(|k, _| self.covariance[(k + 6, k + 6)].max(0.0).sqrt())
+    }
+}
+
+/// The three variance components of `S_i`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Variances {
+    robot_rot: f64,
+    camera_rot: f64,
+    pos: f64,
+}
+
+impl Variances {
+    fn from_noise(n: &Noise) -> Self {
+        Variances {
+            robot_rot: n.robot.rot * n.robot.rot,
+            camera_rot: n.camera.rot * n.camera.rot,
+            pos: n.robot.pos * n.robot.pos + n.camera.pos * n.camera.pos,
+        }
+    }
+
+    /// The smallest values kept: zero noise (exact data) must still give finite weights, and
+    /// a rotation noise below 1e-6 of the other's variance (a much more precise stream) weighs
+    /// nothing.
+    fn floors(&self, length: f64) -> [f64; 3] {
+        let rot_floor = 1e-24 + 1e-6 * (self.robot_rot + self.camera_rot);
+        [rot_floor, rot_floor, 1e-24 * length * length]
+    }
+
+    fn floored(self, f: &[f64; 3]) -> Self {
+        Variances {
+            robot_rot: self.robot_rot.max(f[0]),
+            camera_rot: self.camera_rot.max(f[1]),
+            pos: self.pos.max(f[2]),
+        }
+    }
+
+    fn largest_relative_change(&self, other: &Variances) -> f64 {
+        let rel = |a: f64, b: f64| (a - b).abs() / a.max(b);
+        rel(self.robot_rot, other.robot_rot)
+            .max(rel(self.camera_rot, other.camera_rot))
+            .max(rel(self.pos, other.pos))
+    }
+}
+
+/// The whitening of one stop: `ẽ = L·e` with `LᵀL = S⁻¹`,
+/// `ẽ_r = e_r/√s_r`, `ẽ_t = C^{-1/2}·(e_t − λ·p × e_r)`, where `s_r = σ²_ar + σ²_br`,
+/// `λ = σ²_ar/s_r` (the regression of the translation residual on the rotation residual) and
+/// `C = σ²_t·I + κ·(|p|²·I − p·pᵀ)`, `κ = σ²_ar·σ²_br/s_r` (its conditional covariance:
+/// `σ²_t` along `p`, `σ²_t + κ|p|²` across).
+struct Whitening {
+    p: Vector3<f64>,
+    p_hat: Vector3<f64>,
+    p2: f64,
+    s_r: f64,
+    lambda: f64,
+    mu: f64,
+    inv_s_t: f64,
+    inv_sqrt_s_r: f64,
+    sqrt_mu: f64,
+    inv_sqrt_s_t: f64,
+}
+
+impl Whitening {
+    /// `C^{-1/2}·v`.
+    fn c_inv_sqrt(&self, v: &Vector3<f64>) -> Vector3<f64> {
+        v * self.sqrt_mu + self.p_hat * ((self.inv_sqrt_s_t - self.sqrt_mu) * self.p_hat.dot(v))
+    }
+
+    fn apply(&self, rot: &Vector3<f64>, pos: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+        let v = pos - self.p.cross(rot) * self.lambda;
+        (rot * self.inv_sqrt_s_r, self.c_inv_sqrt(&v))
+    }
+
+    /// `log det S = 3·log s_r + log σ²_t + 2·log(σ²_t + κ|p|²)`.
+    fn log_det(&self) -> f64 {
+        3.0 * self.s_r.ln() - self.inv_s_t.ln() - 2.0 * self.mu.ln()
+    }
+
+    /// Adds the Fisher information `F` and the observed curvature `O` of this stop, from
+    /// `u_1 = U_1ᵀ·z`, `u_2 = U_2ᵀ·z = z_r`, `u_3 = U_3ᵀ·z = z_t`.
+    ///
+    /// With `G_1 = U_1·U_1ᵀ`, `U_1 = [I; P]` (= `G(p)`: the rotation of `T_i` cancels),
+    /// `U_2 = [I; 0]`, `U_3 = [0; I]`, and `Q = PᵀP = |p|²·(I − p̂p̂ᵀ)`, the blocks of `S⁻¹` are
+    /// `U_1ᵀS⁻¹U_1 = I/s_r + (1−λ)²μQ`, `U_2ᵀS⁻¹U_2 = I/s_r + λ²μQ`,
+    /// `U_1ᵀS⁻¹U_2 = I/s_r − λ(1−λ)μQ`, `U_3ᵀS⁻¹U_3 = C⁻¹`, `U_1ᵀS⁻¹U_3 = (1−λ)μPᵀ`,
+    /// `U_2ᵀS⁻¹U_3 = −λμPᵀ`. `F_kl = ‖U_kᵀS⁻¹U_l‖²_F` (`αI + βQ` has eigenvalues `α` along
+    /// `p̂` and `α + β|p|²` twice across; `‖βPᵀ‖² = 2β²|p|²`), `O_kl = 2·u_kᵀ(U_kᵀS⁻¹U_l)u_l`.
+    fn noise_statistics(
+        &self,
+        u1: &Vector3<f64>,
+        u2: &Vector3<f64>,
+        u3: &Vector3<f64>,
+        out: &mut Pass,
+    ) {
+        let (l, mu, p2, ir) = (self.lambda, self.mu, self.p2, 1.0 / self.s_r);
+        let q = |a: &Vector3<f64>, b: &Vector3<f64>| p2 * a.dot(b) - self.p.dot(a) * self.p.dot(b);
+        let pt = |a: &Vector3<f64>, b: &Vector3<f64>| -a.dot(&self.p.cross(b));
+        let c_inv = |a: &Vector3<f64>, b: &Vector3<f64>| {
+            mu * a.dot(b) + (self.inv_s_t - mu) * self.p_hat.dot(a) * self.p_hat.dot(b)
+        };
+        let (l1, l2) = ((1.0 - l) * (1.0 - l) * mu, l * l * mu);
+        let l12 = -l * (1.0 - l) * mu;
+        let observed = [
+            [
+                ir * u1.dot(u1) + l1 * q(u1, u1),
+                ir * u1.dot(u2) + l12 * q(u1, u2),
+                (1.0 - l) * mu * pt(u1, u3),
+            ],
+            [0.0, ir * u2.dot(u2) + l2 * q(u2, u2), -l * mu * pt(u2, u3)],
+            [0.0, 0.0, c_inv(u3, u3)],
+        ];
+        let block = |alpha: f64| ir * ir + 2.0 * (ir + alpha * p2).powi(2);
+        let fisher = [
+            [block(l1), block(l12), 2.0 * (1.0 - l) * (1.0 - l) * mu * mu * p2],
+            [0.0, block(l2), 2.0 * l * l * mu * mu * p2],
+            [0.0, 0.0, self.inv_s_t * self.inv_s_t + 2.0 * mu * mu],
+        ];
+        for k in 0..3 {
+            for m in k..3 {
+                out.observed[k][m] += 2.0 * observed[k][m];
+                out.fisher[k][m] += fisher[k][m];
+                if m > k {
+                    out.observed[m][k] += 2.0 * observed[k][m];
+                    out.fisher[m][k] += fisher[k][m];
+                }
+            }
+        }
+    }
+}
+
+/// What one pass over the stops accumulates.
+struct Pass {
+    /// `Σ J̃ᵀ·J̃`.
+    h: Matrix12,
+    /// `Σ J̃ᵀ·ẽ`.
+    g: Vector12,
+    /// `Σ ẽᵀ·ẽ`.
+    quadratic: f64,
+    /// `Σ log det S_i`.
+    log_det: f64,
+    /// The objective at this point with the previous iterate's lever arms, for the step's
+    /// acceptance test.
+    test_objective: f64,
+    /// `C_k = Σ J̃ᵀ·L·G_k·z`, so that `∂g/∂s_k = −C_k`: the coupling of the pose and noise
+    /// parameters.
+    coupling: SMatrix<f64, 12, 3>,
+    /// `q_k = Σ zᵀ·G_k·z` for the components (robot rot, camera rot, pos), `z = S⁻¹·e`.
+    fitted: [f64; 3],
+    /// `F_kl = Σ tr(S⁻¹·G_k·S⁻¹·G_l)`, the Fisher information of the components (×2).
+    fisher: [[f64; 3]; 3],
+    /// `O_kl = 2·Σ zᵀ·G_k·S⁻¹·G_l·z`, the observed curvature of the quadratic term in s.
+    observed: [[f64; 3]; 3],
+}
+
+/// The pose whose translation is the lever arm `p_i` of the robot noise.
+fn lever(side: Side, xb: &Iso3, axb: &Iso3) -> Vector3<f64> {
+    let t = match side {
+        Side::Right => xb,
+        Side::Left => axb,
+    };
+    -(t.rotation.inverse() * t.translation.vector)
+}
+
+/// The coefficients of `J_r⁻¹(ξ) = I + ½·ad_ξ + c₂·ad_ξ² + c₄·ad_ξ⁴` for a rotation angle `t`
+/// given by `cos t`, `sin t`. `ad_ξ` has the eigenvalues 0 and ±i·t (each twice), so the even
+/// part `h(x) = (x/2)·coth(x/2) − 1 = Σ B₂ₖ·x²ᵏ/(2k)!` of `x/(1 − e⁻ˣ)` is a polynomial
+/// `P(x²) = c₂·x² + c₄·x⁴` on it, the Hermite interpolant of `H(u) = h(√u)` at `u₀ = −t²`:
+/// `c₄ = (u₀·H′(u₀) − H(u₀))/u₀²`, `c₂ = H′(u₀) − 2·c₄·u₀`, with
+/// `H(u₀) = (t/2)·cot(t/2) − 1` and `H′(u₀) = (t/(4·sin²(t/2)) − ½·cot(t/2))/(2t)`; below
+/// `t = 0.2`, where those cancel, the series `c₂ = Σ (2 − k)·h_k·u₀^{k−1}`,
+/// `c₄ = Σ (k − 1)·h_k·u₀^{k−2}` with `h_k = B₂ₖ/(2k)!` (to 1e-17).
+fn jacobian_coefficients(t: f64, cos: f64, sin: f64) -> (f64, f64) {
+    if t < 0.2 {
+        const H: [f64; 7] = [
+            1.0 / 12.0,
+            -1.0 / 720.0,
+            1.0 / 30_240.0,
+            -1.0 / 1_209_600.0,
+            1.0 / 47_900_160.0,
+            -691.0 / 1_307_674_368_000.0,
+            1.0 / 74_724_249_600.0,
+        ];
+        let u = -t * t;
+        // With H[j] = h_{j+1}: c₂ = Σ_j (1 − j)·H[j]·u^j, c₄ = Σ_{j≥1} j·H[j]·u^{j−1}.
+        let (mut c2, mut c4, mut power) = (H[0], 0.0, 1.0);
+        for (j, h) in H.iter().enumerate().skip(1) {
+            c4 += j as f64 * h * power;
+            power *= u;
+            c2 += (1.0 - j as f64) * h * power;
+        }
+        return (c2, c4);
+    }
+    let cot_half = (1.0 + cos) / sin;
+    let sin_half2 = 0.5 * (1.0 - cos);
+    let value = 0.5 * t * cot_half - 1.0;
+    let slope = (t / (4.0 * sin_half2) - 0.5 * cot_half) / (2.0 * t);
+    let u = -t * t;
+    let c4 = (u * slope - value) / (u * u);
+    (slope - 2.0 * c4 * u, c4)
+}
+
+/// `Log` of a rotation matrix with its angle's cosine and sine (exact near 0; near π through
+/// the quaternion).
+fn rotation_log(r: &Matrix3<f64>) -> (Vector3<f64>, f64, f64, f64) {
+    let cos = (0.5 * (r.trace() - 1.0)).clamp(-1.0, 1.0);
+    let v = Vector3::new(
+        r[(2, 1)] - r[(1, 2)],
+        r[(0, 2)] - r[(2, 0)],
+        r[(1, 0)] - r[(0, 1)],
+    ) * 0.5;
+    if cos < -0.9 {
+        let theta = so3::log(&nalgebra::Rotation3::from_matrix_unchecked(*r));
+        let t = theta.norm();
+        return (theta, t, t.cos(), t.sin());
+    }
+    let sin = v.norm();
+    let t = sin.atan2(cos);
+    let scale = if sin > 1e-300 { t / sin } else { 1.0 };
+    (v * scale, t, cos, sin)
+}
+
+/// Per-pass constants of the whitening (the per-stop part is the lever arm).
+#[derive(Clone, Copy)]
+struct Weights {
+    s_r: f64,
+    inv_sqrt_s_r: f64,
+    lambda: f64,
+    kappa: f64,
+    s_t: f64,
+    inv_s_t: f64,
+    inv_sqrt_s_t: f64,
+}
+
+impl Weights {
+    fn new(s: &Variances) -> Self {
+        let s_r = s.robot_rot + s.camera_rot;
+        Weights {
+            s_r,
+            inv_sqrt_s_r: 1.0 / s_r.sqrt(),
+            lambda: s.robot_rot / s_r,
+            kappa: s.robot_rot * s.camera_rot / s_r,
+            s_t: s.pos,
+            inv_s_t: 1.0 / s.pos,
+            inv_sqrt_s_t: 1.0 / s.pos.sqrt(),
+        }
+    }
+
+    /// The whitening of a stop with lever arm `p` ([`Whitening`]).
+    fn at(&self, p: Vector3<f64>) -> Whitening {
+        let p2 = p.norm_squared();
+        let p_hat = if p2 > 0.0 {
+            p / p2.sqrt()
+        } else {
+            Vector3::zeros()
+        };
+        let mu = 1.0 / (self.s_t + self.kappa * p2);
+        Whitening {
+            p,
+            p_hat,
+            p2,
+            s_r: self.s_r,
+            lambda: self.lambda,
+            mu,
+            inv_s_t: self.inv_s_t,
+            inv_sqrt_s_r: self.inv_sqrt_s_r,
+            sqrt_mu: mu.sqrt(),
+            inv_sqrt_s_t: self.inv_sqrt_s_t,
+        }
+    }
+}
+
+impl Whitening {
+    /// `C^{-1/2}·M` for a 3×3 block.
+    fn c_inv_sqrt_block(&self, m: &Matrix3<f64>) -> Matrix3<f64> {
+        m * self.sqrt_mu
+            + self.p_hat * ((self.p_hat.transpose() * m) * (self.inv_sqrt_s_t - self.sqrt_mu))
+    }
+
+    /// The whitened rows of a 6×3 block `[U; V]`: `(U/√s_r, C^{-1/2}·(V − λ·[p]×·U))`.
+    fn block(&self, u: &Matrix3<f64>, v: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
+        (
+            u * self.inv_sqrt_s_r,
+            self.c_inv_sqrt_block(&(v - self.p.cross_matrix() * u * self.lambda)),
+        )
+    }
+}
+
+/// One pass at `(X, Y)` with the weights of `s` and the lever arms at `X`: the whitened normal
+/// equations, cost and noise statistics. With `test = X_k`, also the objective with the lever
+/// arms of the previous iterate (the weights are re-evaluated at each iterate; a step is
+/// accepted when it lowers the objective of the lever arms it was computed with).
+///
+/// Per stop, with `A = θ×`, `B = ρ×` (`[θ; ρ] = e`), `A² = θθᵀ − t²I`,
+/// `K = BA + AB = θρᵀ + ρθᵀ − 2(θ·ρ)I` and `KA² + A²K = (Kθ)θᵀ + θ(Kθ)ᵀ − 2t²K`:
+/// `J_r⁻¹(e) = [[M + ½A, 0], [N + ½B, M + ½A]]`, `J_l⁻¹(e) = [[M − ½A, 0], [N − ½B, M − ½A]]`
+/// with `M = I + (c₂ − c₄t²)·A²`, `N = c₂·K + c₄·(KA² + A²K)` ([`jacobian_coefficients`]);
+/// `Ad(B_i⁻¹) = [[R_Bᵀ, 0], [[p_b]×R_Bᵀ, R_Bᵀ]]`, `p_b = −R_Bᵀt_B`. The Jacobian's zero blocks
+/// are skipped in `H`. O(1) memory, no allocation.
+#[allow(clippy::too_many_arguments)]
+fn pass(
+    robot: &[Iso3],
+    camera: &[Iso3],
+    x: &Iso3,
+    y: &Iso3,
+    s: &Variances,
+    side: Side,
+    estimate: Option<f64>,
+    test: Option<&Iso3>,
+) -> Pass {
+    let weights = Weights::new(s);
+    let (r_x, t_x) = (x.rotation.to_rotation_matrix().into_inner(), x.translation.vector);
+    let y_inv = y.inverse();
+    let (r_yi, t_yi) = (y_inv.rotation.to_rotation_matrix().into_inner(), y_inv.translation.vector);
+    // The lever arm of the robot noise, p = p_b − R_Bᵀ·k (right) with k = R_Xᵀ·t_X, or
+    // −R_AXBᵀ·t_AXB (left).
+    let k_x = r_x.transpose() * t_x;
+    let old = test.map(|x_old| {
+        let r = x_old.rotation.to_rotation_matrix().into_inner();
+        (r, x_old.translation.vector, r.transpose() * x_old.translation.vector)
+    });
+    let mut h = Matrix12::zeros();
+    let mut g = Vector12::zeros();
+    let mut out = Pass {
+        h: Matrix12::zeros(),
+        g: Vector12::zeros(),
+        quadratic: 0.0,
+        log_det: 0.0,
+        test_objective: 0.0,
+        coupling: SMatrix::zeros(),
+        fitted: [0.0; 3],
+        fisher: [[0.0; 3]; 3],
+        observed: [[0.0; 3]; 3],
+    };
+    let eye = Matrix3::identity();
+    for (a, b) in robot.iter().zip(camera) {
+        let r_a = a.rotation.to_rotation_matrix().into_inner();
+        let r_b = b.rotation.to_rotation_matrix().into_inner();
+        let (t_a, t_b) = (a.translation.vector, b.translation.vector);
+        let r_xb = r_x * r_b;
+        let t_xb = r_x * t_b + t_x;
+        let r_axb = r_a * r_xb;
+        let t_axb = r_a * t_xb + t_a;
+        let r_e = r_yi * r_axb;
+        let t_e = r_yi * t_axb + t_yi;
+        // e = Log(E) = [θ; J_l⁻¹(θ)·t_E].
+        let (theta, t, cos, sin) = rotation_log(&r_e);
+        let (c2, c4) = jacobian_coefficients(t, cos, sin);
+        let c_so3 = c2 - c4 * t * t;
+        let th_t = theta.cross(&t_e);
+        let rho = t_e - th_t * 0.5 + theta.cross(&th_t) * c_so3;
+        let rb_t = r_b.transpose();
+        let p_b = -(rb_t * t_b);
+        let p = match side {
+            Side::Right => p_b - rb_t * k_x,
+            Side::Left => -(r_axb.transpose() * t_axb),
+        };
+        let w = weights.at(p);
+        let (er, et) = w.apply(&theta, &rho);
+        out.quadratic += er.norm_squared() + et.norm_squared();
+        out.log_det += w.log_det();
+        if let Some((r_old, t_old, k_old)) = &old {
+            let p_old = match side {
+                Side::Right => p_b - rb_t * k_old,
+                Side::Left => {
+                    let r = r_a * r_old * r_b;
+                    -(r.transpose() * (r_a * (r_old * t_b + t_old) + t_a))
+                }
+            };
+            let w_old = weights.at(p_old);
+            let (r, t) = w_old.apply(&theta, &rho);
+            out.test_objective += r.norm_squared() + t.norm_squared();
+            if let Some(c) = estimate {
+                out.test_objective += c * w_old.log_det();
+            }
+        }
+        // The Jacobian blocks.
+        let a2 = theta * theta.transpose() - eye * (t * t);
+        let dot = theta.dot(&rho);
+        let k = theta * rho.transpose() + rho * theta.transpose() - eye * (2.0 * dot);
+        let k_theta = rho * (t * t) - theta * dot;
+        let ka = k_theta * theta.transpose() + theta * k_theta.transpose() - k * (2.0 * t * t);
+        let m_even = eye + a2 * c_so3;
+        let n_even = k * c2 + ka * c4;
+        let (half_a, half_b) = (theta.cross_matrix() * 0.5, rho.cross_matrix() * 0.5);
+        let (m_r, n_r) = (m_even + half_a, n_even + half_b);
+        let (m_l, n_l) = (m_even - half_a, n_even - half_b);
+        // X: J_r⁻¹·Ad(B⁻¹) = [[M_r·R_Bᵀ, 0], [(N_r + M_r·[p_b]×)·R_Bᵀ, M_r·R_Bᵀ]].
+        let m_rb = m_r * rb_t;
+        let n_rb = (n_r + m_r * p_b.cross_matrix()) * rb_t;
+        let (a1, a2w) = w.block(&m_rb, &n_rb);
+        let a3 = w.c_inv_sqrt_block(&m_rb);
+        // Y: −J_l⁻¹.
+        let (b1, b2) = w.block(&-m_l, &-n_l);
+        let b3 = w.c_inv_sqrt_block(&-m_l);
+        // H by 3×3 blocks (x_θ, x_ρ, y_θ, y_ρ); columns [a1; a2], [0; a3], [b1; b2], [0; b3].
+        let blocks: [[Matrix3<f64>; 4]; 4] = {
+            let (a1t, a2t, a3t, b1t, b2t) = (
+                a1.transpose(),
+                a2w.transpose(),
+                a3.transpose(),
+                b1.transpose(),
+                b2.transpose(),
+            );
+            let h00 = a1t * a1 + a2t * a2w;
+            let h01 = a2t * a3;
+            let h02 = a1t * b1 + a2t * b2;
+            let h03 = a2t * b3;
+            let h11 = a3t * a3;
+            let h12 = a3t * b2;
+            let h13 = a3t * b3;
+            let h22 = b1t * b1 + b2t * b2;
+            let h23 = b2t * b3;
+            let h33 = b3.transpose() * b3;
+            let z = Matrix3::zeros();
+            [
+                [h00, h01, h02, h03],
+                [z, h11, h12, h13],
+                [z, z, h22, h23],
+                [z, z, z, h33],
+            ]
+        };
+        for (i, row) in blocks.iter().enumerate() {
+            for (j, blk) in row.iter().enumerate().skip(i) {
+                let mut view = h.fixed_view_mut::<3, 3>(3 * i, 3 * j);
+                view += blk;
+            }
+        }
+        let mut gv = g.fixed_rows_mut::<3>(0);
+        gv += a1.tr_mul(&er) + a2w.tr_mul(&et);
+        let mut gv = g.fixed_rows_mut::<3>(3);
+        gv += a3.tr_mul(&et);
+        let mut gv = g.fixed_rows_mut::<3>(6);
+        gv += b1.tr_mul(&er) + b2.tr_mul(&et);
+        let mut gv = g.fixed_rows_mut::<3>(9);
+        gv += b3.tr_mul(&et);
+        // z = S⁻¹·e = Lᵀ·ẽ and the noise statistics.
+        let zt = w.c_inv_sqrt(&et);
+        let zr = er * w.inv_sqrt_s_r + w.p.cross(&zt) * w.lambda;
+        let u1 = zr - w.p.cross(&zt);
+        out.fitted[0] += u1.norm_squared();
+        out.fitted[1] += zr.norm_squared();
+        out.fitted[2] += zt.norm_squared();
+        if estimate.is_none() {
+            continue;
+        }
+        w.noise_statistics(&u1, &zr, &zt, &mut out);
+        // The coupling C_k = J̃ᵀ·L·G_k·z with L·G_k·z = (L·U_k)·(U_kᵀ·z):
+        // L·U_1 = [I/√s_r; (1 − λ)·C^{-1/2}·P], L·U_2 = [I/√s_r; −λ·C^{-1/2}·P], L·U_3 = [0; C^{-1/2}].
+        let columns = [
+            (u1 * w.inv_sqrt_s_r, w.c_inv_sqrt(&w.p.cross(&u1)) * (1.0 - w.lambda)),
+            (zr * w.inv_sqrt_s_r, w.c_inv_sqrt(&w.p.cross(&zr)) * -w.lambda),
+            (Vector3::zeros(), w.c_inv_sqrt(&zt)),
+        ];
+        for (kc, (vr, vt)) in columns.iter().enumerate() {
+            let parts = [
+                a1.tr_mul(vr) + a2w.tr_mul(vt),
+                a3.tr_mul(vt),
+                b1.tr_mul(vr) + b2.tr_mul(vt),
+                b3.tr_mul(vt),
+            ];
+            for (i, part) in parts.iter().enumerate() {
+                let mut col = out.coupling.fixed_view_mut::<3, 1>(3 * i, kc);
+                col += part;
+            }
+        }
+    }
+    // The upper blocks were accumulated; mirror them.
+    for i in 0..12 {
+        for j in 0..i {
+            h[(i, j)] = h[(j, i)];
+        }
+    }
+    out.h = h;
+    out.g = g;
+    out
+}
+
+/// The straightforward pass (se3 Jacobians and adjoints, column-by-column whitening), the
+/// reference [`pass`] is tested against. One pass at `(X, Y)` with the weights of `s` and the lever arms at `X`; with `test =
+/// X_k`, also the objective with the lever arms of the previous iterate (the weights are
+/// re-evaluated at each iterate; a step is accepted when it lowers the objective of the lever
+/// arms it was computed with).
+#[cfg(test)]
+fn pass_reference(
+    robot: &[Iso3],
+    camera: &[Iso3],
+    x: &Iso3,
+    y: &Iso3,
+    s: &Variances,
+    side: Side,
+    estimate: Option<f64>,
+    test: Option<&Iso3>,
+) -> Pass {
+    let y_inv = y.inverse();
+    let mut out = Pass {
+        h: Matrix12::zeros(),
+        g: Vector12::zeros(),
+        quadratic: 0.0,
+        log_det: 0.0,
+        test_objective: 0.0,
+        coupling: SMatrix::zeros(),
+        fitted: [0.0; 3],
+        fisher: [[0.0; 3]; 3],
+        observed: [[0.0; 3]; 3],
+    };
+    for (a, b) in robot.iter().zip(camera) {
+        let xb = x * b;
+        let axb = a * xb;
+        let e = se3::log(&(y_inv * axb));
+        let w = Weights::new(s).at(lever(side, &xb, &axb));
+        let (er, et) = w.apply(&e.fixed_rows::<3>(0).into(), &e.fixed_rows::<3>(3).into());
+        let ew = se3::join(&er, &et);
+        if let Some(x_old) = test {
+            let xb_old = x_old * b;
+            let w_old = Weights::new(s).at(lever(side, &xb_old, &(a * xb_old)));
+            let (r, t) = w_old.apply(&e.fixed_rows::<3>(0).into(), &e.fixed_rows::<3>(3).into());
+            out.test_objective += r.norm_squared() + t.norm_squared();
+            if let Some(c) = estimate {
+                out.test_objective += c * w_old.log_det();
+            }
+        }
+        // J = [J_r⁻¹(e)·Ad(B⁻¹), −J_l⁻¹(e)], J_l⁻¹(e) = J_r⁻¹(−e).
+        let mut j = SMatrix::<f64, 6, 12>::zeros();
+        j.fixed_view_mut::<6, 6>(0, 0)
+            .copy_from(&(se3::right_jacobian_inverse(&e) * se3::adjoint(&b.inverse())));
+        j.fixed_view_mut::<6, 6>(0, 6)
+            .copy_from(&-se3::right_jacobian_inverse(&-e));
+        let mut jw = SMatrix::<f64, 6, 12>::zeros();
+        for c in 0..12 {
+            let (r, t) = w.apply(
+                &j.fixed_view::<3, 1>(0, c).into_owned(),
+                &j.fixed_view::<3, 1>(3, c).into_owned(),
+            );
+            jw.fixed_view_mut::<3, 1>(0, c).copy_from(&r);
+            jw.fixed_view_mut::<3, 1>(3, c).copy_from(&t);
+        }
+        out.h += jw.transpose() * jw;
+        out.g += jw.transpose() * ew;
+        out.quadratic += ew.norm_squared();
+        out.log_det += w.log_det();
+        // z = S⁻¹·e = Lᵀ·ẽ.
+        let zt = w.c_inv_sqrt(&et);
+        let zr = er * w.inv_sqrt_s_r + w.p.cross(&zt) * w.lambda;
+        let u1 = zr - w.p.cross(&zt);
+        out.fitted[0] += u1.norm_squared();
+        out.fitted[1] += zr.norm_squared();
+        out.fitted[2] += zt.norm_squared();
+        if estimate.is_none() {
+            continue;
+        }
+        w.noise_statistics(&u1, &zr, &zt, &mut out);
+        // L·G_k·z = (L·U_k)·(U_kᵀ·z) with L·U_1 = [I/√s_r; (1 − λ)·C^{-1/2}·P],
+        // L·U_2 = [I/√s_r; −λ·C^{-1/2}·P], L·U_3 = [0; C^{-1/2}].
+        let mut v = SMatrix::<f64, 6, 3>::zeros();
+        v.fixed_view_mut::<3, 1>(0, 0)
+            .copy_from(&(u1 * w.inv_sqrt_s_r));
+        v.fixed_view_mut::<3, 1>(3, 0)
+            .copy_from(&(w.c_inv_sqrt(&w.p.cross(&u1)) * (1.0 - w.lambda)));
+        v.fixed_view_mut::<3, 1>(0, 1)
+            .copy_from(&(zr * w.inv_sqrt_s_r));
+        v.fixed_view_mut::<3, 1>(3, 1)
+            .copy_from(&(w.c_inv_sqrt(&w.p.cross(&zr)) * -w.lambda));
+        v.fixed_view_mut::<3, 1>(3, 2).copy_from(&w.c_inv_sqrt(&zt));
+        out.coupling += jw.transpose() * v;
+    }
+    out
+}
+
+/// Moment estimates of the variance components from residuals:
+/// `E|e_r|² = 3·s_r`, `E[e_t·(p × e_r)] = 2|p|²·σ²_ar`, and `E[(p̂·e_t)²] = σ²_t` (along the
+/// lever arm the robot's rotation noise does not move the translation; across it its share,
+/// `|p|·σ_ar` ≈ 10 mm at 1°, would swamp `σ_t`).
+fn moments(robot: &[Iso3], camera: &[Iso3], x: &Iso3, y: &Iso3, side: Side) -> Variances {
+    let y_inv = y.inverse();
+    let (mut rr, mut cross, mut along, mut pp) = (0.0, 0.0, 0.0, 0.0);
+    for (a, b) in robot.iter().zip(camera) {
+        let xb = x * b;
+        let axb = a * xb;
+        let e = se3::log(&(y_inv * axb));
+        let (er, et): (Vector3<f64>, Vector3<f64>) = se3::split(&e);
+        let p = lever(side, &xb, &axb);
+        rr += er.norm_squared();
+        cross += et.dot(&p.cross(&er));
+        along += if p.norm_squared() > 0.0 {
+            p.normalize().dot(&et).powi(2)
+        } else {
+            et.norm_squared() / 3.0
+        };
+        pp += 2.0 * p.norm_squared();
+    }
+    let n = robot.len() as f64;
+    let s_r = rr / (3.0 * n);
+    let robot_rot = if pp > 0.0 { cross / pp } else { 0.5 * s_r }.clamp(0.01 * s_r, 0.99 * s_r);
+    Variances {
+        robot_rot,
+        camera_rot: s_r - robot_rot,
+        pos: along / n,
+    }
+}
+
+fn validate(options: &Options) -> Result<(), HandEyeError> {
+    let bad = |what: &str, v: f64| {
+        Err(HandEyeError::InvalidOption(format!(
+            "{what} must be positive and finite, got {v}"
+        )))
+    };
+    if options.max_iterations == 0 {
+        return Err(HandEyeError::InvalidOption(
+            "max_iterations must be at least 1".into(),
+        ));
+    }
+    if !(options.step_tolerance.is_finite() && options.step_tolerance > 0.0) {
+        return bad("step_tolerance", options.step_tolerance);
+    }
+    if !(options.noise_tolerance.is_finite() && options.noise_tolerance > 0.0) {
+        return bad("noise_tolerance", options.noise_tolerance);
+    }
+    if let Some(n) = options.noise {
+        for (what, v) in [
+            ("the robot's rotation noise", n.robot.rot),
+            ("the robot's position noise", n.robot.pos),
+            ("the camera's rotation noise", n.camera.rot),
+            ("the camera's position noise", n.camera.pos),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(HandEyeError::InvalidOption(format!(
+                    "{what} must be non-negative and finite, got {v}"
+                )));
+            }
+        }
+        if n.robot.rot + n.camera.rot == 0.0 || n.robot.pos + n.camera.pos == 0.0 {
+            return Err(HandEyeError::InvalidOption(
+                "the noise levels give zero rotation or position noise: the likelihood has no weights; leave them unset to estimate them".into(),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// `X` and `Y` by maximum likelihood from absolute poses with `A_i·X·B_i = Y` (the same inputs
+/// as [`axxb::park`]: robot `T_base_gripper`, camera `T_camera_target`), started from
+/// [`axyb::shah`]. Returns `(X, Y)` in the report.
+///
+/// ```
+/// use armcal_handeye::{ml, testing};
+/// let (robot, camera, x, y) = testing::random_scene(12, 1);
+/// let report = ml::axyb(&robot, &camera, &ml::Options::default()).unwrap();
+/// assert!(report.status.is_usable());
+/// assert!((report.x.rotation.inverse() * x.rotation).angle() < 1e-9);
+/// assert!((report.y.translation.vector - y.translation.vector).norm() < 1e-9);
+/// ```
+pub fn axyb(robot: &[Iso3], camera: &[Iso3], options: &Options) -> Result<MlReport, HandEyeError> {
+    check("lm", robot, camera, 3)?;
+    validate(options)?;
+    check_axes(
+        "robot rotations relative to the first pose",
+        relative_rotations(robot),
+    )?;
+    // Shah on A_i·X = Y·B_i⁻¹.
+    let start = axyb::shah_core(robot.len(), |i| (robot[i], camera[i].inverse()))?;
+    Ok(solve(robot, camera, start, "shah", options))
+}
+
+/// The same maximum likelihood for AX = XB users: `X` from the absolute poses with the
+/// target's pose `Y` as a nuisance unknown (absolute residuals are independent, motions would
+/// correlate neighbouring ones), started from [`axxb::park`] and the mean of `A_i·X·B_i`.
+pub fn axxb(robot: &[Iso3], camera: &[Iso3], options: &Options) -> Result<MlReport, HandEyeError> {
+    check("lm", robot, camera, 3)?;
+    validate(options)?;
+    let x = axxb::park(robot, camera)?;
+    // The chordal mean of the loop closures A_i·X·B_i (each an estimate of Y).
+    let mut r = Matrix3::zeros();
+    let mut t = Vector3::zeros();
+    for (a, b) in robot.iter().zip(camera) {
+        let c = a * x * b;
+        r += c.rotation.to_rotation_matrix().into_inner();
+        t += c.translation.vector;
+    }
+    let rotation = so3::project_to_rotation(&r).ok_or_else(|| {
+        HandEyeError::Degenerate("the loop closures A·X·B scatter over all rotations".into())
+    })?;
+    let y = Iso3::from_parts(
+        Translation3::from(t / robot.len() as f64),
+        UnitQuaternion::from_rotation_matrix(&rotation),
+    );
+    Ok(solve(robot, camera, (x, y), "park", options))
+}
+
+/// The Newton step on `Φ(θ, s) = Σ [ẽᵀ·ẽ + c·log det S]` (c the dof factor) in the poses `θ`
+/// and the log-variances `η = log s` jointly: with the Gauss–Newton `2H` for `Φ_θθ`, the
+/// observed coupling `Φ_θs = −2C` and the Fisher information `c·F` for `Φ_ss`,
+/// `[[2H, −2C·D], [−2D·Cᵀ, c·D·F·D]]·[δθ; δη] = −[2g; D·(c·F·s − q)]` with `D = diag(s)`,
+/// solved through the Schur complement in `δθ`. The coupling matters at small N, where
+/// alternating the two updates converges only linearly (rate ≈ 0.5 at N = 28). With known
+/// noise, or when the Schur complement is not positive definite, the two are decoupled
+/// (Gauss–Newton and Fisher scoring). `λ` damps both blocks (Levenberg–Marquardt). Returns
+/// `(δθ, δs)`.
+fn step(
+    p: &Pass,
+    s: &Variances,
+    floors: [f64; 3],
+    c: f64,
+    lambda: f64,
+    estimate: bool,
+    far: bool,
+) -> Option<(Vector12, Vector3<f64>)> {
+    let mut h = p.h;
+    for k in 0..12 {
+        h[(k, k)] *= 1.0 + lambda;
+    }
+    if !estimate {
+        return Some((-h.cholesky()?.solve(&p.g), Vector3::zeros()));
+    }
+    // In η = log s (the likelihood is closer to quadratic in log-variances, and s stays
+    // positive): ∂/∂η = s·∂/∂s.
+    let sv = Vector3::new(s.robot_rot, s.camera_rot, s.pos);
+    let d = Matrix3::from_diagonal(&sv);
+    let fisher = d * Matrix3::from_fn(|k, m| p.fisher[k][m]) * d * c;
+    let psi = fisher * Vector3::repeat(1.0)
+        - sv.component_mul(&Vector3::from_column_slice(&p.fitted));
+    // Far from the solution the expected information (Fisher), close to it the observed one,
+    // D·(O − c·F)·D + diag(ψ_η), where that is positive definite.
+    let observed = d * Matrix3::from_fn(|k, m| p.observed[k][m]) * d - fisher
+        + Matrix3::from_diagonal(&psi);
+    let damp = |mut m: Matrix3<f64>| {
+        for k in 0..3 {
+            m[(k, k)] *= 1.0 + lambda;
+        }
+        m
+    };
+    let joint = |f: Matrix3<f64>,
+                 free: [bool; 3],
+                 g: &Vector12|
+     -> Option<(Vector12, Vector3<f64>)> {
+        let (mut f, mut psi, mut coupling) = (f, psi, p.coupling * d);
+        for k in (0..3).filter(|k| !free[*k]) {
+            f.row_mut(k).fill(0.0);
+            f.column_mut(k).fill(0.0);
+            f[(k, k)] = 1.0;
+            psi[k] = 0.0;
+            coupling.column_mut(k).fill(0.0);
+        }
+        let f_chol = f.cholesky()?;
+        // δη = F_η⁻¹·(2C_ηᵀδθ − ψ_η); (H − 2C_η·F_η⁻¹·C_ηᵀ)·δθ = −g − C_η·F_η⁻¹·ψ_η.
+        let schur = h - coupling * f_chol.solve(&coupling.transpose()) * 2.0;
+        Some(match schur.cholesky() {
+            Some(ch) => {
+                let delta = -ch.solve(&(g + coupling * f_chol.solve(&psi)));
+                (delta, f_chol.solve(&(coupling.transpose() * delta * 2.0 - psi)))
+            }
+            None => (-h.cholesky()?.solve(g), -f_chol.solve(&psi)),
+        })
+    };
+    // A variance heading for zero (a much more precise stream, e.g. a robot against a camera)
+    // would crawl there in η, about e-fold per iteration, and a variance at its floor has no
+    // usable curvature in η. Such components leave the joint system (active bounds): a
+    // component whose scoring step in s (Fisher, linear in s, without the coupling, which is
+    // unreliable far from the solution) reaches the floor goes there; one at the floor stays
+    // or, if the scoring step raises it, takes that step. Their change enters the poses'
+    // gradient to first order, g − C_k·Δs_k.
+    let eta_scoring = -damp(fisher).cholesky()?.solve(&psi);
+    let bound: [bool; 3] = std::array::from_fn(|k| {
+        sv[k] <= 1.01 * floors[k] || sv[k] * (1.0 + eta_scoring[k]) <= 1.01 * floors[k]
+    });
+    let ds_bound = Vector3::from_fn(|k, _| {
+        if !bound[k] {
+            0.0
+        } else if sv[k] <= 1.01 * floors[k] && eta_scoring[k] > 0.0 {
+            sv[k] * eta_scoring[k]
+        } else {
+            floors[k] - sv[k]
+        }
+    });
+    let f = damp(if !far && observed.cholesky().is_some() {
+        observed
+    } else {
+        fisher
+    });
+    let (mut delta, mut eta) = joint(f, bound.map(|b| !b), &(p.g - p.coupling * ds_bound))?;
+    // A trust region on the free components: at most a factor e^0.7 = 2 per iteration (the
+    // split between the two rotation noises is poorly determined, and a step along it can be
+    // large).
+    let largest = (0..3)
+        .filter(|k| !bound[*k])
+        .map(|k| eta[k].abs())
+        .fold(0.0, f64::max);
+    if largest > 0.7 {
+        delta *= 0.7 / largest;
+        eta *= 0.7 / largest;
+    }
+    let ds = Vector3::from_fn(|k, _| {
+        if bound[k] {
+            ds_bound[k]
+        } else {
+            sv[k] * eta[k].exp_m1()
+        }
+    });
+    Some((delta, ds))
+}
+
+/// The Gauss–Newton/LM iteration from a start `(X, Y)`; the inputs are checked.
+fn solve(
+    robot: &[Iso3],
+    camera: &[Iso3],
+    (mut x, mut y): (Iso3, Iso3),
+    start: &'static str,
+    options: &Options,
+) -> MlReport {
+    let n = robot.len() as f64;
+    let side = options.robot_side;
+    let length = (robot
+        .iter()
+        .chain(camera)
+        .map(|t| t.translation.vector.norm_squared())
+        .sum::<f64>()
+        / (2.0 * n))
+        .sqrt()
+        .max(1e-3);
+    let dof = 6.0 * n - 12.0;
+    let estimate = options.noise.is_none();
+    let s0 = match &options.noise {
+        Some(noise) => Variances::from_noise(noise),
+        None => moments(robot, camera, &x, &y, side),
+    };
+    // Fixed floors (from the starting levels), so that a component held at its floor stays put.
+    let floors = s0.floors(length);
+    let mut s = s0.floored(&floors);
+    let c = dof / (6.0 * n);
+    // With the dof factor on the log det, the stationarity in s is Σ zᵀG_kz = c·Σ tr(S⁻¹G_k).
+    let objective = |p: &Pass| {
+        if estimate {
+            p.quadratic + c * p.log_det
+        } else {
+            p.quadratic
+        }
+    };
+    let mut current = pass(robot, camera, &x, &y, &s, side, estimate.then_some(c), None);
+    let mut cost = objective(&current);
+    let mut cost_history = vec![cost];
+    let mut lambda = 0.0;
+    let mut iterations = 0;
+    // Whether the last step was beyond one standard deviation (or there was none yet).
+    let mut far = true;
+    let (status, termination) = loop {
+        let (delta, ds) = match step(&current, &s, floors, c, lambda, estimate, far) {
+            Some(d) => d,
+            None => {
+                break (
+                    Status::NumericallySingular,
+                    Termination {
+                        reason: "singular_normal_equations".into(),
+                        value: 0.0,
+                        threshold: 0.0,
+                    },
+                );
+            }
+        };
+        let s_trial = Variances {
+            robot_rot: s.robot_rot + ds[0],
+            camera_rot: s.camera_rot + ds[1],
+            pos: s.pos + ds[2],
+        }
+        .floored(&floors);
+        let noise_change = s_trial.largest_relative_change(&s);
+        let step = (delta.transpose() * current.h * delta)[(0, 0)]
+            .max(0.0)
+            .sqrt();
+        let rounding = (0..12)
+            .map(|k| {
+                let unit = if k % 6 < 3 { 1.0 } else { length };
+                delta[k].abs() / unit
+            })
+            .fold(0.0, f64::max);
+        if noise_change < options.noise_tolerance {
+            if step < options.step_tolerance {
+                break (
+                    Status::Converged,
+                    Termination {
+                        reason: "step_in_standard_deviations".into(),
+                        value: step,
+                        threshold: options.step_tolerance,
+                    },
+                );
+            }
+            if rounding < 1e-14 {
+                break (
+                    Status::Converged,
+                    Termination {
+                        reason: "step_at_rounding".into(),
+                        value: rounding,
+                        threshold: 1e-14,
+                    },
+                );
+            }
+        }
+        if iterations == options.max_iterations {
+            break (
+                Status::MaxIterations,
+                Termination {
+                    reason: "max_iterations".into(),
+                    value: iterations as f64,
+                    threshold: options.max_iterations as f64,
+                },
+            );
+        }
+        iterations += 1;
+        let x_trial = x * se3::exp(&delta.fixed_rows::<6>(0).into_owned());
+        let y_trial = y * se3::exp(&delta.fixed_rows::<6>(6).into_owned());
+        let trial = pass(
+            robot,
+            camera,
+            &x_trial,
+            &y_trial,
+            &s_trial,
+            side,
+            estimate.then_some(c),
+            Some(&x),
+        );
+        // Accept what does not increase the objective of the lever arms the step was computed
+        // with, beyond rounding.
+        if trial.test_objective <= cost + 1e-12 * cost.abs().max(1.0) {
+            x = x_trial;
+            y = y_trial;
+            s = s_trial;
+            current = trial;
+            far = step > 1.0;
+            cost = objective(&current);
+            cost_history.push(cost);
+            lambda *= 0.1;
+            if lambda < 1e-10 {
+                lambda = 0.0;
+            }
+        } else {
+            lambda = if lambda > 0.0 { lambda * 10.0 } else { 1e-4 };
+        }
+    };
+    let covariance = current
+        .h
+        .cholesky()
+        .map(|c| c.inverse())
+        .unwrap_or_else(|| Matrix12::from_element(f64::NAN));
+    let noise = NoiseLevels {
+        robot_rot: s.robot_rot.sqrt(),
+        camera_rot: s.camera_rot.sqrt(),
+        pos: s.pos.sqrt(),
+        estimated: estimate,
+    };
+    MlReport {
+        x,
+        y,
+        start,
+        status,
+        termination,
+        iterations,
+        cost_history,
+        noise,
+        rms_whitened: (current.quadratic / dof).sqrt(),
+        covariance,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing;
+
+    fn noisy_scene(n: usize, seed: u64) -> (Vec<Iso3>, Vec<Iso3>, Iso3, Iso3) {
+        let (robot, camera, x, y) = testing::random_scene(n, seed);
+        let sigma = Sigma {
+            rot: 0.02,
+            pos: 2e-3,
+        };
+        let (r, c) = testing::noisy(&robot, &camera, seed, sigma, sigma);
+        (r, c, x, y)
+    }
+
+    fn variances() -> Variances {
+        Variances {
+            robot_rot: 3e-4,
+            camera_rot: 2e-4,
+            pos: 4e-6,
+        }
+    }
+
+    #[test]
+    fn jacobian_polynomial_is_the_se3_right_jacobian_inverse() {
+        let rho = Vector3::new(0.3, -0.2, 0.5);
+        for t in [0.0, 1e-9, 1e-4, 0.01, 0.049, 0.051, 0.3, 1.5, 2.5, 3.1] {
+            let axis = Vector3::new(1.0, 2.0, -2.0).normalize();
+            let xi = se3::join(&(axis * t), &rho);
+            let (theta, rho) = se3::split(&xi);
+            let (c2, c4) = jacobian_coefficients(t, t.cos(), t.sin());
+            let eye = Matrix3::identity();
+            let a2 = theta * theta.transpose() - eye * (t * t);
+            let dot = theta.dot(&rho);
+            let k = theta * rho.transpose() + rho * theta.transpose() - eye * (2.0 * dot);
+            let kt = rho * (t * t) - theta * dot;
+            let ka = kt * theta.transpose() + theta * kt.transpose() - k * (2.0 * t * t);
+            let m = eye + a2 * (c2 - c4 * t * t) + theta.cross_matrix() * 0.5;
+            let n = k * c2 + ka * c4 + rho.cross_matrix() * 0.5;
+            // An independent reference: J_r = Σ (−ad)ⁿ/(n+1)! summed to convergence, inverted.
+            let mut ad = nalgebra::Matrix6::zeros();
+            ad.fixed_view_mut::<3, 3>(0, 0).copy_from(&theta.cross_matrix());
+            ad.fixed_view_mut::<3, 3>(3, 3).copy_from(&theta.cross_matrix());
+            ad.fixed_view_mut::<3, 3>(3, 0).copy_from(&rho.cross_matrix());
+            let (mut term, mut jr) = (nalgebra::Matrix6::identity(), nalgebra::Matrix6::identity());
+            for n in 1..60 {
+                term = term * (-ad) / (n as f64 + 1.0);
+                jr += term;
+            }
+            let reference = jr.try_inverse().unwrap();
+            assert!((reference - se3::right_jacobian_inverse(&xi)).norm() < 1e-10);
+            let e = (reference.fixed_view::<3, 3>(0, 0) - m).norm()
+                + (reference.fixed_view::<3, 3>(3, 3) - m).norm()
+                + (reference.fixed_view::<3, 3>(3, 0) - n).norm();
+            assert!(e < 1e-13, "t = {t}: {e:e}");
+        }
+    }
+
+    #[test]
+    fn rotation_log_matches_so3() {
+        for t in [0.0, 1e-12, 1e-5, 0.5, 2.0, 2.7, 3.0, 3.14159] {
+            let w = Vector3::new(-0.3, 0.8, 0.2).normalize() * t;
+            let r = so3::exp(&w).into_inner();
+            let (theta, angle, cos, sin) = rotation_log(&r);
+            assert!((theta - w).norm() < 1e-12, "{t}");
+            assert!((angle - t).abs() < 1e-12 && (cos - t.cos()).abs() < 1e-12);
+            assert!((sin - t.sin()).abs() < 1e-12);
+        }
+    }
+
+    fn close(a: f64, b: f64, scale: f64) -> bool {
+        (a - b).abs() <= 1e-9 * scale.max(a.abs()).max(b.abs())
+    }
+
+    #[test]
+    fn fast_pass_matches_the_reference() {
+        let (robot, camera, x, y) = noisy_scene(9, 3);
+        let s = variances();
+        let x_old = x * se3::exp(&Vector6::new(0.01, 0.0, -0.01, 0.002, 0.0, 0.001));
+        for side in [Side::Right, Side::Left] {
+            for estimate in [None, Some(0.9)] {
+                let f = pass(&robot, &camera, &x, &y, &s, side, estimate, Some(&x_old));
+                let r = pass_reference(&robot, &camera, &x, &y, &s, side, estimate, Some(&x_old));
+                let hs = r.h.amax();
+                for (a, b) in f.h.iter().zip(r.h.iter()) {
+                    assert!(close(*a, *b, hs), "H {a} vs {b} ({side:?})");
+                }
+                let gs = r.g.amax();
+                for (a, b) in f.g.iter().zip(r.g.iter()) {
+                    assert!(close(*a, *b, gs), "g {a} vs {b}");
+                }
+                for (a, b) in [
+                    (f.quadratic, r.quadratic),
+                    (f.log_det, r.log_det),
+                    (f.test_objective, r.test_objective),
+                ] {
+                    assert!(close(a, b, 1.0), "{a} vs {b}");
+                }
+                for k in 0..3 {
+                    assert!(close(f.fitted[k], r.fitted[k], 1.0));
+                    for m in 0..3 {
+                        assert!(close(f.fisher[k][m], r.fisher[k][m], 1.0));
+                        assert!(close(f.observed[k][m], r.observed[k][m], 1.0));
+                    }
+                }
+                let cs = r.coupling.amax().max(1e-300);
+                for (a, b) in f.coupling.iter().zip(r.coupling.iter()) {
+                    assert!(close(*a, *b, cs), "C {a} vs {b}");
+                }
+            }
+        }
+    }
+
+    /// `[J_r⁻¹(e)·Ad(B⁻¹), −J_r⁻¹(−e)]` of the reference against central differences of
+    /// `e = Log(Y⁻¹·A·X·B)` under right perturbations of X and Y.
+    #[test]
+    fn residual_jacobian_matches_finite_differences() {
+        let (robot, camera, x, y) = noisy_scene(3, 5);
+        let residual = |x: &Iso3, y: &Iso3, i: usize| se3::log(&(y.inverse() * robot[i] * x * camera[i]));
+        for i in 0..3 {
+            let e = residual(&x, &y, i);
+            let jx = se3::right_jacobian_inverse(&e) * se3::adjoint(&camera[i].inverse());
+            let jy = -se3::right_jacobian_inverse(&-e);
+            let h = 1e-6;
+            for k in 0..6 {
+                let d = Vector6::from_fn(|j, _| if j == k { h } else { 0.0 });
+                let fx = (residual(&(x * se3::exp(&d)), &y, i) - residual(&(x * se3::exp(&-d)), &y, i))
+                    / (2.0 * h);
+                let fy = (residual(&x, &(y * se3::exp(&d)), i) - residual(&x, &(y * se3::exp(&-d)), i))
+                    / (2.0 * h);
+                assert!((fx - jx.column(k)).norm() < 1e-8, "X column {k}");
+                assert!((fy - jy.column(k)).norm() < 1e-8, "Y column {k}");
+            }
+        }
+    }
+
+    /// `g = Σ J̃ᵀ·ẽ` is half the derivative of the whitened cost with the lever arms held.
+    #[test]
+    fn gradient_matches_finite_differences_of_the_cost() {
+        let (robot, camera, x, y) = noisy_scene(6, 8);
+        let s = variances();
+        for side in [Side::Right, Side::Left] {
+            let p = pass(&robot, &camera, &x, &y, &s, side, None, None);
+            let h = 1e-6;
+            for k in 0..12 {
+                let d = Vector6::from_fn(|j, _| if j == k % 6 { h } else { 0.0 });
+                let cost = |sign: f64| {
+                    let (xt, yt) = if k < 6 {
+                        (x * se3::exp(&(d * sign)), y)
+                    } else {
+                        (x, y * se3::exp(&(d * sign)))
+                    };
+                    pass(&robot, &camera, &xt, &yt, &s, side, None, Some(&x)).test_objective
+                };
+                let fd = (cost(1.0) - cost(-1.0)) / (4.0 * h);
+                assert!(
+                    (fd - p.g[k]).abs() < 1e-6 * p.g.amax().max(1.0),
+                    "{side:?} {k}: {fd} vs {}",
+                    p.g[k]
+                );
+            }
+        }
+    }
+
+    /// The noise statistics against derivatives in the variance components:
+    /// `∂g/∂s_k = −C_k`, `∂q_k/∂s_l = −O_kl`, `∂(Σ log det S)/∂s_k = (F·s)_k`.
+    #[test]
+    fn noise_statistics_match_finite_differences() {
+        let (robot, camera, x, y) = noisy_scene(6, 11);
+        let s = variances();
+        let at = |s: &Variances| pass(&robot, &camera, &x, &y, s, Side::Right, Some(1.0), None);
+        let p = at(&s);
+        let sv = [s.robot_rot, s.camera_rot, s.pos];
+        let shifted = |l: usize, h: f64| {
+            let mut v = sv;
+            v[l] += h;
+            Variances {
+                robot_rot: v[0],
+                camera_rot: v[1],
+                pos: v[2],
+            }
+        };
+        for l in 0..3 {
+            let h = sv[l] * 1e-5;
+            let (plus, minus) = (at(&shifted(l, h)), at(&shifted(l, -h)));
+            let dg = (plus.g - minus.g) / (2.0 * h);
+            let c = p.coupling.column(l);
+            assert!((dg + c).norm() < 1e-5 * c.norm(), "C column {l}");
+            for k in 0..3 {
+                let dq = (plus.fitted[k] - minus.fitted[k]) / (2.0 * h);
+                assert!(
+                    (dq + p.observed[k][l]).abs() < 1e-5 * p.observed[k][l].abs(),
+                    "O {k}{l}: {dq} vs {}",
+                    p.observed[k][l]
+                );
+            }
+            let dl = (plus.log_det - minus.log_det) / (2.0 * h);
+            let fs: f64 = (0..3).map(|m| p.fisher[l][m] * sv[m]).sum();
+            assert!((dl - fs).abs() < 1e-6 * fs.abs(), "F·s {l}: {dl} vs {fs}");
+        }
+    }
+}

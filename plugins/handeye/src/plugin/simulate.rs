@@ -1,0 +1,111 @@
+//! Simulation of a hand-eye data collection on the true system.
+//!
+//! The target robot takes `target_robot_joints` and holds still; every stop is a random
+//! camera-robot pose that views the target (`armcal_sim::viewpoint::camera_joints_viewing`
+//! on the TRUE values: a viewpoint at a distance in `distance`, tilted from the plate normal
+//! by at most `max_tilt`, with a random roll; IK with restarts). The measurement is the true
+//! `T_camera_target` with PnP noise (`PnpViews::measure`). The logged joints are the true
+//! ones plus the plan's joint noise: drawn per stop for the camera robot, once for the whole
+//! dataset for the robots that hold still (an arm at rest logs one reading).
+
+use armcal_graph::{Sample, Values};
+use armcal_problem::{Dataset, Row, SimError, SimOutput, SimPlan, System, measured_pose};
+use armcal_sim::viewpoint::{camera_joints_viewing, with_joint_noise};
+use rand::RngCore;
+
+use super::constraint::PoseLoop;
+
+/// The middle of each joint's limits (0 where a joint has none): the target robot's pose
+/// when `target_robot_joints` is not given.
+fn mid_range(chain: &armcal_kinematics::Chain) -> Vec<f64> {
+    chain
+        .joint_limits()
+        .into_iter()
+        .map(|l| l.map_or(0.0, |[lo, hi]| 0.5 * (lo + hi)))
+        .collect()
+}
+
+/// Runs the simulation; see the module documentation.
+pub(crate) fn simulate(
+    c: &PoseLoop,
+    system: &System,
+    truth: &Values,
+    plan: &SimPlan,
+    rng: &mut dyn RngCore,
+) -> Result<SimOutput, SimError> {
+    let settings = c
+        .simulation
+        .as_ref()
+        .ok_or_else(|| SimError::no_simulation_block(c))?;
+    let robot = &system.robots[c.robot.0];
+    let camera_chain = &truth.chains[c.robot.0];
+    let search = settings
+        .views
+        .search(camera_chain)
+        .map_err(SimError::Structure)?;
+    // The true joints of every robot but the camera robot: fixed for the whole dataset.
+    let mut still = Sample {
+        joints: truth.chains.iter().map(|ch| vec![0.0; ch.dof()]).collect(),
+        measured: Vec::new(),
+    };
+    if let Some(r) = c.target_robot {
+        still.joints[r.0] = settings
+            .target_robot_joints
+            .clone()
+            .unwrap_or_else(|| mid_range(&truth.chains[r.0]));
+    }
+    // One reading of the arms at rest.
+    let logged_still: Vec<Vec<f64>> = still
+        .joints
+        .iter()
+        .map(|q| with_joint_noise(rng, q, plan.joint_noise_rad))
+        .collect();
+
+    let stops = plan.constraints * plan.points_per_constraint;
+    let mut rows = Vec::with_capacity(stops);
+    let (mut attempts, mut rejected) = (0usize, 0usize);
+    while rows.len() < stops {
+        if attempts >= plan.max_attempts {
+            return Err(SimError::Infeasible {
+                found: rows.len() / plan.points_per_constraint.max(1),
+                wanted: plan.constraints,
+                attempts,
+                reason: format!(
+                    "the camera robot rarely reaches a view of the target from {:.0}–{:.0} mm within {:.0}° of its normal; \
+                     widen distance or max_tilt, or move the target robot (target_robot_joints)",
+                    search.viewing.distance[0] * 1e3,
+                    search.viewing.distance[1] * 1e3,
+                    search.viewing.max_tilt.to_degrees()
+                ),
+            });
+        }
+        attempts += 1;
+        let Some(q) = camera_joints_viewing(
+            rng, system, truth, &still, robot, c.camera, c.target, &search,
+        )?
+        else {
+            rejected += 1;
+            continue;
+        };
+        let mut at = still.clone();
+        at.joints[c.robot.0] = q;
+        let camera_from_target = system.graph.transform(c.camera, c.target, truth, &at)?;
+        let measured = settings.views.measure(rng, &camera_from_target);
+        let mut joints = logged_still.clone();
+        joints[c.robot.0] = with_joint_noise(rng, &at.joints[c.robot.0], plan.joint_noise_rad);
+        let group = rows.len() / plan.points_per_constraint.max(1);
+        rows.push(Row {
+            line: plan.first_id + group as u32,
+            sample: Sample {
+                joints,
+                measured: Vec::new(),
+            },
+            measurement: measured_pose::encode(&measured).to_vec(),
+            source_line: 0,
+        });
+    }
+    Ok(SimOutput {
+        dataset: Dataset { rows, source: None },
+        rejected,
+    })
+}
