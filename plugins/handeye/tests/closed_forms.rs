@@ -232,3 +232,22 @@ fn matrices_are_checked_on_the_way_in() {
     assert!(matches!(err, HandEyeError::NotARotation { index: 5, .. }));
     assert!(err.to_string().contains("not a rotation matrix"), "{err}");
 }
+
+/// Daniilidis' null space holds two unit dual quaternions; with noise the paper's choice (the
+/// larger rotation part) can pick the spurious one, X off by 180° (2 of the peers' 100 noisy
+/// scenes, about 1% of `random_scene`s). Over 100 scenes at N = 28, 1°/1 mm, it stays within
+/// 5° of the truth (its mean error there is about 0.5°).
+#[test]
+fn daniilidis_picks_the_right_root_with_noise() {
+    let s = Sigma {
+        rot: 1f64.to_radians(),
+        pos: 1e-3,
+    };
+    // Seeds 304 and 380 of these picked the spurious root with the paper's rule.
+    for seed in 300..400 {
+        let (robot, camera, x, _) = random_scene(28, 1000 + seed);
+        let (r, c) = noisy(&robot, &camera, seed, s, s);
+        let (rot, _) = close(&axxb::daniilidis(&r, &c).unwrap(), &x);
+        assert!(rot.to_degrees() < 5.0, "seed {seed}: {} deg", rot.to_degrees());
+    }
+}
