@@ -195,7 +195,7 @@ files = [dataset(n, 0, True) for n in a.ns]
 ours = armcal(files, "timing", False)
 theirs = peer(files, "timing", [])
 pairs = [("TSAI", "TSAI"), ("PARK", "PARK"), ("DANIILIDIS", "DANIILIDIS"), ("SHAH", "SHAH"), ("LI", "LI"),
-         ("LM", "LSQ_lm"), ("LM_AXXB", "LSQ_lm")]
+         ("LM", "LSQ_lm"), ("LM_AXXB", "LSQ_lm"), ("LM_KNOWN", "LSQ_lm")]
 print("\n### (c) Median time per solve, same run, one thread (1°/1 mm, seed 0)\n")
 print("| armcal method | armcal | peer | peer time | peer / armcal |")
 print("|---|---:|---|---:|---:|")

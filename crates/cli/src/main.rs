@@ -71,7 +71,8 @@ enum Command {
         /// `axxb` (hand-eye from relative motions) or `axyb` (hand-eye and robot-world).
         #[arg(long, value_enum)]
         problem: handeye::Problem,
-        /// The method: tsai, park, daniilidis (axxb); shah (axyb). Default: park / shah.
+        /// The method: tsai, park, daniilidis (axxb); shah, li (axyb); lm (both: maximum
+        /// likelihood over both pose streams). Default: park / shah.
         #[arg(long, value_enum)]
         method: Option<handeye::Method>,
         /// The camera is fixed in the robot's base and the target rides on the gripper.

@@ -151,7 +151,10 @@ pub fn daniilidis(robot: &[Iso3], camera: &[Iso3]) -> Result<Iso3, HandEyeError>
     };
     let q_x = first.rotation;
     daniilidis_with_signs(motions.iter(), |(a, b)| {
-        a.rotation.coords.dot(&(q_x * b.rotation * q_x.inverse()).coords) >= 0.0
+        a.rotation
+            .coords
+            .dot(&(q_x * b.rotation * q_x.inverse()).coords)
+            >= 0.0
     })
 }
 
@@ -206,7 +209,10 @@ fn daniilidis_with_signs<'a>(
     // `norm(s)`, which is the same without noise (the other root's rotation part vanishes)
     // but with noise, when v1 is nearly (0, q), can pick the spurious root (X off by 180°);
     // a tiny multiple of λ₁² + λ₂² (i.e. the paper's rule) breaks ties at zero noise.
-    let (e1, e2) = (eig.eigenvalues[order[0]].max(0.0), eig.eigenvalues[order[1]].max(0.0));
+    let (e1, e2) = (
+        eig.eigenvalues[order[0]].max(0.0),
+        eig.eigenvalues[order[1]].max(0.0),
+    );
     let tie = 1e-12 * eig.eigenvalues[order[7]].abs().max(1e-300);
     let misfit = |s: f64| {
         let l2 = 1.0 / norm(s).sqrt();

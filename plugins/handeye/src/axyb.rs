@@ -33,7 +33,7 @@ fn rotations_from_null_vector(
     let rx = Matrix3::from_column_slice(x.as_slice());
     let ry = Matrix3::from_column_slice(y.as_slice());
     let det = rx.determinant();
-    if !(det.abs() > 1e-300) {
+    if det.is_nan() || det.abs() <= 1e-300 {
         return Err(HandEyeError::Degenerate(
             "the rotation estimate is singular".into(),
         ));
@@ -198,7 +198,15 @@ pub fn li(a: &[Iso3], b: &[Iso3]) -> Result<(Iso3, Iso3), HandEyeError> {
         .map(|t| t.translation.vector.norm_squared())
         .sum::<f64>()
         / (2 * a.len()) as f64;
-    li_scaled(a, b, if mean_square > 0.0 { mean_square.sqrt() } else { 1.0 })
+    li_scaled(
+        a,
+        b,
+        if mean_square > 0.0 {
+            mean_square.sqrt()
+        } else {
+            1.0
+        },
+    )
 }
 
 /// [`li`] with the translation rows in units of `length` (m): `li_scaled(a, b, 1e-3)` is
@@ -226,7 +234,11 @@ pub fn li_scaled(a: &[Iso3], b: &[Iso3], length: f64) -> Result<(Iso3, Iso3), Ha
     let mut rhs = SVector::<f64, 24>::zeros();
     for (pa, pb) in a.iter().zip(b) {
         let ra = pa.rotation.to_rotation_matrix().into_inner();
-        add_kronecker(&mut kron, &ra, &pb.rotation.to_rotation_matrix().into_inner());
+        add_kronecker(
+            &mut kron,
+            &ra,
+            &pb.rotation.to_rotation_matrix().into_inner(),
+        );
         let ta = pa.translation.vector / scale;
         let tb = pb.translation.vector / scale;
         tbb += tb * tb.transpose();

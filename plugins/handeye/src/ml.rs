@@ -22,25 +22,26 @@
 //! per stop, is what the closed forms and an unweighted least squares lack.
 //!
 //! **Unknown noise.** When the levels are not given, the three variance components
-//! `(σ²_ar, σ²_br, σ²_t)` maximise the likelihood of the residuals,
-//! `Σ [e_iᵀ·S_i⁻¹·e_i + log det S_i]` (iterated feasible GLS), by the fixed point
-//! `s_k ← s_k·Σ z_iᵀ·G_ik·z_i / (c·Σ tr(S_i⁻¹·G_ik))`, `z_i = S_i⁻¹·e_i`, with
-//! `c = (6N − 12)/6N` for the 12 estimated parameters (so that `Σ e_iᵀ·S_i⁻¹·e_i = 6N − 12` at
-//! the solution, as REML would). They start from moment estimates on the starting point's
-//! residuals.
+//! `s = (σ²_ar, σ²_br, σ²_t)` and the poses maximise the likelihood of the residuals,
+//! `Φ = Σ [e_iᵀ·S_i⁻¹·e_i + c·log det S_i]` (iterated feasible GLS), with `c = (6N − 12)/6N`
+//! for the 12 estimated parameters (so that `Σ e_iᵀ·S_i⁻¹·e_i = 6N − 12` at the solution, as
+//! REML would). They start from moment estimates on the start's residuals.
 //!
-//! **Solver.** Gauss–Newton with Levenberg–Marquardt damping on the 12 parameters (right
-//! perturbations of `X` then `Y`), Jacobian `[J_r⁻¹(e_i)·Ad(B_i⁻¹), −J_l⁻¹(e_i)]`, whitened
-//! per stop through the block-triangular factor of `S_i⁻¹` (closed form), and the weights
-//! re-evaluated at each estimate (the Gauss–Helmert iteration). One pass over the stops per
-//! iteration accumulates the 12×12 normal equations, the gradient, the cost and the variance
-//! statistics: O(N) time, O(1) memory, no allocation in the loop.
+//! **Solver.** Newton on the 12 pose parameters (right perturbations of `X` then `Y`,
+//! Gauss–Newton matrix of the Jacobian `[J_r⁻¹(e_i)·Ad(B_i⁻¹), −J_l⁻¹(e_i)]` whitened per stop
+//! through the closed-form block-triangular factor of `S_i⁻¹`) and the log-variances jointly,
+//! with their coupling, Levenberg–Marquardt damping, a trust region on the variances and
+//! active bounds for a variance that goes to zero (`step`); the weights are re-evaluated at
+//! each estimate (the Gauss–Helmert iteration). One pass over the stops per iteration
+//! accumulates the 12×12 normal equations, the gradient, the cost and the noise statistics:
+//! O(N) time, O(1) memory, no allocation in the loop. `docs/solvers/handeye.md` has the
+//! derivation.
 
 use armcal_geometry::{Iso3, Matrix3, Vector3, Vector6, se3, so3};
 use armcal_problem::{Status, Termination};
 use nalgebra::{SMatrix, SVector, Translation3, UnitQuaternion};
 
-use crate::{HandEyeError, axxb, axyb, check, check_axes, relative_rotations};
+use crate::{HandEyeError, axyb, check, check_axes, relative_rotations};
 
 type Matrix12 = SMatrix<f64, 12, 12>;
 type Vector12 = SVector<f64, 12>;
@@ -218,16 +219,19 @@ struct Whitening {
 
 impl Whitening {
     /// `C^{-1/2}·v`.
+    #[inline]
     fn c_inv_sqrt(&self, v: &Vector3<f64>) -> Vector3<f64> {
         v * self.sqrt_mu + self.p_hat * ((self.inv_sqrt_s_t - self.sqrt_mu) * self.p_hat.dot(v))
     }
 
+    #[inline]
     fn apply(&self, rot: &Vector3<f64>, pos: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
         let v = pos - self.p.cross(rot) * self.lambda;
         (rot * self.inv_sqrt_s_r, self.c_inv_sqrt(&v))
     }
 
     /// `log det S = 3·log s_r + log σ²_t + 2·log(σ²_t + κ|p|²)`.
+    #[inline]
     fn log_det(&self) -> f64 {
         3.0 * self.s_r.ln() - self.inv_s_t.ln() - 2.0 * self.mu.ln()
     }
@@ -241,6 +245,7 @@ impl Whitening {
     /// `U_1ᵀS⁻¹U_2 = I/s_r − λ(1−λ)μQ`, `U_3ᵀS⁻¹U_3 = C⁻¹`, `U_1ᵀS⁻¹U_3 = (1−λ)μPᵀ`,
     /// `U_2ᵀS⁻¹U_3 = −λμPᵀ`. `F_kl = ‖U_kᵀS⁻¹U_l‖²_F` (`αI + βQ` has eigenvalues `α` along
     /// `p̂` and `α + β|p|²` twice across; `‖βPᵀ‖² = 2β²|p|²`), `O_kl = 2·u_kᵀ(U_kᵀS⁻¹U_l)u_l`.
+    #[inline]
     fn noise_statistics(
         &self,
         u1: &Vector3<f64>,
@@ -267,7 +272,11 @@ impl Whitening {
         ];
         let block = |alpha: f64| ir * ir + 2.0 * (ir + alpha * p2).powi(2);
         let fisher = [
-            [block(l1), block(l12), 2.0 * (1.0 - l) * (1.0 - l) * mu * mu * p2],
+            [
+                block(l1),
+                block(l12),
+                2.0 * (1.0 - l) * (1.0 - l) * mu * mu * p2,
+            ],
             [0.0, block(l2), 2.0 * l * l * mu * mu * p2],
             [0.0, 0.0, self.inv_s_t * self.inv_s_t + 2.0 * mu * mu],
         ];
@@ -325,6 +334,7 @@ fn lever(side: Side, xb: &Iso3, axb: &Iso3) -> Vector3<f64> {
 /// `H(u₀) = (t/2)·cot(t/2) − 1` and `H′(u₀) = (t/(4·sin²(t/2)) − ½·cot(t/2))/(2t)`; below
 /// `t = 0.2`, where those cancel, the series `c₂ = Σ (2 − k)·h_k·u₀^{k−1}`,
 /// `c₄ = Σ (k − 1)·h_k·u₀^{k−2}` with `h_k = B₂ₖ/(2k)!` (to 1e-17).
+#[inline]
 fn jacobian_coefficients(t: f64, cos: f64, sin: f64) -> (f64, f64) {
     if t < 0.2 {
         const H: [f64; 7] = [
@@ -357,6 +367,7 @@ fn jacobian_coefficients(t: f64, cos: f64, sin: f64) -> (f64, f64) {
 
 /// `Log` of a rotation matrix with its angle's cosine and sine (exact near 0; near π through
 /// the quaternion).
+#[inline]
 fn rotation_log(r: &Matrix3<f64>) -> (Vector3<f64>, f64, f64, f64) {
     let cos = (0.5 * (r.trace() - 1.0)).clamp(-1.0, 1.0);
     let v = Vector3::new(
@@ -402,6 +413,7 @@ impl Weights {
     }
 
     /// The whitening of a stop with lever arm `p` ([`Whitening`]).
+    #[inline]
     fn at(&self, p: Vector3<f64>) -> Whitening {
         let p2 = p.norm_squared();
         let p_hat = if p2 > 0.0 {
@@ -427,12 +439,14 @@ impl Weights {
 
 impl Whitening {
     /// `C^{-1/2}·M` for a 3×3 block.
+    #[inline]
     fn c_inv_sqrt_block(&self, m: &Matrix3<f64>) -> Matrix3<f64> {
         m * self.sqrt_mu
             + self.p_hat * ((self.p_hat.transpose() * m) * (self.inv_sqrt_s_t - self.sqrt_mu))
     }
 
     /// The whitened rows of a 6×3 block `[U; V]`: `(U/√s_r, C^{-1/2}·(V − λ·[p]×·U))`.
+    #[inline]
     fn block(&self, u: &Matrix3<f64>, v: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
         (
             u * self.inv_sqrt_s_r,
@@ -464,18 +478,31 @@ fn pass(
     test: Option<&Iso3>,
 ) -> Pass {
     let weights = Weights::new(s);
-    let (r_x, t_x) = (x.rotation.to_rotation_matrix().into_inner(), x.translation.vector);
+    let (r_x, t_x) = (
+        x.rotation.to_rotation_matrix().into_inner(),
+        x.translation.vector,
+    );
     let y_inv = y.inverse();
-    let (r_yi, t_yi) = (y_inv.rotation.to_rotation_matrix().into_inner(), y_inv.translation.vector);
+    let (r_yi, t_yi) = (
+        y_inv.rotation.to_rotation_matrix().into_inner(),
+        y_inv.translation.vector,
+    );
     // The lever arm of the robot noise, p = p_b − R_Bᵀ·k (right) with k = R_Xᵀ·t_X, or
     // −R_AXBᵀ·t_AXB (left).
     let k_x = r_x.transpose() * t_x;
     let old = test.map(|x_old| {
         let r = x_old.rotation.to_rotation_matrix().into_inner();
-        (r, x_old.translation.vector, r.transpose() * x_old.translation.vector)
+        (
+            r,
+            x_old.translation.vector,
+            r.transpose() * x_old.translation.vector,
+        )
     });
-    let mut h = Matrix12::zeros();
-    let mut g = Vector12::zeros();
+    // The upper 3×3 blocks of H (x_θ, x_ρ, y_θ, y_ρ), g and C, accumulated as fixed-size
+    // locals.
+    let mut hb = [[Matrix3::zeros(); 4]; 4];
+    let mut gb = [Vector3::zeros(); 4];
+    let mut cb = [[Vector3::zeros(); 3]; 4];
     let mut out = Pass {
         h: Matrix12::zeros(),
         g: Vector12::zeros(),
@@ -548,47 +575,28 @@ fn pass(
         // Y: −J_l⁻¹.
         let (b1, b2) = w.block(&-m_l, &-n_l);
         let b3 = w.c_inv_sqrt_block(&-m_l);
-        // H by 3×3 blocks (x_θ, x_ρ, y_θ, y_ρ); columns [a1; a2], [0; a3], [b1; b2], [0; b3].
-        let blocks: [[Matrix3<f64>; 4]; 4] = {
-            let (a1t, a2t, a3t, b1t, b2t) = (
-                a1.transpose(),
-                a2w.transpose(),
-                a3.transpose(),
-                b1.transpose(),
-                b2.transpose(),
-            );
-            let h00 = a1t * a1 + a2t * a2w;
-            let h01 = a2t * a3;
-            let h02 = a1t * b1 + a2t * b2;
-            let h03 = a2t * b3;
-            let h11 = a3t * a3;
-            let h12 = a3t * b2;
-            let h13 = a3t * b3;
-            let h22 = b1t * b1 + b2t * b2;
-            let h23 = b2t * b3;
-            let h33 = b3.transpose() * b3;
-            let z = Matrix3::zeros();
-            [
-                [h00, h01, h02, h03],
-                [z, h11, h12, h13],
-                [z, z, h22, h23],
-                [z, z, z, h33],
-            ]
-        };
-        for (i, row) in blocks.iter().enumerate() {
-            for (j, blk) in row.iter().enumerate().skip(i) {
-                let mut view = h.fixed_view_mut::<3, 3>(3 * i, 3 * j);
-                view += blk;
-            }
-        }
-        let mut gv = g.fixed_rows_mut::<3>(0);
-        gv += a1.tr_mul(&er) + a2w.tr_mul(&et);
-        let mut gv = g.fixed_rows_mut::<3>(3);
-        gv += a3.tr_mul(&et);
-        let mut gv = g.fixed_rows_mut::<3>(6);
-        gv += b1.tr_mul(&er) + b2.tr_mul(&et);
-        let mut gv = g.fixed_rows_mut::<3>(9);
-        gv += b3.tr_mul(&et);
+        // H by 3×3 blocks; the columns are [a1; a2], [0; a3], [b1; b2], [0; b3].
+        let (a1t, a2t, a3t, b1t, b2t) = (
+            a1.transpose(),
+            a2w.transpose(),
+            a3.transpose(),
+            b1.transpose(),
+            b2.transpose(),
+        );
+        hb[0][0] += a1t * a1 + a2t * a2w;
+        hb[0][1] += a2t * a3;
+        hb[0][2] += a1t * b1 + a2t * b2;
+        hb[0][3] += a2t * b3;
+        hb[1][1] += a3t * a3;
+        hb[1][2] += a3t * b2;
+        hb[1][3] += a3t * b3;
+        hb[2][2] += b1t * b1 + b2t * b2;
+        hb[2][3] += b2t * b3;
+        hb[3][3] += b3.transpose() * b3;
+        gb[0] += a1t * er + a2t * et;
+        gb[1] += a3t * et;
+        gb[2] += b1t * er + b2t * et;
+        gb[3] += b3.transpose() * et;
         // z = S⁻¹·e = Lᵀ·ẽ and the noise statistics.
         let zt = w.c_inv_sqrt(&et);
         let zr = er * w.inv_sqrt_s_r + w.p.cross(&zt) * w.lambda;
@@ -603,31 +611,35 @@ fn pass(
         // The coupling C_k = J̃ᵀ·L·G_k·z with L·G_k·z = (L·U_k)·(U_kᵀ·z):
         // L·U_1 = [I/√s_r; (1 − λ)·C^{-1/2}·P], L·U_2 = [I/√s_r; −λ·C^{-1/2}·P], L·U_3 = [0; C^{-1/2}].
         let columns = [
-            (u1 * w.inv_sqrt_s_r, w.c_inv_sqrt(&w.p.cross(&u1)) * (1.0 - w.lambda)),
-            (zr * w.inv_sqrt_s_r, w.c_inv_sqrt(&w.p.cross(&zr)) * -w.lambda),
+            (
+                u1 * w.inv_sqrt_s_r,
+                w.c_inv_sqrt(&w.p.cross(&u1)) * (1.0 - w.lambda),
+            ),
+            (
+                zr * w.inv_sqrt_s_r,
+                w.c_inv_sqrt(&w.p.cross(&zr)) * -w.lambda,
+            ),
             (Vector3::zeros(), w.c_inv_sqrt(&zt)),
         ];
         for (kc, (vr, vt)) in columns.iter().enumerate() {
-            let parts = [
-                a1.tr_mul(vr) + a2w.tr_mul(vt),
-                a3.tr_mul(vt),
-                b1.tr_mul(vr) + b2.tr_mul(vt),
-                b3.tr_mul(vt),
-            ];
-            for (i, part) in parts.iter().enumerate() {
-                let mut col = out.coupling.fixed_view_mut::<3, 1>(3 * i, kc);
-                col += part;
-            }
+            cb[0][kc] += a1t * vr + a2t * vt;
+            cb[1][kc] += a3t * vt;
+            cb[2][kc] += b1t * vr + b2t * vt;
+            cb[3][kc] += b3.transpose() * vt;
         }
     }
-    // The upper blocks were accumulated; mirror them.
-    for i in 0..12 {
-        for j in 0..i {
-            h[(i, j)] = h[(j, i)];
+    for i in 0..4 {
+        for (j, block) in hb[i].iter().enumerate().skip(i) {
+            out.h.fixed_view_mut::<3, 3>(3 * i, 3 * j).copy_from(block);
+            out.h
+                .fixed_view_mut::<3, 3>(3 * j, 3 * i)
+                .copy_from(&block.transpose());
+        }
+        out.g.fixed_rows_mut::<3>(3 * i).copy_from(&gb[i]);
+        for (kc, c) in cb[i].iter().enumerate() {
+            out.coupling.fixed_view_mut::<3, 1>(3 * i, kc).copy_from(c);
         }
     }
-    out.h = h;
-    out.g = g;
     out
 }
 
@@ -794,7 +806,7 @@ fn validate(options: &Options) -> Result<(), HandEyeError> {
 }
 
 /// `X` and `Y` by maximum likelihood from absolute poses with `A_i·X·B_i = Y` (the same inputs
-/// as [`axxb::park`]: robot `T_base_gripper`, camera `T_camera_target`), started from
+/// as [`crate::axxb::park`]: robot `T_base_gripper`, camera `T_camera_target`), started from
 /// [`axyb::shah`]. Returns `(X, Y)` in the report.
 ///
 /// ```
@@ -818,13 +830,18 @@ pub fn axyb(robot: &[Iso3], camera: &[Iso3], options: &Options) -> Result<MlRepo
 }
 
 /// The same maximum likelihood for AX = XB users: `X` from the absolute poses with the
-/// target's pose `Y` as a nuisance unknown (absolute residuals are independent, motions would
-/// correlate neighbouring ones), started from [`axxb::park`] and the mean of `A_i·X·B_i`.
+/// target's pose `Y` as a nuisance unknown (absolute residuals are independent; motions would
+/// correlate neighbouring ones). It is the estimate of [`axyb()`] (same model, same data, same
+/// start: Shah, which needs nothing AX = XB does not), returned for `X`; [`refine`] starts from
+/// another estimate, e.g. [`crate::axxb::park`]'s with [`target_from`].
 pub fn axxb(robot: &[Iso3], camera: &[Iso3], options: &Options) -> Result<MlReport, HandEyeError> {
-    check("lm", robot, camera, 3)?;
-    validate(options)?;
-    let x = axxb::park(robot, camera)?;
-    // The chordal mean of the loop closures A_i·X·B_i (each an estimate of Y).
+    axyb(robot, camera, options)
+}
+
+/// The target's pose implied by a hand-eye estimate: the chordal mean of the loop closures
+/// `A_i·X·B_i`, each an estimate of `Y`.
+pub fn target_from(robot: &[Iso3], camera: &[Iso3], x: &Iso3) -> Result<Iso3, HandEyeError> {
+    check("lm", robot, camera, 1)?;
     let mut r = Matrix3::zeros();
     let mut t = Vector3::zeros();
     for (a, b) in robot.iter().zip(camera) {
@@ -835,11 +852,45 @@ pub fn axxb(robot: &[Iso3], camera: &[Iso3], options: &Options) -> Result<MlRepo
     let rotation = so3::project_to_rotation(&r).ok_or_else(|| {
         HandEyeError::Degenerate("the loop closures A·X·B scatter over all rotations".into())
     })?;
-    let y = Iso3::from_parts(
+    Ok(Iso3::from_parts(
         Translation3::from(t / robot.len() as f64),
         UnitQuaternion::from_rotation_matrix(&rotation),
-    );
-    Ok(solve(robot, camera, (x, y), "park", options))
+    ))
+}
+
+/// The maximum likelihood from a given start `(X, Y)` (`start` is `"given"` in the report).
+///
+/// ```
+/// use armcal_handeye::{axxb, ml, testing};
+/// let (robot, camera, x, _) = testing::random_scene(12, 2);
+/// let park = axxb::park(&robot, &camera).unwrap();
+/// let y0 = ml::target_from(&robot, &camera, &park).unwrap();
+/// let report = ml::refine(&robot, &camera, park, y0, &ml::Options::default()).unwrap();
+/// assert!((report.x.rotation.inverse() * x.rotation).angle() < 1e-9);
+/// ```
+pub fn refine(
+    robot: &[Iso3],
+    camera: &[Iso3],
+    x: Iso3,
+    y: Iso3,
+    options: &Options,
+) -> Result<MlReport, HandEyeError> {
+    check("lm", robot, camera, 3)?;
+    validate(options)?;
+    check_axes(
+        "robot rotations relative to the first pose",
+        relative_rotations(robot),
+    )?;
+    let finite = |t: &Iso3| {
+        t.translation.vector.iter().all(|v| v.is_finite())
+            && t.rotation.coords.iter().all(|v| v.is_finite())
+    };
+    if !finite(&x) || !finite(&y) {
+        return Err(HandEyeError::InvalidOption(
+            "the start (X, Y) is not finite".into(),
+        ));
+    }
+    Ok(solve(robot, camera, (x, y), "given", options))
 }
 
 /// The Newton step on `Φ(θ, s) = Σ [ẽᵀ·ẽ + c·log det S]` (c the dof factor) in the poses `θ`
@@ -872,41 +923,42 @@ fn step(
     let sv = Vector3::new(s.robot_rot, s.camera_rot, s.pos);
     let d = Matrix3::from_diagonal(&sv);
     let fisher = d * Matrix3::from_fn(|k, m| p.fisher[k][m]) * d * c;
-    let psi = fisher * Vector3::repeat(1.0)
-        - sv.component_mul(&Vector3::from_column_slice(&p.fitted));
+    let psi =
+        fisher * Vector3::repeat(1.0) - sv.component_mul(&Vector3::from_column_slice(&p.fitted));
     // Far from the solution the expected information (Fisher), close to it the observed one,
     // D·(O − c·F)·D + diag(ψ_η), where that is positive definite.
-    let observed = d * Matrix3::from_fn(|k, m| p.observed[k][m]) * d - fisher
-        + Matrix3::from_diagonal(&psi);
+    let observed =
+        d * Matrix3::from_fn(|k, m| p.observed[k][m]) * d - fisher + Matrix3::from_diagonal(&psi);
     let damp = |mut m: Matrix3<f64>| {
         for k in 0..3 {
             m[(k, k)] *= 1.0 + lambda;
         }
         m
     };
-    let joint = |f: Matrix3<f64>,
-                 free: [bool; 3],
-                 g: &Vector12|
-     -> Option<(Vector12, Vector3<f64>)> {
-        let (mut f, mut psi, mut coupling) = (f, psi, p.coupling * d);
-        for k in (0..3).filter(|k| !free[*k]) {
-            f.row_mut(k).fill(0.0);
-            f.column_mut(k).fill(0.0);
-            f[(k, k)] = 1.0;
-            psi[k] = 0.0;
-            coupling.column_mut(k).fill(0.0);
-        }
-        let f_chol = f.cholesky()?;
-        // δη = F_η⁻¹·(2C_ηᵀδθ − ψ_η); (H − 2C_η·F_η⁻¹·C_ηᵀ)·δθ = −g − C_η·F_η⁻¹·ψ_η.
-        let schur = h - coupling * f_chol.solve(&coupling.transpose()) * 2.0;
-        Some(match schur.cholesky() {
-            Some(ch) => {
-                let delta = -ch.solve(&(g + coupling * f_chol.solve(&psi)));
-                (delta, f_chol.solve(&(coupling.transpose() * delta * 2.0 - psi)))
+    let joint =
+        |f: Matrix3<f64>, free: [bool; 3], g: &Vector12| -> Option<(Vector12, Vector3<f64>)> {
+            let (mut f, mut psi, mut coupling) = (f, psi, p.coupling * d);
+            for k in (0..3).filter(|k| !free[*k]) {
+                f.row_mut(k).fill(0.0);
+                f.column_mut(k).fill(0.0);
+                f[(k, k)] = 1.0;
+                psi[k] = 0.0;
+                coupling.column_mut(k).fill(0.0);
             }
-            None => (-h.cholesky()?.solve(g), -f_chol.solve(&psi)),
-        })
-    };
+            let f_chol = f.cholesky()?;
+            // δη = F_η⁻¹·(2C_ηᵀδθ − ψ_η); (H − 2C_η·F_η⁻¹·C_ηᵀ)·δθ = −g − C_η·F_η⁻¹·ψ_η.
+            let schur = h - coupling * f_chol.solve(&coupling.transpose()) * 2.0;
+            Some(match schur.cholesky() {
+                Some(ch) => {
+                    let delta = -ch.solve(&(g + coupling * f_chol.solve(&psi)));
+                    (
+                        delta,
+                        f_chol.solve(&(coupling.transpose() * delta * 2.0 - psi)),
+                    )
+                }
+                None => (-h.cholesky()?.solve(g), -f_chol.solve(&psi)),
+            })
+        };
     // A variance heading for zero (a much more precise stream, e.g. a robot against a camera)
     // would crawl there in η, about e-fold per iteration, and a variance at its floor has no
     // usable curvature in η. Such components leave the joint system (active bounds): a
@@ -1141,7 +1193,9 @@ mod tests {
     #[test]
     fn jacobian_polynomial_is_the_se3_right_jacobian_inverse() {
         let rho = Vector3::new(0.3, -0.2, 0.5);
-        for t in [0.0, 1e-9, 1e-4, 0.01, 0.049, 0.051, 0.3, 1.5, 2.5, 3.1] {
+        for t in [
+            0.0, 1e-9, 1e-4, 0.01, 0.049, 0.051, 0.19, 0.21, 0.3, 1.5, 2.5, 3.1,
+        ] {
             let axis = Vector3::new(1.0, 2.0, -2.0).normalize();
             let xi = se3::join(&(axis * t), &rho);
             let (theta, rho) = se3::split(&xi);
@@ -1156,9 +1210,12 @@ mod tests {
             let n = k * c2 + ka * c4 + rho.cross_matrix() * 0.5;
             // An independent reference: J_r = Σ (−ad)ⁿ/(n+1)! summed to convergence, inverted.
             let mut ad = nalgebra::Matrix6::zeros();
-            ad.fixed_view_mut::<3, 3>(0, 0).copy_from(&theta.cross_matrix());
-            ad.fixed_view_mut::<3, 3>(3, 3).copy_from(&theta.cross_matrix());
-            ad.fixed_view_mut::<3, 3>(3, 0).copy_from(&rho.cross_matrix());
+            ad.fixed_view_mut::<3, 3>(0, 0)
+                .copy_from(&theta.cross_matrix());
+            ad.fixed_view_mut::<3, 3>(3, 3)
+                .copy_from(&theta.cross_matrix());
+            ad.fixed_view_mut::<3, 3>(3, 0)
+                .copy_from(&rho.cross_matrix());
             let (mut term, mut jr) = (nalgebra::Matrix6::identity(), nalgebra::Matrix6::identity());
             for n in 1..60 {
                 term = term * (-ad) / (n as f64 + 1.0);
@@ -1175,7 +1232,16 @@ mod tests {
 
     #[test]
     fn rotation_log_matches_so3() {
-        for t in [0.0, 1e-12, 1e-5, 0.5, 2.0, 2.7, 3.0, 3.14159] {
+        for t in [
+            0.0,
+            1e-12,
+            1e-5,
+            0.5,
+            2.0,
+            2.7,
+            3.0,
+            std::f64::consts::PI - 1e-5,
+        ] {
             let w = Vector3::new(-0.3, 0.8, 0.2).normalize() * t;
             let r = so3::exp(&w).into_inner();
             let (theta, angle, cos, sin) = rotation_log(&r);
@@ -1233,17 +1299,20 @@ mod tests {
     #[test]
     fn residual_jacobian_matches_finite_differences() {
         let (robot, camera, x, y) = noisy_scene(3, 5);
-        let residual = |x: &Iso3, y: &Iso3, i: usize| se3::log(&(y.inverse() * robot[i] * x * camera[i]));
-        for i in 0..3 {
+        let residual =
+            |x: &Iso3, y: &Iso3, i: usize| se3::log(&(y.inverse() * robot[i] * x * camera[i]));
+        for (i, b) in camera.iter().enumerate() {
             let e = residual(&x, &y, i);
-            let jx = se3::right_jacobian_inverse(&e) * se3::adjoint(&camera[i].inverse());
+            let jx = se3::right_jacobian_inverse(&e) * se3::adjoint(&b.inverse());
             let jy = -se3::right_jacobian_inverse(&-e);
             let h = 1e-6;
             for k in 0..6 {
                 let d = Vector6::from_fn(|j, _| if j == k { h } else { 0.0 });
-                let fx = (residual(&(x * se3::exp(&d)), &y, i) - residual(&(x * se3::exp(&-d)), &y, i))
+                let fx = (residual(&(x * se3::exp(&d)), &y, i)
+                    - residual(&(x * se3::exp(&-d)), &y, i))
                     / (2.0 * h);
-                let fy = (residual(&x, &(y * se3::exp(&d)), i) - residual(&x, &(y * se3::exp(&-d)), i))
+                let fy = (residual(&x, &(y * se3::exp(&d)), i)
+                    - residual(&x, &(y * se3::exp(&-d)), i))
                     / (2.0 * h);
                 assert!((fx - jx.column(k)).norm() < 1e-8, "X column {k}");
                 assert!((fy - jy.column(k)).norm() < 1e-8, "Y column {k}");

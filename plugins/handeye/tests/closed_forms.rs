@@ -32,8 +32,11 @@ fn inverted(camera: &[Iso3]) -> Vec<Iso3> {
     camera.iter().map(|b| b.inverse()).collect()
 }
 
+/// A named scene: robot poses, camera poses, X, Y.
+type Scene = (String, Vec<Iso3>, Vec<Iso3>, Iso3, Iso3);
+
 /// The fixed scene and random ones (seeded), with 3 (the minimum), 5, 12 and 28 poses.
-fn scenes() -> Vec<(String, Vec<Iso3>, Vec<Iso3>, Iso3, Iso3)> {
+fn scenes() -> Vec<Scene> {
     let (r, c, x, y) = scene(12);
     let mut out = vec![("scene(12)".to_string(), r, c, x, y)];
     for (seed, n) in [(0, 3), (1, 5), (2, 12), (3, 28), (4, 28), (5, 12)] {
@@ -104,7 +107,10 @@ fn errors_are_first_order_in_the_noise() {
             rot_small < 0.02 * rot && rel_small < 0.02 * rel,
             "{name}: {rot:e}/{rel:e} at 1°/1 mm but {rot_small:e}/{rel_small:e} at 0.01°/0.01 mm"
         );
-        assert!(rot_small > 0.005 * rot, "{name}: the error is not first order");
+        assert!(
+            rot_small > 0.005 * rot,
+            "{name}: the error is not first order"
+        );
     }
 }
 
@@ -159,7 +165,11 @@ fn bad_data_give_clear_errors() {
     let (robot, camera, x, y) = random_scene(12, 6);
     for (name, result) in all_methods(&robot[..2], &camera[..2]) {
         match result {
-            Err(e @ HandEyeError::TooFewPoses { needed: 3, got: 2, .. }) => {
+            Err(
+                e @ HandEyeError::TooFewPoses {
+                    needed: 3, got: 2, ..
+                },
+            ) => {
                 assert!(e.to_string().contains("at least 3 poses"), "{name}: {e}");
             }
             other => panic!("{name}: {other:?}"),
@@ -248,6 +258,10 @@ fn daniilidis_picks_the_right_root_with_noise() {
         let (robot, camera, x, _) = random_scene(28, 1000 + seed);
         let (r, c) = noisy(&robot, &camera, seed, s, s);
         let (rot, _) = close(&axxb::daniilidis(&r, &c).unwrap(), &x);
-        assert!(rot.to_degrees() < 5.0, "seed {seed}: {} deg", rot.to_degrees());
+        assert!(
+            rot.to_degrees() < 5.0,
+            "seed {seed}: {} deg",
+            rot.to_degrees()
+        );
     }
 }

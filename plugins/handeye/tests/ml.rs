@@ -65,10 +65,10 @@ fn ml_beats_the_closed_forms_on_average() {
         let (sx, sy) = axyb::shah(&r, &b).unwrap();
         let report = ml::axyb(&r, &c, &Options::default()).unwrap();
         assert!(report.status.is_usable(), "{:?}", report.termination);
-        for (acc, e) in [(&mut shah, [error(&sx, &x), error(&sy, &y)]), (&mut ml, [
-            error(&report.x, &x),
-            error(&report.y, &y),
-        ])] {
+        for (acc, e) in [
+            (&mut shah, [error(&sx, &x), error(&sy, &y)]),
+            (&mut ml, [error(&report.x, &x), error(&report.y, &y)]),
+        ] {
             acc[0] += e[0].0;
             acc[1] += e[0].1;
             acc[2] += e[1].0;
@@ -81,7 +81,10 @@ fn ml_beats_the_closed_forms_on_average() {
     for k in 0..4 {
         assert!(ml[k] < shah[k], "component {k}: ML {ml:?} vs Shah {shah:?}");
     }
-    assert!(ml[0] < park[0] && ml[1] < park[1], "ML {ml:?} vs Park {park:?}");
+    assert!(
+        ml[0] < park[0] && ml[1] < park[1],
+        "ML {ml:?} vs Park {park:?}"
+    );
 }
 
 /// The reported covariance describes the actual error: `χ² = dᵀ·Σ⁻¹·d` of the 12-vector of
@@ -129,7 +132,11 @@ fn noise_levels_are_estimated() {
         let (r, c) = noisy(&robot, &camera, seed, robot_sigma, camera_sigma);
         let report = ml::axyb(&r, &c, &Options::default()).unwrap();
         assert!(report.noise.estimated);
-        assert!((report.rms_whitened - 1.0).abs() < 1e-3, "{}", report.rms_whitened);
+        assert!(
+            (report.rms_whitened - 1.0).abs() < 1e-3,
+            "{}",
+            report.rms_whitened
+        );
         mean[0] += report.noise.robot_rot / 10.0;
         mean[1] += report.noise.camera_rot / 10.0;
         mean[2] += report.noise.pos / 10.0;
@@ -165,10 +172,17 @@ fn known_noise_levels_are_used_as_given() {
     assert!(!report.noise.estimated);
     assert!((report.noise.pos - 2f64.sqrt() * 1e-3).abs() < 1e-15);
     // With the true levels the whitened residuals have unit RMS, up to sampling (±0.15).
-    assert!((report.rms_whitened - 1.0).abs() < 0.15, "{}", report.rms_whitened);
+    assert!(
+        (report.rms_whitened - 1.0).abs() < 0.15,
+        "{}",
+        report.rms_whitened
+    );
     let estimated = ml::axyb(&r, &c, &Options::default()).unwrap();
     let (a, b) = (error(&report.x, &x), error(&estimated.x, &x));
-    assert!((a.0 - b.0).abs() < 0.2 && (a.1 - b.1).abs() < 2.0, "{a:?} vs {b:?}");
+    assert!(
+        (a.0 - b.0).abs() < 0.2 && (a.1 - b.1).abs() < 2.0,
+        "{a:?} vs {b:?}"
+    );
 }
 
 /// Eye-to-hand: the robot poses are inverted before solving, so their noise acts on the left.
@@ -189,12 +203,18 @@ fn the_side_of_the_robot_noise_matters() {
         right += error(&ml::axyb(&a, &c, &Options::default()).unwrap().x, &x).1;
         let b: Vec<Iso3> = c.iter().map(|b| b.inverse()).collect();
         shah += error(&axyb::shah(&a, &b).unwrap().0, &x).1;
-        // AX = XB from Park converges to the same estimate.
-        let from_park = ml::axxb(&a, &c, &as_left).unwrap();
+        // From Park's estimate it converges to the same one.
+        let park = axxb::park(&a, &c).unwrap();
+        let y0 = ml::target_from(&a, &c, &park).unwrap();
+        let from_park = ml::refine(&a, &c, park, y0, &as_left).unwrap();
         let from_shah = ml::axyb(&a, &c, &as_left).unwrap();
+        assert_eq!(from_park.start, "given");
         assert!(close(&from_park.x, &from_shah.x).0 < 1e-6);
     }
-    assert!(left < shah && shah < right, "left {left}, Shah {shah}, right {right}");
+    assert!(
+        left < shah && shah < right,
+        "left {left}, Shah {shah}, right {right}"
+    );
 }
 
 #[test]
@@ -237,7 +257,16 @@ fn bad_input_is_refused() {
         Err(HandEyeError::NonFinite { index: 3 })
     );
     let planar: Vec<Iso3> = (0..8)
-        .map(|i| se3::exp(&Vector6::new(0.0, 0.0, 0.3 * i as f64, 0.1 * i as f64, 0.0, 0.5)))
+        .map(|i| {
+            se3::exp(&Vector6::new(
+                0.0,
+                0.0,
+                0.3 * i as f64,
+                0.1 * i as f64,
+                0.0,
+                0.5,
+            ))
+        })
         .collect();
     let cam: Vec<Iso3> = planar.iter().map(|a| (a * x).inverse() * y).collect();
     for result in [ml::axyb(&planar, &cam, &o), ml::axxb(&planar, &cam, &o)] {
@@ -255,7 +284,10 @@ fn bad_input_is_refused() {
         },
         Options {
             noise: Some(Noise {
-                robot: Sigma { rot: -1.0, pos: 0.0 },
+                robot: Sigma {
+                    rot: -1.0,
+                    pos: 0.0,
+                },
                 camera: peers_noise(),
             }),
             ..o
