@@ -272,3 +272,59 @@ fn unknown_solver_lists_the_registered_ones() {
     let err = stderr(&o);
     assert!(err.contains("nope") && err.contains("zhu2019"), "{err}");
 }
+
+/// Every formulation's reference scenario runs end to end through the binary: simulated on the
+/// same two arms, each listed solver converges, and the base-base transform T_A^P comes out
+/// within a bound set by the scenario's noise (the measured errors are in the README; these
+/// bounds are about 5× them, so a wrong frame or sign fails by orders of magnitude).
+#[test]
+fn every_reference_formulation_runs_end_to_end() {
+    let dir = tempfile::tempdir().unwrap();
+    // (scenario, solvers, T_A^P rotation bound in degrees, position bound in mm)
+    for (name, solvers, rot_deg, pos_mm) in [
+        ("laser_line_dual_reinovo", &["lm"][..], 0.06, 0.4),
+        ("axyb_dual_reinovo", &["shah", "li", "lm"][..], 0.35, 5.0),
+        (
+            "axxb_dual_reinovo",
+            &["tsai", "park", "daniilidis", "lm"][..],
+            0.6,
+            6.0,
+        ),
+        ("axbycz_dual_reinovo", &["wu2016", "lm"][..], 0.08, 0.4),
+    ] {
+        let scenario =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("../../scenarios/{name}.toml"));
+        let out = dir.path().join(format!("{name}.json"));
+        let o = armcal(&[
+            "run",
+            scenario.to_str().unwrap(),
+            "--json",
+            out.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let j = json(&out);
+        let results: Vec<Value> = match j.get("comparison") {
+            Some(c) => c.as_array().unwrap().clone(),
+            None => vec![j.clone()],
+        };
+        // `lm (from shah)`: the label names the initialiser too.
+        let names: Vec<&str> = results
+            .iter()
+            .map(|r| r["solver"].as_str().unwrap().split(' ').next().unwrap())
+            .collect();
+        assert_eq!(names, solvers, "{name}");
+        for r in &results {
+            let solver = r["solver"].as_str().unwrap();
+            assert_eq!(r["converged"], true, "{name} {solver}");
+            let e = &r["truth_errors"]["active.base"];
+            let (rot, pos) = (
+                e["rot_deg"].as_f64().unwrap(),
+                e["pos_mm"].as_f64().unwrap(),
+            );
+            assert!(
+                rot < rot_deg && pos < pos_mm,
+                "{name} {solver}: T_A^P off by {rot}°, {pos} mm"
+            );
+        }
+    }
+}
