@@ -141,6 +141,20 @@ mod tests {
         }
     }
 
+    proptest! {
+        // Repeated singular values (a scaled rotation) and a zero one (rank 2) are where an
+        // SVD's vectors are not unique; the product U·Vᵀ must still be the rotation.
+        #[test]
+        fn projection_of_scaled_and_rank_two_matrices(w in vec3(3.0), scale in 0.01f64..100.0) {
+            let r = exp(&w);
+            let p = project_to_rotation(&(r.into_inner() * scale)).unwrap();
+            prop_assert!(angle_between(&p, &r) < 1e-12);
+            let rank_two = r.into_inner() * Matrix3::from_diagonal(&Vector3::new(scale, 1.0, 0.0));
+            let p = project_to_rotation(&rank_two).unwrap();
+            prop_assert!(angle_between(&p, &r) < 1e-9);
+        }
+    }
+
     #[test]
     fn log_near_pi_is_accurate() {
         let w = Vector3::new(0.0, 0.0, std::f64::consts::PI - 1e-9);
