@@ -317,6 +317,23 @@ struct Pass {
     observed: [[f64; 3]; 3],
 }
 
+impl Pass {
+    /// Nothing accumulated yet.
+    fn empty() -> Self {
+        Pass {
+            h: Matrix12::zeros(),
+            g: Vector12::zeros(),
+            quadratic: 0.0,
+            log_det: 0.0,
+            test_objective: 0.0,
+            coupling: SMatrix::zeros(),
+            fitted: [0.0; 3],
+            fisher: [[0.0; 3]; 3],
+            observed: [[0.0; 3]; 3],
+        }
+    }
+}
+
 /// The pose whose translation is the lever arm `p_i` of the robot noise.
 fn lever(side: Side, xb: &Iso3, axb: &Iso3) -> Vector3<f64> {
     let t = match side {
@@ -503,17 +520,7 @@ fn pass(
     let mut hb = [[Matrix3::zeros(); 4]; 4];
     let mut gb = [Vector3::zeros(); 4];
     let mut cb = [[Vector3::zeros(); 3]; 4];
-    let mut out = Pass {
-        h: Matrix12::zeros(),
-        g: Vector12::zeros(),
-        quadratic: 0.0,
-        log_det: 0.0,
-        test_objective: 0.0,
-        coupling: SMatrix::zeros(),
-        fitted: [0.0; 3],
-        fisher: [[0.0; 3]; 3],
-        observed: [[0.0; 3]; 3],
-    };
+    let mut out = Pass::empty();
     let eye = Matrix3::identity();
     for (a, b) in robot.iter().zip(camera) {
         let r_a = a.rotation.to_rotation_matrix().into_inner();
@@ -643,8 +650,8 @@ fn pass(
     out
 }
 
-/// The straightforward pass (se3 Jacobians and adjoints, column-by-column whitening), the
-/// reference [`pass`] is tested against. One pass at `(X, Y)` with the weights of `s` and the lever arms at `X`; with `test =
+/// The straightforward pass (se3 Jacobians and adjoints, column-by-column whitening) that
+/// [`pass`] is tested against: one pass at `(X, Y)` with the weights of `s` and the lever arms at `X`; with `test =
 /// X_k`, also the objective with the lever arms of the previous iterate (the weights are
 /// re-evaluated at each iterate; a step is accepted when it lowers the objective of the lever
 /// arms it was computed with).
@@ -660,17 +667,7 @@ fn pass_reference(
     test: Option<&Iso3>,
 ) -> Pass {
     let y_inv = y.inverse();
-    let mut out = Pass {
-        h: Matrix12::zeros(),
-        g: Vector12::zeros(),
-        quadratic: 0.0,
-        log_det: 0.0,
-        test_objective: 0.0,
-        coupling: SMatrix::zeros(),
-        fitted: [0.0; 3],
-        fisher: [[0.0; 3]; 3],
-        observed: [[0.0; 3]; 3],
-    };
+    let mut out = Pass::empty();
     for (a, b) in robot.iter().zip(camera) {
         let xb = x * b;
         let axb = a * xb;
