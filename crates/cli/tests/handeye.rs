@@ -8,6 +8,17 @@ use armcal_geometry::Iso3;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde_json::Value;
 
+/// Every `(--problem, --method)` pair the front door takes.
+const METHODS: [(&str, &str); 7] = [
+    ("axxb", "tsai"),
+    ("axxb", "park"),
+    ("axxb", "daniilidis"),
+    ("axxb", "lm"),
+    ("axyb", "shah"),
+    ("axyb", "li"),
+    ("axyb", "lm"),
+];
+
 fn armcal(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_armcal"))
         .args(args)
@@ -45,15 +56,7 @@ fn moveit_real_data_eye_to_hand_matches_its_reference() {
     .into_inner();
     let expected_t = Vector3::new(659.0, -249.0, 830.0);
     let dir = tempfile::tempdir().unwrap();
-    for (problem, method) in [
-        ("axxb", "tsai"),
-        ("axxb", "park"),
-        ("axxb", "daniilidis"),
-        ("axxb", "lm"),
-        ("axyb", "shah"),
-        ("axyb", "li"),
-        ("axyb", "lm"),
-    ] {
+    for (problem, method) in METHODS {
         let out = dir.path().join(format!("{method}.json"));
         let o = armcal(&[
             "handeye",
@@ -180,15 +183,7 @@ fn every_method_recovers_exact_pairs_from_csv() {
     write_pairs(&csv, &robot, &camera);
     let truth_x = x.to_homogeneous();
     let truth_y = y.to_homogeneous();
-    for (problem, method) in [
-        ("axxb", "tsai"),
-        ("axxb", "park"),
-        ("axxb", "daniilidis"),
-        ("axxb", "lm"),
-        ("axyb", "shah"),
-        ("axyb", "li"),
-        ("axyb", "lm"),
-    ] {
+    for (problem, method) in METHODS {
         let out = dir.path().join(format!("{problem}-{method}.json"));
         let o = armcal(&[
             "handeye",

@@ -200,30 +200,26 @@ pub fn read_dataset(path: &Path, problem: &Problem) -> Result<Dataset, DataFileE
             joints: vec![Vec::new(); system.robots.len()],
             measured: vec![],
         };
-        let measurement_cells = &cells[1 + joints.len()..];
-        let mut measurement = Vec::with_capacity(measured.len());
-        for (col, text) in measured.iter().zip(measurement_cells) {
-            let v = parse_finite(text).map_err(|e| {
+        let number = |column: &str, unit: &str, text: &str| {
+            parse_finite(text).map_err(|e| {
                 bad(
-                    &col.name,
+                    column,
                     text,
-                    e.unwrap_or_else(|| format!("expected a number in {}", col.quantity.unit())),
+                    e.unwrap_or_else(|| format!("expected a number in {unit}")),
                 )
-            })?;
-            measurement.push(v);
-        }
+            })
+        };
         for (col, text) in joints.iter().zip(&cells[1..]) {
-            let v = parse_finite(text).map_err(|e| {
-                bad(
-                    &col.name,
-                    text,
-                    e.unwrap_or_else(|| format!("expected a number in {}", col.unit)),
-                )
-            })?;
+            let v = number(&col.name, col.unit, text)?;
             if let Some(robot) = sample.joints.get_mut(col.robot) {
                 robot.push(v);
             }
         }
+        let measurement = measured
+            .iter()
+            .zip(&cells[1 + joints.len()..])
+            .map(|(col, text)| number(&col.name, col.quantity.unit(), text))
+            .collect::<Result<Vec<f64>, _>>()?;
         rows.push(Row {
             line: id,
             sample,

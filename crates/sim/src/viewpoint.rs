@@ -8,7 +8,7 @@ use nalgebra::Translation3;
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::{uniform, unit_vector};
+use crate::uniform;
 
 /// The joint box to sample: `ranges` if given (one `[lo, hi]` per joint), else the joint
 /// limits, else ±π per joint.
@@ -362,11 +362,6 @@ pub fn shoulder_and_reach(chain: &Chain) -> (Vector3<f64>, f64) {
         .map(|l| l.a.abs() + l.d.abs())
         .sum();
     (shoulder, reach)
-}
-
-/// A random direction, re-exported for simulations that need one.
-pub fn direction<R: Rng + ?Sized>(rng: &mut R) -> Vector3<f64> {
-    unit_vector(rng)
 }
 
 #[cfg(test)]
