@@ -23,9 +23,7 @@ fn data(s: &Scenario, scale: usize) -> Dataset {
         max_attempts: sim.plan.max_attempts * scale,
         ..sim.plan.clone()
     };
-    let mut rng = armcal::sim::stream(sim.seed, "measurements");
-    s.problem.constraints[0]
-        .simulate(&s.problem.system, &sim.truth, &plan, &mut rng)
+    armcal::pipeline::simulate_blocks(&s.problem, &sim.truth, &plan, sim.seed, "measurements")
         .unwrap()
         .dataset
 }

@@ -29,9 +29,7 @@ fn data(s: &Scenario, lines: usize, points: usize) -> Dataset {
         points_per_constraint: points,
         ..sim.plan.clone()
     };
-    let mut rng = armcal::sim::stream(sim.seed, "measurements");
-    s.problem.constraints[0]
-        .simulate(&s.problem.system, &sim.truth, &plan, &mut rng)
+    armcal::pipeline::simulate_blocks(&s.problem, &sim.truth, &plan, sim.seed, "measurements")
         .unwrap()
         .dataset
 }

@@ -19,11 +19,10 @@ fn bench(c: &mut Criterion) {
             points_per_constraint: points,
             ..sim.plan.clone()
         };
-        let mut rng = armcal::sim::stream(sim.seed, "measurements");
-        let data = problem.constraints[0]
-            .simulate(&problem.system, &sim.truth, &plan, &mut rng)
-            .unwrap()
-            .dataset;
+        let data =
+            armcal::pipeline::simulate_blocks(problem, &sim.truth, &plan, sim.seed, "measurements")
+                .unwrap()
+                .dataset;
         group.bench_with_input(
             BenchmarkId::from_parameter(lines * points),
             &data,
@@ -38,11 +37,11 @@ fn bench(c: &mut Criterion) {
     }
     group.finish();
 
-    let mut rng = armcal::sim::stream(sim.seed, "measurements");
+    let mut seed = sim.seed;
     c.bench_function("simulate_reference_7x4", |b| {
         b.iter(|| {
-            problem.constraints[0]
-                .simulate(&problem.system, &sim.truth, &sim.plan, &mut rng)
+            seed += 1;
+            armcal::pipeline::simulate_blocks(problem, &sim.truth, &sim.plan, seed, "measurements")
                 .unwrap()
         })
     });

@@ -12,6 +12,7 @@
 //! | [`sim`] | armcal-sim | truth from nominal ∘ perturbation, seeded streams |
 //! | [`metrics`] | armcal-metrics | validation mismatch, errors against the truth |
 //! | [`scenario`] | armcal-scenario | TOML scenarios, CSV and JSON data |
+//! | [`pipeline`] | armcal-pipeline | simulate a scenario, calibrate, validate, the JSON report |
 //! | [`optical_axis`] | armcal-optical-axis (plugin) | the optical-axis virtual constraint |
 //! | [`zhu2019`] | armcal-zhu2019 (plugin) | the paper's rotation + SVD solver |
 //! | [`lsq`] | armcal-lsq | nonlinear least squares on manifolds (LM on argmin + faer) |
@@ -36,12 +37,14 @@ pub use armcal_lm as lm;
 pub use armcal_lsq as lsq;
 pub use armcal_metrics as metrics;
 pub use armcal_optical_axis as optical_axis;
+pub use armcal_pipeline as pipeline;
 pub use armcal_problem as problem;
 pub use armcal_scenario as scenario;
 pub use armcal_sim as sim;
 pub use armcal_zhu2019 as zhu2019;
 
-/// A registry with the plugins this workspace ships, registered explicitly in this order.
+/// The registry of the plugins this workspace ships, registered explicitly in this order: the
+/// one list of them (the `armcal` program uses it too).
 pub fn default_registry() -> Result<problem::Registry, problem::RegistryError> {
     let mut registry = problem::Registry::new();
     registry

@@ -42,10 +42,7 @@ pub fn table_at<'a>(table: &'a mut toml::Table, path: &[&str]) -> &'a mut toml::
 
 pub fn simulate(scenario: &Scenario, plan: &SimPlan, purpose: &str, seed: u64) -> SimOutput {
     let sim = scenario.simulation.as_ref().unwrap();
-    let mut rng = armcal::sim::stream(seed, purpose);
-    scenario.problem.constraints[0]
-        .simulate(&scenario.problem.system, &sim.truth, plan, &mut rng)
-        .unwrap()
+    armcal::pipeline::simulate_blocks(&scenario.problem, &sim.truth, plan, seed, purpose).unwrap()
 }
 
 /// Everything one run of a scenario gives.

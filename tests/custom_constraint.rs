@@ -150,6 +150,7 @@ fn a_constraint_from_outside_the_core_loads_and_evaluates() {
     let c = &scenario.problem.constraints[0];
     assert_eq!(c.kind(), "point_on_plane");
     let row = Row {
+        block: 0,
         line: 1,
         sample: armcal::problem::Sample {
             joints: vec![vec![0.3]],
@@ -252,18 +253,71 @@ fn its_data_column_is_read_and_calibrated_from() {
     );
 }
 
-/// A row holds one constraint's measurement columns, so a second measuring block is refused
-/// with its key rather than silently sharing the first one's columns.
+/// Two measuring blocks in one scenario: each must be named, the CSV's `block` column says
+/// whose a row is, the blocks share the column `probe.gap`, and each block's constraint sees
+/// its own rows only (evaluated by both, the rows would contradict each other).
 #[test]
-fn two_measuring_blocks_are_refused_with_the_key() {
+fn two_measuring_blocks_share_a_column_and_see_their_own_rows() {
     let block =
         "[[constraints]]\ntype = \"point_on_plane\"\nplane = \"table\"\npoint = \"probe\"\n";
-    let text = SCENARIO.replacen(block, &format!("{block}{block}"), 1);
+    let second = "[[frames]]\nname = \"probe2\"\nparent = \"arm.flange\"\npose = { xyz = [0, 0, -50] }\n\
+                  [[constraints]]\ntype = \"point_on_plane\"\nplane = \"table\"\npoint = \"probe2\"\n";
+    let text = SCENARIO.replacen(block, &format!("{block}{second}"), 1);
     let err = armcal::scenario::from_str(&text, "probe.toml".as_ref(), &registry())
         .unwrap_err()
         .to_string();
     assert!(
-        err.contains("constraints[1].type") && err.contains("constraints[0]"),
+        err.contains("constraints[0].name") && err.contains("missing field `name`"),
         "{err}"
     );
+    let named = text
+        .replacen(
+            "type = \"point_on_plane\"",
+            "name = \"long\"\ntype = \"point_on_plane\"",
+            1,
+        )
+        .replacen(
+            "type = \"point_on_plane\"\nplane = \"table\"\npoint = \"probe2\"",
+            "name = \"short\"\ntype = \"point_on_plane\"\nplane = \"table\"\npoint = \"probe2\"",
+            1,
+        );
+    let registry = registry();
+    let scenario = armcal::scenario::from_str(&named, "probe.toml".as_ref(), &registry).unwrap();
+    let problem = &scenario.problem;
+    assert_eq!(
+        armcal::scenario::expected_columns(problem),
+        ["block", "constraint", "arm.q1", "probe.gap"]
+    );
+    // The base is 2 mm higher than nominal: the long probe (100 mm) reads 2 mm, the short one
+    // (50 mm) 52 mm.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("gaps.csv");
+    let mut csv = String::from("constraint,block,arm.q1,probe.gap\n");
+    for i in 0..4 {
+        csv += &format!("{i},long,{},0.002\n", 0.5 * i as f64);
+        csv += &format!("{i},short,{},0.052\n", 0.4 * i as f64);
+    }
+    std::fs::write(&path, &csv).unwrap();
+    let data = armcal::scenario::read_dataset(&path, problem).unwrap();
+    assert_eq!(data.rows_per_block(2), [4, 4]);
+    assert_eq!(data.line_count(), 8, "ids repeat across blocks, not within");
+    let lm = &scenario.solvers[1].solver;
+    let report = lm.solve(problem, &data, &problem.system.nominal).unwrap();
+    let z = report.values.unknowns[0].translation.vector.z;
+    assert!((z - 0.102).abs() < 1e-9, "base height {z}");
+    assert!(report.residuals.unwrap().final_cost < 1e-12);
+
+    std::fs::write(&path, csv.replace("short", "shrt")).unwrap();
+    let err = armcal::scenario::read_dataset(&path, problem)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("gaps.csv:3: column `block`") && err.contains("long, short"),
+        "{err}"
+    );
+    std::fs::write(&path, csv.replace("constraint,block,", "constraint,blok,")).unwrap();
+    let err = armcal::scenario::read_dataset(&path, problem)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("missing column `block`"), "{err}");
 }

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
-use armcal_problem::{BuildContext, Dataset, Registry, SimOutput, SimPlan, Solver};
+use armcal_pipeline::Calibration;
+use armcal_problem::{BuildContext, Dataset, Registry, Solver};
 use armcal_scenario::Scenario;
 use clap::{Parser, Subcommand};
 
@@ -86,17 +87,9 @@ enum Command {
     List,
 }
 
-/// The plugins this program ships, registered explicitly.
+/// The plugins this program ships: the workspace's one registry.
 fn registry() -> Result<Registry> {
-    let mut registry = Registry::new();
-    registry
-        .add_plugin(&armcal_optical_axis::OpticalAxisPlugin)?
-        .add_plugin(&armcal_zhu2019::Zhu2019Plugin)?
-        .add_plugin(&armcal_handeye::HandEyePlugin)?
-        .add_plugin(&armcal_laser_line::LaserLinePlugin)?
-        .add_plugin(&armcal_axbycz::AxbyczPlugin)?
-        .add_plugin(&armcal_lm::LmPlugin)?;
-    Ok(registry)
+    Ok(armcal::default_registry()?)
 }
 
 fn main() -> ExitCode {
@@ -173,7 +166,7 @@ fn run(cli: Cli) -> Result<()> {
                     (data, validation, None)
                 }
                 None => {
-                    let sim = simulate(&scenario)?;
+                    let sim = armcal_pipeline::simulate(&scenario)?;
                     (
                         sim.measurements.dataset.clone(),
                         sim.validation.as_ref().map(|v| v.dataset.clone()),
@@ -193,7 +186,7 @@ fn run(cli: Cli) -> Result<()> {
             if let Some(path) = json {
                 write_json(
                     &path,
-                    &output::run_json(&scenario, simulated.as_ref(), &results),
+                    &armcal_pipeline::run_json(&scenario, simulated.as_ref(), &results),
                 )?;
             }
             Ok(())
@@ -215,7 +208,7 @@ fn run(cli: Cli) -> Result<()> {
             let result = calibrate(&scenario, solver.as_ref(), &data, validation.as_ref())?;
             output::print_run(&scenario, None, &data, &result);
             if let Some(path) = json {
-                write_json(&path, &output::calibrate_json(&scenario, &result))?;
+                write_json(&path, &armcal_pipeline::calibrate_json(&scenario, &result))?;
             }
             Ok(())
         }
@@ -273,61 +266,8 @@ impl SolverRef<'_> {
     }
 }
 
-/// Simulated measurements and validation set, with the truth they came from.
-pub struct Simulated {
-    pub measurements: SimOutput,
-    pub validation: Option<SimOutput>,
-    pub seed: u64,
-    pub plan: SimPlan,
-    pub truth: armcal_problem::Values,
-}
-
-fn simulate(scenario: &Scenario) -> Result<Simulated> {
-    let Some(sim) = &scenario.simulation else {
-        bail!(
-            "{}: the scenario has neither [data] nor [simulation]; use `armcal calibrate --data FILE`",
-            scenario.path.display()
-        );
-    };
-    let run_plan = |plan: &SimPlan, purpose: &str| -> Result<SimOutput> {
-        let mut rng = armcal_sim::stream(sim.seed, purpose);
-        let mut rows = Vec::new();
-        let mut rejected = 0;
-        let mut next_id = plan.first_id;
-        for c in &scenario.problem.constraints {
-            let plan = SimPlan {
-                first_id: next_id,
-                ..plan.clone()
-            };
-            let out = c
-                .simulate(&scenario.problem.system, &sim.truth, &plan, &mut rng)
-                .with_context(|| format!("simulating {} ({purpose})", c.label()))?;
-            next_id += plan.constraints as u32;
-            rejected += out.rejected;
-            rows.extend(out.dataset.rows);
-        }
-        Ok(SimOutput {
-            dataset: Dataset { rows, source: None },
-            rejected,
-        })
-    };
-    let measurements = run_plan(&sim.plan, "measurements")?;
-    let validation = sim
-        .validation
-        .as_ref()
-        .map(|v| run_plan(v, "validation"))
-        .transpose()?;
-    Ok(Simulated {
-        measurements,
-        validation,
-        seed: sim.seed,
-        plan: sim.plan.clone(),
-        truth: sim.truth.clone(),
-    })
-}
-
 fn simulate_command(scenario: &Scenario, out: &Path) -> Result<()> {
-    let sim = simulate(scenario)?;
+    let sim = armcal_pipeline::simulate(scenario)?;
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let system = &scenario.problem.system;
     let measurements = out.join("measurements.csv");
@@ -352,35 +292,18 @@ fn simulate_command(scenario: &Scenario, out: &Path) -> Result<()> {
     Ok(())
 }
 
-/// A calibration with its validation.
-pub struct Calibration {
-    pub report: armcal_problem::SolveReport,
-    pub mismatch: Option<armcal_metrics::MismatchComparison>,
-}
-
 fn calibrate(
     scenario: &Scenario,
     solver: &dyn Solver,
     data: &Dataset,
     validation: Option<&Dataset>,
 ) -> Result<Calibration> {
-    let problem = &scenario.problem;
-    solver.supports(problem)?;
-    let report = solver
-        .solve(problem, data, &problem.system.nominal)
-        .with_context(|| {
-            format!(
-                "solver `{}` on {}",
-                solver.name(),
-                data.source
-                    .as_deref()
-                    .map_or("simulated data".into(), |p| p.display().to_string())
-            )
-        })?;
-    let mismatch = validation
-        .map(|v| armcal_metrics::MismatchComparison::compute(problem, &report.values, v))
-        .transpose()?;
-    Ok(Calibration { report, mismatch })
+    Ok(armcal_pipeline::calibrate(
+        &scenario.problem,
+        solver,
+        data,
+        validation,
+    )?)
 }
 
 fn write_json(path: &Path, value: &serde_json::Value) -> Result<()> {

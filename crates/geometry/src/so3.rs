@@ -73,8 +73,18 @@ pub fn angle_between(a: &Rotation3<f64>, b: &Rotation3<f64>) -> f64 {
 
 /// The closest rotation (Frobenius norm) to an arbitrary 3×3 matrix, by SVD.
 ///
-/// Returns `None` if the matrix has rank below 2.
+/// Returns `None` if the matrix has rank below 2 or an entry that is not finite.
+///
+/// ```
+/// use armcal_geometry::{Matrix3, so3};
+/// assert!(so3::project_to_rotation(&(Matrix3::identity() * 2.0)).is_some());
+/// assert!(so3::project_to_rotation(&Matrix3::from_element(f64::NAN)).is_none());
+/// ```
 pub fn project_to_rotation(m: &Matrix3<f64>) -> Option<Rotation3<f64>> {
+    // nalgebra's SVD iterates without bound on NaN or infinite entries.
+    if !m.iter().all(|x| x.is_finite()) {
+        return None;
+    }
     let svd = m.svd(true, true);
     let (u, v_t) = (svd.u?, svd.v_t?);
     if svd.singular_values[1] <= 1e-12 * svd.singular_values[0].max(1e-300) {

@@ -234,6 +234,21 @@ pub struct FramePath {
     pub steps: Vec<Step>,
 }
 
+/// A maximal stretch of a path that crosses no robot chain and no per-sample measured link:
+/// the frames at its ends are rigidly connected, through fixed and unknown links only, so
+/// their relative pose is the same at every stop.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Run {
+    /// The frame the run starts at (in the path's direction).
+    pub from: FrameId,
+    /// The frame it ends at.
+    pub to: FrameId,
+    /// Its steps, in the path's order.
+    pub steps: Vec<Step>,
+    /// The unknown links it crosses, in order.
+    pub unknowns: Vec<UnknownId>,
+}
+
 impl FrameGraph {
     /// A new builder.
     pub fn builder() -> GraphBuilder {
@@ -421,6 +436,54 @@ impl FrameGraph {
         sample: &Sample,
     ) -> Result<Iso3, GraphError> {
         self.compose(&self.path(from, to)?, values, sample)
+    }
+
+    /// The rigid runs of a path ([`Run`]), in path order; a path without chains or measured
+    /// links is one run. Runs may be empty of unknowns.
+    ///
+    /// ```
+    /// use armcal_graph::{FrameGraph, Link, RobotId, UnknownId};
+    /// let mut b = FrameGraph::builder();
+    /// b.frame("p").frame("a").frame("a.flange").frame("camera");
+    /// b.link("p", "a", Link::Unknown(UnknownId(0)))
+    ///     .link("a", "a.flange", Link::Chain(RobotId(0)))
+    ///     .link("a.flange", "camera", Link::Unknown(UnknownId(1)));
+    /// let g = b.build().unwrap();
+    /// let path = g.path(g.frame("camera").unwrap(), g.frame("p").unwrap()).unwrap();
+    /// let runs = g.runs(&path);
+    /// assert_eq!(runs.len(), 2);
+    /// assert_eq!((runs[0].from, runs[0].to), (g.frame("camera").unwrap(), g.frame("a.flange").unwrap()));
+    /// assert_eq!(runs[1].unknowns, vec![UnknownId(0)]);
+    /// ```
+    pub fn runs(&self, path: &FramePath) -> Vec<Run> {
+        let mut out = Vec::new();
+        let mut at = path.from;
+        let mut current: Option<Run> = None;
+        for step in &path.steps {
+            let (parent, child, link) = self.edge(step.edge);
+            let next = if step.forward { child } else { parent };
+            match link {
+                Link::Chain(_) | Link::Measured(_) => {
+                    out.extend(current.take());
+                }
+                Link::Fixed(_) | Link::Unknown(_) => {
+                    let run = current.get_or_insert_with(|| Run {
+                        from: at,
+                        to: at,
+                        steps: Vec::new(),
+                        unknowns: Vec::new(),
+                    });
+                    run.steps.push(*step);
+                    run.to = next;
+                    if let Link::Unknown(id) = link {
+                        run.unknowns.push(*id);
+                    }
+                }
+            }
+            at = next;
+        }
+        out.extend(current);
+        out
     }
 
     /// The unknowns on the path `from → to`, in path order.

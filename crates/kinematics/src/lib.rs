@@ -25,7 +25,7 @@
 //! ```
 
 use armcal_geometry::Iso3;
-use nalgebra::{Translation3, UnitQuaternion, Vector3};
+use nalgebra::{Translation3, Unit, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 mod ik;
@@ -221,9 +221,11 @@ impl Link {
 }
 
 fn rot(axis: Vector3<f64>, angle: f64) -> Iso3 {
+    // From the unit axis and the angle, not from `axis·angle`: the norm of a scaled axis
+    // overflows for |angle| > 1e154 and the pose would turn NaN.
     Iso3::from_parts(
         Translation3::identity(),
-        UnitQuaternion::from_scaled_axis(axis * angle),
+        UnitQuaternion::from_axis_angle(&Unit::new_unchecked(axis), angle),
     )
 }
 
@@ -539,5 +541,19 @@ mod tests {
                 got: 27
             })
         );
+    }
+
+    /// Regression: a huge but finite joint value (±1e300 in a data cell) made the pose NaN,
+    /// through the overflowing norm of a scaled rotation axis, and a NaN pose hung later SVDs.
+    #[test]
+    fn forward_kinematics_stays_finite_for_huge_joint_values() {
+        let robot = testing::reinovo_table1();
+        for q1 in [1e300, -1e300, 1e200, f64::MAX] {
+            let t = robot.forward(&[q1, 0.1, 0.2, 0.3, 0.4, 0.5]).unwrap();
+            assert!(
+                t.to_homogeneous().iter().all(|x| x.is_finite()),
+                "q1 = {q1:e}: {t:?}"
+            );
+        }
     }
 }

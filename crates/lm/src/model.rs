@@ -123,7 +123,8 @@ impl<'a> Model<'a> {
         let mut rows = Vec::new();
         for (c, constraint) in problem.constraints.iter().enumerate() {
             let weighting = constraint.weighting();
-            for (i, row) in data.rows.iter().enumerate() {
+            // A block's constraint sees its own rows only.
+            for (i, row) in data.rows.iter().enumerate().filter(|(_, r)| r.block == c) {
                 let lin = constraint
                     .linearize(system, init, row, kinematics)
                     .map_err(|e| EvalError(format!("{}: {e}", data.locate(i))))?;

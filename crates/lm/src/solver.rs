@@ -135,9 +135,7 @@ impl Solver for Lm {
     ) -> Result<SolveReport, SolveError> {
         let started = Instant::now();
         self.supports(problem)?;
-        for c in &problem.constraints {
-            c.check(&problem.system, data)?;
-        }
+        problem.check(data)?;
         let seed = match &self.init {
             None => init.clone(),
             Some(solver) => solver.solve(problem, data, init)?.values,

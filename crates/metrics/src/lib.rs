@@ -52,40 +52,109 @@ impl Summary {
     }
 }
 
-/// The mismatch of every row under every constraint (m), in row order.
+/// A validation set that the metrics cannot evaluate.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum MetricsError {
+    /// Evaluating a row failed.
+    #[error(transparent)]
+    Graph(#[from] GraphError),
+    /// A row of a block the problem does not have.
+    #[error("{location}: the row belongs to block #{block}, but the problem has {blocks}")]
+    NoSuchBlock {
+        /// Where the row came from.
+        location: String,
+        /// Its block index.
+        block: usize,
+        /// The number of blocks.
+        blocks: usize,
+    },
+}
+
+/// The mismatch of every row under its own block's constraint (m), in row order.
 pub fn mismatches(
     problem: &Problem,
     values: &Values,
     data: &Dataset,
-) -> Result<Vec<f64>, GraphError> {
-    let mut out = Vec::with_capacity(data.rows.len() * problem.constraints.len());
-    for c in &problem.constraints {
-        for row in &data.rows {
-            out.push(c.mismatch(&problem.system, values, row)?);
-        }
-    }
-    Ok(out)
+) -> Result<Vec<f64>, MetricsError> {
+    data.rows
+        .iter()
+        .enumerate()
+        .map(|(i, row)| {
+            let block =
+                problem
+                    .constraints
+                    .get(row.block)
+                    .ok_or_else(|| MetricsError::NoSuchBlock {
+                        location: data.locate(i),
+                        block: row.block,
+                        blocks: problem.constraints.len(),
+                    })?;
+            Ok(block.mismatch(&problem.system, values, row)?)
+        })
+        .collect()
 }
 
-/// Mismatch before (nominal values) and after (estimate) calibration, on a validation set.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct MismatchComparison {
-    /// With the nominal values (`e_b`, eq. 39).
+/// One block's mismatch before and after calibration.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BlockMismatch {
+    /// The block's name.
+    pub block: String,
+    /// What its mismatch measures ([`Constraint::mismatch_meaning`](armcal_problem::Constraint::mismatch_meaning)).
+    pub meaning: String,
+    /// With the nominal values.
     pub before: Summary,
-    /// With the estimate (`e_a`, eq. 42).
+    /// With the estimate.
     pub after: Summary,
 }
 
+/// Mismatch before (nominal values) and after (estimate) calibration, on a validation set.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MismatchComparison {
+    /// With the nominal values (`e_b`, eq. 39), over every row.
+    pub before: Summary,
+    /// With the estimate (`e_a`, eq. 42), over every row.
+    pub after: Summary,
+    /// Per block, in the problem's order (blocks without validation rows are left out).
+    pub blocks: Vec<BlockMismatch>,
+}
+
 impl MismatchComparison {
-    /// Computes both.
+    /// Computes both, over all rows and per block.
     pub fn compute(
         problem: &Problem,
         estimate: &Values,
         validation: &Dataset,
-    ) -> Result<Self, GraphError> {
+    ) -> Result<Self, MetricsError> {
+        let before = mismatches(problem, &problem.system.nominal, validation)?;
+        let after = mismatches(problem, estimate, validation)?;
+        let blocks = problem
+            .constraints
+            .iter()
+            .enumerate()
+            .filter_map(|(b, block)| {
+                let of = |all: &[f64]| -> Vec<f64> {
+                    validation
+                        .rows
+                        .iter()
+                        .zip(all)
+                        .filter(|(r, _)| r.block == b)
+                        .map(|(_, m)| *m)
+                        .collect()
+                };
+                let (b_before, b_after) = (of(&before), of(&after));
+                (!b_before.is_empty()).then(|| BlockMismatch {
+                    block: block.name.clone(),
+                    meaning: block.mismatch_meaning(),
+                    before: Summary::of(&b_before),
+                    after: Summary::of(&b_after),
+                })
+            })
+            .collect();
         Ok(MismatchComparison {
-            before: Summary::of(&mismatches(problem, &problem.system.nominal, validation)?),
-            after: Summary::of(&mismatches(problem, estimate, validation)?),
+            before: Summary::of(&before),
+            after: Summary::of(&after),
+            blocks,
         })
     }
 

@@ -23,6 +23,8 @@ pub struct SimPlan {
     pub joint_noise_rad: f64,
     /// The id given to the first virtual constraint (later ones count up).
     pub first_id: u32,
+    /// The block the simulated rows belong to ([`Row::block`]).
+    pub block: usize,
     /// Give up after this many rejected candidate poses.
     pub max_attempts: usize,
 }

@@ -1,6 +1,7 @@
 //! Logged data: one row per stop of the robots.
 
-use std::collections::BTreeMap;
+use std::borrow::Cow;
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::PathBuf;
 
 use armcal_graph::Sample;
@@ -8,9 +9,15 @@ use armcal_graph::Sample;
 /// One logged stop.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Row {
-    /// The id of the virtual constraint this row belongs to (the CSV column `constraint`).
+    /// The constraint block the row belongs to: its index in
+    /// [`Problem::constraints`](crate::Problem::constraints) (the CSV column `block` names it).
+    /// Only that block's constraint evaluates the row.
+    pub block: usize,
+    /// The id of the virtual constraint this row belongs to (the CSV column `constraint`),
+    /// unique within its block.
     pub line: u32,
-    /// Joint angles (and measured transforms) at this stop.
+    /// Joint angles (and measured transforms) at this stop. A robot off the block's paths may
+    /// have no joint values (an empty vector: empty cells in a data file).
     pub sample: Sample,
     /// The values of the constraint's measurement columns ([`crate::Constraint::columns`]),
     /// in their declared order and in SI units; empty for constraints without any (the
@@ -30,7 +37,56 @@ pub struct Dataset {
 }
 
 impl Dataset {
-    /// Row indices grouped by constraint id, in increasing id order.
+    /// The rows of one block, as a dataset of their own: borrowed when every row belongs to
+    /// it (a single-block problem), a filtered copy otherwise. Rows keep their
+    /// [`Row::source_line`], so [`Dataset::locate`] still names the file's lines.
+    ///
+    /// ```
+    /// use armcal_problem::{Dataset, Row, Sample};
+    /// let row = |block, line| Row { block, line, sample: Sample::default(), measurement: vec![], source_line: 0 };
+    /// let data = Dataset { rows: vec![row(0, 1), row(1, 1), row(0, 2)], source: None };
+    /// assert_eq!(data.of_block(0).rows.len(), 2);
+    /// assert_eq!(data.of_block(1).rows[0].block, 1);
+    /// assert_eq!(data.line_count(), 3);
+    /// ```
+    pub fn of_block(&self, block: usize) -> Cow<'_, Dataset> {
+        if self.rows.iter().all(|r| r.block == block) {
+            return Cow::Borrowed(self);
+        }
+        Cow::Owned(Dataset {
+            rows: self
+                .rows
+                .iter()
+                .filter(|r| r.block == block)
+                .cloned()
+                .collect(),
+            source: self.source.clone(),
+        })
+    }
+
+    /// The number of rows of each block, for `blocks` blocks (rows of a block index at or past
+    /// `blocks` are not counted).
+    pub fn rows_per_block(&self, blocks: usize) -> Vec<usize> {
+        let mut out = vec![0; blocks];
+        for r in &self.rows {
+            if let Some(n) = out.get_mut(r.block) {
+                *n += 1;
+            }
+        }
+        out
+    }
+
+    /// The number of distinct virtual constraints: `(block, id)` pairs.
+    pub fn line_count(&self) -> usize {
+        self.rows
+            .iter()
+            .map(|r| (r.block, r.line))
+            .collect::<BTreeSet<_>>()
+            .len()
+    }
+
+    /// Row indices grouped by constraint id, in increasing id order. Ids are unique within a
+    /// block: group the rows of one block ([`Dataset::of_block`]).
     pub fn groups(&self) -> BTreeMap<u32, Vec<usize>> {
         let mut out: BTreeMap<u32, Vec<usize>> = BTreeMap::new();
         for (i, r) in self.rows.iter().enumerate() {
@@ -103,4 +159,10 @@ pub enum DataError {
     /// A row that a constraint cannot use.
     #[error("{location}: {message}")]
     BadRow { location: String, message: String },
+    /// What one block of a problem with several found wrong with its rows.
+    #[error("block `{block}`: {error}")]
+    InBlock {
+        block: String,
+        error: Box<DataError>,
+    },
 }

@@ -17,6 +17,7 @@ mod data;
 pub mod measured_pose;
 mod registry;
 mod report;
+pub mod structure;
 mod system;
 mod units;
 
@@ -33,7 +34,8 @@ pub use report::{
     DirectionKind, FrameDirection, Iteration, ResidualStatistics, SolveError, SolveReport, Solver,
     Status, Termination, Unobservable, Unsupported,
 };
-pub use system::{KinematicUnknown, Problem, Robot, System, Unknown};
+pub use structure::{BlockReach, Coverage, CoverageError, Gauge};
+pub use system::{Block, KinematicUnknown, Problem, Robot, System, Unknown};
 pub use units::{AngleUnit, LengthUnit, Units};
 
 pub use armcal_graph::{

@@ -281,6 +281,7 @@ impl From<PoseWeighting> for Weighting {
 /// };
 /// let pose = MeasuredPose::new(camera, target, ["camera", "target"], 0.3);
 /// let mut row = Row {
+///     block: 0,
 ///     line: 0,
 ///     sample: Sample { joints: vec![], measured: vec![] },
 ///     measurement: encode(&armcal_geometry::Iso3::translation(0.0, 0.001, 0.4)).to_vec(),
@@ -473,6 +474,7 @@ mod tests {
             kinematic_unknowns: vec![],
         };
         let row = Row {
+            block: 0,
             line: 0,
             sample,
             measurement: encode(&measured).to_vec(),

@@ -258,6 +258,7 @@ impl ResidualStatistics {
     ///     kinematic_unknowns: vec![],
     /// };
     /// let row = Row {
+    ///     block: 0,
     ///     line: 0,
     ///     sample: Sample { joints: vec![], measured: vec![] },
     ///     measurement: vec![],

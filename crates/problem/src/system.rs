@@ -1,8 +1,11 @@
 //! The system to calibrate: frames, robots and unknown transforms.
 
+use std::ops::Deref;
+use std::sync::Arc;
+
 use armcal_graph::{FrameGraph, FrameId, RobotId, UnknownId, Values};
 
-use crate::Constraint;
+use crate::{Constraint, DataError, Dataset};
 
 /// A robot: a kinematic chain from frame `<name>.base` to frame `<name>.flange`.
 #[derive(Debug, Clone, PartialEq)]
@@ -89,11 +92,104 @@ impl System {
     }
 }
 
-/// A system with the constraints that relate its frames to the data.
-#[derive(Debug)]
+/// One `[[constraints]]` block of a scenario: a named constraint. Its rows in a dataset are
+/// those with [`Row::block`](crate::Row::block) equal to its index in [`Problem::constraints`].
+///
+/// A block dereferences to its constraint, so `block.kind()` and `block.check(..)` read as
+/// the constraint's.
+#[derive(Debug, Clone)]
+pub struct Block {
+    /// The block's name (`name = "..."`, the kind by default): unique in the problem, the
+    /// value of the CSV column `block`.
+    pub name: String,
+    /// The constraint.
+    pub constraint: Arc<dyn Constraint>,
+}
+
+impl Block {
+    /// A block named `name`: `Block::new("axis", Arc::new(constraint))`.
+    pub fn new(name: impl Into<String>, constraint: Arc<dyn Constraint>) -> Self {
+        Block {
+            name: name.into(),
+            constraint,
+        }
+    }
+}
+
+impl Deref for Block {
+    type Target = dyn Constraint;
+
+    fn deref(&self) -> &Self::Target {
+        self.constraint.as_ref()
+    }
+}
+
+impl AsRef<dyn Constraint> for Block {
+    fn as_ref(&self) -> &(dyn Constraint + 'static) {
+        self.constraint.as_ref()
+    }
+}
+
+/// A system with the constraint blocks that relate its frames to the data.
+#[derive(Debug, Clone)]
 pub struct Problem {
     /// The system.
     pub system: System,
-    /// The constraints (one per constraint block of the scenario).
-    pub constraints: Vec<Box<dyn Constraint>>,
+    /// The constraint blocks, in scenario order.
+    pub constraints: Vec<Block>,
+}
+
+impl Problem {
+    /// The index of the block with this name.
+    pub fn block_named(&self, name: &str) -> Option<usize> {
+        self.constraints.iter().position(|b| b.name == name)
+    }
+
+    /// The block names, in order.
+    pub fn block_names(&self) -> Vec<&str> {
+        self.constraints.iter().map(|b| b.name.as_str()).collect()
+    }
+
+    /// Checks that `data` can support a calibration: every row belongs to one of the blocks,
+    /// every block has rows, and each block's constraint accepts its own rows
+    /// ([`Constraint::check`]). With several blocks, an error names its block.
+    pub fn check(&self, data: &Dataset) -> Result<(), DataError> {
+        if let Some(i) = data
+            .rows
+            .iter()
+            .position(|r| r.block >= self.constraints.len())
+        {
+            return Err(DataError::BadRow {
+                location: data.locate(i),
+                message: format!(
+                    "the row belongs to block #{}, but the problem has {} ({})",
+                    data.rows[i].block,
+                    self.constraints.len(),
+                    self.block_names().join(", ")
+                ),
+            });
+        }
+        let several = self.constraints.len() > 1;
+        let counts = data.rows_per_block(self.constraints.len());
+        for (b, block) in self.constraints.iter().enumerate() {
+            let result = if counts[b] == 0 {
+                Err(DataError::TooFew {
+                    what: format!("rows of block `{}` ({})", block.name, block.kind()),
+                    needed: 1,
+                    got: 0,
+                })
+            } else {
+                block.check(&self.system, &data.of_block(b))
+            };
+            result.map_err(|error| match error {
+                e @ DataError::TooFew { .. } if counts[b] == 0 => e,
+                error if several => DataError::InBlock {
+                    block: block.name.clone(),
+                    error: Box::new(error),
+                },
+                error => error,
+            })?;
+        }
+        Ok(())
+    }
 }

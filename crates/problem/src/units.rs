@@ -109,4 +109,12 @@ impl Units {
             LengthUnit::M => "m",
         }
     }
+
+    /// The angle unit's name as written in files (`deg`, `rad`).
+    pub fn angle_name(&self) -> &'static str {
+        match self.angle {
+            AngleUnit::Deg => "deg",
+            AngleUnit::Rad => "rad",
+        }
+    }
 }

@@ -7,9 +7,12 @@ use std::path::Path;
 
 use armcal_geometry::{Iso3, Matrix4, Vector3, pose, s2};
 use armcal_kinematics::{Chain, JointKind, Link as KinLink, LinkModel, Param};
+use std::sync::Arc;
+
 use armcal_problem::{
-    BuildContext, FrameGraph, GraphError, KinematicUnknown, Link, Problem, Registry, Robot,
-    RobotId, SimPlan, SpecError, System, Units, Unknown, UnknownId, Values,
+    Block, BuildContext, Coverage, CoverageError, FrameGraph, GraphError, KinematicUnknown, Link,
+    Problem, Registry, Robot, RobotId, SimPlan, SpecError, System, Units, Unknown, UnknownId,
+    Values,
 };
 use armcal_sim::Perturbation;
 use rand_distr::{Distribution, StandardNormal};
@@ -25,6 +28,9 @@ use crate::{DataFiles, KinematicError, Scenario, Simulation, SolverEntry};
 
 /// The only schema this version reads.
 const SCHEMA_VERSION: i64 = 1;
+
+/// The largest `[simulation].joint_noise` (rad): 90°.
+const MAX_JOINT_NOISE_RAD: f64 = std::f64::consts::FRAC_PI_2;
 
 /// The default of `[simulation].max_attempts`.
 const DEFAULT_MAX_ATTEMPTS: usize = 200_000;
@@ -198,13 +204,14 @@ impl Cx<'_> {
             units,
             registry,
         };
-        let mut constraints: Vec<Box<dyn armcal_problem::Constraint>> =
-            Vec::with_capacity(raw.constraints.len());
+        let blocks = raw.constraints.len();
+        let mut constraints: Vec<Block> = Vec::with_capacity(blocks);
         for (i, block) in raw.constraints.into_iter().enumerate() {
             let key = format!("constraints[{i}]");
-            let (kind_name, spec) = self.plugin_name(&key, "type", block, || {
+            let (kind_name, mut spec) = self.plugin_name(&key, "type", block, || {
                 registry.constraint_names().collect()
             })?;
+            let name = self.block_name(&key, &mut spec, &kind_name, blocks, &constraints)?;
             let kind = registry.constraint(&kind_name).map_err(|error| {
                 let key = format!("{key}.type");
                 ScenarioError::Registry {
@@ -216,20 +223,30 @@ impl Cx<'_> {
             let constraint = kind
                 .build(&spec, &ctx)
                 .map_err(|e| self.spec_error(&key, e))?;
-            // A row holds one constraint's measurement columns.
-            if !constraint.columns().is_empty() {
-                if let Some(j) = constraints.iter().position(|c| !c.columns().is_empty()) {
+            // Blocks may share a measurement column (two pose blocks both read `camera.x`): a
+            // row's block says whose it is. The same name must mean the same quantity.
+            for column in constraint.columns() {
+                let clash = constraints.iter().enumerate().find_map(|(j, other)| {
+                    other
+                        .columns()
+                        .into_iter()
+                        .find(|c| c.name == column.name && c.quantity != column.quantity)
+                        .map(|c| (j, c))
+                });
+                if let Some((j, other)) = clash {
                     return Err(self.invalid(
                         format!("{key}.type"),
                         format!(
-                            "`{kind_name}` reads measurement columns, and so does constraints[{j}]; \
-                             a scenario may hold one such constraint block (put the other in a \
-                             scenario of its own)"
+                            "`{kind_name}` reads column `{}` as a {}, but constraints[{j}] reads it as a {}; \
+                             the blocks' measurement columns must agree",
+                            column.name,
+                            column.quantity.unit(),
+                            other.quantity.unit()
                         ),
                     ));
                 }
             }
-            constraints.push(constraint);
+            constraints.push(Block::new(name, Arc::from(constraint)));
         }
 
         let base = self.file.parent().unwrap_or_else(|| Path::new(""));
@@ -272,19 +289,50 @@ impl Cx<'_> {
             solvers.push(SolverEntry { name, solver });
         }
 
+        let problem = Problem {
+            system,
+            constraints,
+        };
+        // Before any data: every unknown on some block's path, every robot reached.
+        Coverage::of(&problem).map_err(|e| self.coverage_error(e, &raw.robots, &raw.frames))?;
         Ok(Scenario {
             path: self.file.to_path_buf(),
             name: raw.name,
             description: raw.description,
             units,
-            problem: Problem {
-                system,
-                constraints,
-            },
+            problem,
             data,
             simulation,
             solvers,
         })
+    }
+
+    /// A coverage error at the `[[frames]]` or `[[robots]]` entry it is about.
+    fn coverage_error(
+        &self,
+        error: CoverageError,
+        robots: &[RawRobot],
+        frames: &[RawFrame],
+    ) -> ScenarioError {
+        let key = match &error {
+            CoverageError::UntouchedUnknown { frame, .. } => frames
+                .iter()
+                .position(|f| &f.name == frame)
+                .map(|i| format!("frames[{i}].unknown")),
+            CoverageError::UnreachedRobot { robot, .. } => robots
+                .iter()
+                .position(|r| &r.name == robot)
+                .map(|i| format!("robots[{i}].name")),
+            _ => None,
+        };
+        match key {
+            Some(key) => self.invalid(key, error.to_string()),
+            None => ScenarioError::Invalid {
+                at: self.whole_file(),
+                key: Some("constraints".into()),
+                message: error.to_string(),
+            },
+        }
     }
 
     /// Splits a plugin block into its registry name (`type` or `name`) and the rest.
@@ -311,6 +359,55 @@ impl Cx<'_> {
                 format!("missing field `{field}` (one of: {})", known().join(", ")),
             )),
         }
+    }
+
+    /// The `name` of constraint block `key` (removed from its table): required when the
+    /// scenario has several blocks, the kind otherwise; unique; usable as a CSV cell.
+    fn block_name(
+        &self,
+        key: &str,
+        spec: &mut toml::Table,
+        kind: &str,
+        blocks: usize,
+        earlier: &[Block],
+    ) -> Result<String> {
+        let name_key = format!("{key}.name");
+        let name = match spec.remove("name") {
+            Some(toml::Value::String(name)) => name,
+            Some(other) => {
+                return Err(self.invalid(
+                    name_key,
+                    format!("invalid type: {}, expected a string", other.type_str()),
+                ));
+            }
+            None if blocks > 1 => {
+                return Err(self.invalid(
+                    name_key,
+                    format!(
+                        "missing field `name`: a scenario with {blocks} constraint blocks names each \
+                         (the measurement CSV's column `{}` holds the name)",
+                        crate::BLOCK_COLUMN
+                    ),
+                ));
+            }
+            None => kind.to_string(),
+        };
+        check_cell_name(&name).map_err(|m| {
+            self.invalid(
+                name_key.clone(),
+                format!(
+                    "block {m}; it is written in the CSV column `{}`",
+                    crate::BLOCK_COLUMN
+                ),
+            )
+        })?;
+        if let Some(j) = earlier.iter().position(|b| b.name == name) {
+            return Err(self.invalid(
+                name_key,
+                format!("block name `{name}` is already used by constraints[{j}]"),
+            ));
+        }
+        Ok(name)
     }
 
     /// The robots' kinematic chains, in SI.
@@ -785,13 +882,19 @@ impl Cx<'_> {
             }
         };
         let joint_noise = self.finite("simulation.joint_noise", raw.joint_noise.unwrap_or(0.0))?;
-        if joint_noise < 0.0 {
+        let joint_noise_rad = units.angle_to_si(joint_noise);
+        // A reading scattered by more than a quarter turn is not a joint reading; past that
+        // the simulation would only clip noise at the joint limits.
+        if !(0.0..MAX_JOINT_NOISE_RAD).contains(&joint_noise_rad) {
             return Err(self.invalid(
                 "simulation.joint_noise",
-                "expected a standard deviation ≥ 0",
+                format!(
+                    "expected a standard deviation ≥ 0 and below {} {}, got {joint_noise}",
+                    units.angle_from_si(MAX_JOINT_NOISE_RAD),
+                    units.angle_name()
+                ),
             ));
         }
-        let joint_noise_rad = units.angle_to_si(joint_noise);
         let max_attempts = at_least_one(
             "simulation.max_attempts",
             raw.max_attempts.unwrap_or(DEFAULT_MAX_ATTEMPTS),
@@ -804,6 +907,7 @@ impl Cx<'_> {
             )?,
             joint_noise_rad,
             first_id: 1,
+            block: 0,
             max_attempts,
         };
         let validation = raw
@@ -818,6 +922,7 @@ impl Cx<'_> {
                     )?,
                     joint_noise_rad,
                     first_id: 1,
+                    block: 0,
                     max_attempts,
                 })
             })
@@ -1068,16 +1173,21 @@ fn flange_name(robot: &str) -> String {
 
 /// Robot names become frame names and CSV column prefixes.
 fn check_robot_name(name: &str) -> std::result::Result<(), String> {
+    check_cell_name(name)
+        .map_err(|m| format!("robot {m}; it is used in CSV column names (`{name}.q1`)"))
+}
+
+/// A name written into a CSV header or cell: non-empty, without spaces, commas or quotes.
+/// The message completes "robot …" or "block …".
+fn check_cell_name(name: &str) -> std::result::Result<(), String> {
     if name.is_empty() {
-        return Err("expected a non-empty robot name".into());
+        return Err("name is empty: expected a non-empty name".into());
     }
     match name
         .chars()
         .find(|c| c.is_whitespace() || c.is_control() || *c == ',' || *c == '"')
     {
-        Some(c) => Err(format!(
-            "robot name `{name}` contains {c:?}; it is used in CSV column names (`{name}.q1`)"
-        )),
+        Some(c) => Err(format!("name `{name}` contains {c:?}")),
         None => Ok(()),
     }
 }

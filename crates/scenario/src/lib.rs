@@ -42,7 +42,10 @@ mod poses;
 mod raw;
 mod span;
 
-pub use data::{CONSTRAINT_COLUMN, DataFileError, expected_columns, read_dataset, write_dataset};
+pub use data::{
+    BLOCK_COLUMN, CONSTRAINT_COLUMN, DataFileError, expected_columns, measurement_columns,
+    read_dataset, write_dataset,
+};
 pub use error::{Location, ScenarioError};
 pub use json::{chain_json, transform_json, truth_json};
 pub use poses::{POSE_COMPONENTS, POSE_PREFIXES, PosePair, pose_columns, read_pose_pairs};

@@ -51,7 +51,7 @@ pub fn pose_columns() -> Vec<String> {
 pub fn read_pose_pairs(path: &Path) -> Result<Vec<PosePair>, DataFileError> {
     let columns = pose_columns();
     let mut out = Vec::new();
-    for (line, cells) in read_table(path, &columns)? {
+    for (line, cells, _) in read_table(path, &columns, &[])? {
         let mut values = [0.0; 14];
         for (k, text) in cells.iter().enumerate() {
             values[k] = parse_finite(text).map_err(|e| DataFileError::BadCell {

@@ -72,6 +72,7 @@ fn write_then_read_is_exact() {
         .map(|i| {
             let v = |k: usize| awkward[(i + k) % awkward.len()] * (1.0 + i as f64);
             Row {
+                block: 0,
                 line: (i / 4) as u32,
                 sample: Sample {
                     joints: vec![vec![v(0), v(1), v(2)], vec![v(3), v(4)]],
@@ -139,7 +140,8 @@ fn fixture_measurements_read() {
     let s = armcal_scenario::load(&fixture("full.toml"), &registry()).unwrap();
     let d = read_dataset(&s.data.unwrap().measurements, &s.problem).unwrap();
     assert_eq!(d.rows.len(), 3);
-    assert_eq!(d.rows[2].sample.joints[0][0], std::f64::consts::PI);
+    // At its limit (170°), within the slack of the unit conversion.
+    assert_eq!(d.rows[2].sample.joints[0][0], 2.9670597283903604);
     assert_eq!(d.rows[1].sample.joints[1][0], 0.11);
     assert_eq!(d.rows[0].sample.joints[2], vec![0.25, 1.5]);
 }
@@ -251,6 +253,7 @@ fn writing_checks_the_rows() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("out.csv");
     let row = |joints: Vec<Vec<f64>>| Row {
+        block: 0,
         line: 1,
         sample: Sample {
             joints,

@@ -153,6 +153,7 @@ pub fn simulate(
                 .map(|q| with_joint_noise(rng, q, plan.joint_noise_rad))
                 .collect();
             rows.push(Row {
+                block: plan.block,
                 line: id,
                 sample: at(logged),
                 measurement: encode(&measured).to_vec(),

@@ -202,7 +202,8 @@ impl Solver for Wu2016 {
         let layout = Layout::find(problem)?;
         let system = &problem.system;
         let constraint = &problem.constraints[layout.constraint];
-        constraint.check(system, data)?;
+        problem.check(data)?;
+        let data: &Dataset = &data.of_block(layout.constraint);
         let axbycz = constraint
             .as_any()
             .downcast_ref::<Axbycz>()

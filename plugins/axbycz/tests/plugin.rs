@@ -13,7 +13,6 @@ use armcal_problem::{
     Values, finite_differences,
 };
 use armcal_scenario::Scenario;
-use armcal_sim::stream;
 
 fn registry() -> Registry {
     let mut r = Registry::new();
@@ -66,10 +65,9 @@ fn simulate(scenario: &Scenario, groups: usize, views: usize, purpose: &str) -> 
         points_per_constraint: views,
         ..sim.plan.clone()
     };
-    let mut rng = stream(sim.seed, purpose);
-    let out = scenario.problem.constraints[0]
-        .simulate(&scenario.problem.system, &sim.truth, &plan, &mut rng)
-        .unwrap();
+    let out =
+        armcal_pipeline::simulate_blocks(&scenario.problem, &sim.truth, &plan, sim.seed, purpose)
+            .unwrap();
     assert_eq!(out.dataset.rows.len(), groups * views);
     (out.dataset, sim.truth.clone())
 }

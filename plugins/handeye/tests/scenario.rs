@@ -75,9 +75,7 @@ fn simulate(s: &Scenario, stops: usize, seed: u64) -> Dataset {
         points_per_constraint: 1,
         ..sim.plan.clone()
     };
-    let mut rng = armcal_sim::stream(seed, "measurements");
-    constraint(s)
-        .simulate(&s.problem.system, &sim.truth, &plan, &mut rng)
+    armcal_pipeline::simulate_blocks(&s.problem, &sim.truth, &plan, seed, "measurements")
         .unwrap()
         .dataset
 }

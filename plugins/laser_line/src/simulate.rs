@@ -130,6 +130,7 @@ pub fn simulate(
             }
             joints[detector_robot.id.0] = with_joint_noise(rng, &q_detector, plan.joint_noise_rad);
             rows.push(Row {
+                block: plan.block,
                 line: id,
                 sample: Sample {
                     joints,

@@ -247,13 +247,12 @@ fn a_laser_fixed_in_the_world_is_recovered() {
         "pose".into(),
         toml::from_str::<toml::Table>("p = { xyz = [900, 0, 400], rpy = [0, -90, 0] }").unwrap()["p"].clone(),
     );
-    let active = frames
-        .iter_mut()
-        .find(|f| f["name"].as_str() == Some("active.base"))
+    // The active robot no longer takes part: a robot no block reaches is an error, so it goes.
+    frames.retain(|f| f["name"].as_str() != Some("active.base"));
+    t["robots"]
+        .as_array_mut()
         .unwrap()
-        .as_table_mut()
-        .unwrap();
-    active.remove("unknown");
+        .retain(|r| r["name"].as_str() != Some("active"));
     t["simulation"]
         .as_table_mut()
         .unwrap()

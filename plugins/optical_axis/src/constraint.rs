@@ -123,6 +123,10 @@ impl Constraint for OpticalAxis {
         2
     }
 
+    fn frames(&self) -> Vec<(&'static str, FrameId)> {
+        vec![("camera", self.camera), ("point", self.point)]
+    }
+
     fn check(&self, _system: &System, data: &Dataset) -> Result<(), DataError> {
         let groups = data.groups();
         if groups.len() < MIN_LINES {

@@ -45,7 +45,9 @@ pub fn fit_line(points: &[Vector3<f64>], camera: &Vector3<f64>) -> Option<Line> 
     if (centroid - camera).dot(&direction) < 0.0 {
         direction = -direction;
     }
-    let rms = ((s[1] * s[1] + s[2] * s[2]) / n).sqrt();
+    // Two points give a 2 × 3 matrix and two singular values: the third is zero.
+    let across: f64 = (1..s.nrows()).map(|i| s[i] * s[i]).sum();
+    let rms = (across / n).sqrt();
     let spread = s[0] / n.sqrt();
     Some(Line {
         centroid,
@@ -74,6 +76,16 @@ mod tests {
         assert!((fit_line(&reversed, &origin).unwrap().direction - dir).norm() < 1e-5);
         let far_camera = origin + dir * 2.0;
         assert!((fit_line(&points, &far_camera).unwrap().direction + dir).norm() < 1e-5);
+    }
+
+    /// Regression: a line of exactly two points indexed a third singular value and panicked.
+    #[test]
+    fn two_points_make_a_line() {
+        let (a, b) = (Vector3::new(0.0, 0.0, 0.3), Vector3::new(0.0, 0.0, 0.5));
+        let line = fit_line(&[a, b], &Vector3::zeros()).unwrap();
+        assert!((line.direction - Vector3::z()).norm() < 1e-12);
+        assert!(line.rms < 1e-12);
+        assert!((line.spread - 0.1).abs() < 1e-12);
     }
 
     #[test]

@@ -135,6 +135,7 @@ pub fn simulate(
             joints[active.0] = with_joint_noise(rng, &q_active, plan.joint_noise_rad);
             joints[passive.0] = with_joint_noise(rng, &q_passive, plan.joint_noise_rad);
             rows.push(Row {
+                block: plan.block,
                 line: id,
                 sample: Sample {
                     joints,

@@ -109,7 +109,8 @@ impl Solver for Zhu2019 {
         let started = Instant::now();
         let layout = Layout::find(problem, NAME)?;
         let constraint = &problem.constraints[layout.constraint];
-        constraint.check(&problem.system, data)?;
+        problem.check(data)?;
+        let data: &Dataset = &data.of_block(layout.constraint);
         let axis = constraint
             .as_any()
             .downcast_ref::<OpticalAxis>()
@@ -131,10 +132,21 @@ impl Solver for Zhu2019 {
         for (k, rows) in data.groups().values().enumerate() {
             let mut in_p = Vec::with_capacity(rows.len());
             let mut r_sum = Matrix3::zeros();
-            for &i in rows {
+            let mut first_a_from_h = Iso3::identity();
+            for (n, &i) in rows.iter().enumerate() {
                 let sample: &Sample = &data.rows[i].sample;
                 let p_from_point = system.graph.transform(layout.p, axis.point, init, sample)?;
                 let a_from_h = system.graph.transform(layout.a, layout.h, init, sample)?;
+                let finite = |t: &Iso3| t.to_homogeneous().iter().all(|x| x.is_finite());
+                if !finite(&p_from_point) || !finite(&a_from_h) {
+                    return Err(SolveError::Data(armcal_problem::DataError::BadRow {
+                        location: data.locate(i),
+                        message: "the joint values of this row give a non-finite pose".into(),
+                    }));
+                }
+                if n == 0 {
+                    first_a_from_h = a_from_h;
+                }
                 let r_a_h = a_from_h.rotation.to_rotation_matrix().into_inner();
                 r_sum += r_a_h;
                 in_p.push(p_from_point.translation.vector);
@@ -147,11 +159,7 @@ impl Solver for Zhu2019 {
             }
             // The camera as the nominal values place it orients the fitted line (away from it).
             let first = &points[points.len() - rows.len()];
-            let a_from_h = Iso3::from_parts(
-                Translation3::from(first.p_a_h),
-                UnitQuaternion::from_matrix(&first.r_a_h),
-            );
-            let camera_in_p = (p_from_a_init * a_from_h * x_init).translation.vector;
+            let camera_in_p = (p_from_a_init * first_a_from_h * x_init).translation.vector;
             let line = fit_line(&in_p, &camera_in_p).ok_or_else(|| {
                 SolveError::Data(armcal_problem::DataError::BadRow {
                     location: data.locate(rows[0]),

@@ -5,7 +5,9 @@ use armcal_geometry::{Iso3, Vector3};
 use armcal_graph::{FrameGraph, Link, RobotId, UnknownId, Values};
 use armcal_kinematics::testing::{reinovo_table1, reinovo_table2};
 use armcal_optical_axis::{AlignmentNoise, OpticalAxis, SimulationSettings};
-use armcal_problem::{Problem, Robot, SimPlan, Solver, Status, System, Unknown};
+use std::sync::Arc;
+
+use armcal_problem::{Block, Problem, Robot, SimPlan, Solver, Status, System, Unknown};
 use armcal_sim::{Perturbation, stream};
 use armcal_zhu2019::{Settings, Zhu2019};
 use nalgebra::{Translation3, UnitQuaternion};
@@ -122,7 +124,7 @@ fn reference(y_reversed: bool) -> (Problem, Values) {
     (
         Problem {
             system,
-            constraints: vec![Box::new(constraint)],
+            constraints: vec![Block::new("optical_axis", Arc::new(constraint))],
         },
         truth,
     )
@@ -134,6 +136,7 @@ fn plan() -> SimPlan {
         points_per_constraint: 4,
         joint_noise_rad: 0.0,
         first_id: 1,
+        block: 0,
         max_attempts: 100_000,
     }
 }

@@ -95,6 +95,7 @@ pub(crate) fn simulate(
         joints[c.robot.0] = with_joint_noise(rng, &at.joints[c.robot.0], plan.joint_noise_rad);
         let group = rows.len() / plan.points_per_constraint.max(1);
         rows.push(Row {
+            block: plan.block,
             line: plan.first_id + group as u32,
             sample: Sample {
                 joints,

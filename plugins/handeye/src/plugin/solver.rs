@@ -12,9 +12,9 @@ use std::time::Instant;
 use armcal_geometry::{Iso3, Matrix3, Vector3, so3};
 use armcal_graph::{Link, Sample, UnknownId, Values};
 use armcal_problem::{
-    BuildContext, Constraint, DataError, Dataset, GraphError, Iteration, Problem,
-    ResidualStatistics, Robot, Row, SolveError, SolveReport, Solver, SolverKind, SpecError, Status,
-    Termination, Unobservable, Unsupported,
+    BuildContext, DataError, Dataset, GraphError, Iteration, Problem, ResidualStatistics, Robot,
+    Row, SolveError, SolveReport, Solver, SolverKind, SpecError, Status, Termination, Unobservable,
+    Unsupported,
 };
 use nalgebra::{Translation3, UnitQuaternion};
 use serde::Deserialize;
@@ -338,7 +338,8 @@ impl Solver for ClosedForm {
         let c = layout.constraint;
         let system = &problem.system;
         let graph = &system.graph;
-        c.check(system, data)?;
+        // One block (the layout refuses more): every row is its.
+        problem.check(data)?;
         let robot = layout.robot;
         let a: Vec<Iso3> = data
             .rows

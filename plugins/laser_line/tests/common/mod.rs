@@ -69,9 +69,7 @@ pub fn truth(s: &Scenario) -> &Values {
 
 /// Simulated data for a plan, from the stream `(seed, purpose)`.
 pub fn simulate_plan(s: &Scenario, plan: &SimPlan, purpose: &str, seed: u64) -> Dataset {
-    let mut rng = armcal_sim::stream(seed, purpose);
-    s.problem.constraints[0]
-        .simulate(&s.problem.system, truth(s), plan, &mut rng)
+    armcal_pipeline::simulate_blocks(&s.problem, truth(s), plan, seed, purpose)
         .unwrap()
         .dataset
 }
@@ -93,6 +91,7 @@ pub fn plan(n: usize, m: usize) -> SimPlan {
         points_per_constraint: m,
         joint_noise_rad: 0.0,
         first_id: 1,
+        block: 0,
         max_attempts: 100_000,
     }
 }

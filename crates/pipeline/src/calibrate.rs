@@ -1,0 +1,56 @@
+//! Calibrating from a dataset and validating on another.
+
+use armcal_metrics::{MismatchComparison, TransformError, truth_errors};
+use armcal_problem::{Dataset, Problem, SolveReport, Solver, Values};
+
+use crate::PipelineError;
+
+/// A calibration with its validation.
+#[derive(Debug, Clone)]
+pub struct Calibration {
+    /// What the solver reports.
+    pub report: SolveReport,
+    /// The validation mismatch before and after, when a validation set was given.
+    pub mismatch: Option<MismatchComparison>,
+}
+
+impl Calibration {
+    /// The errors of the estimate against `truth` (simulation), for the parts the data
+    /// determine.
+    pub fn truth_errors(&self, problem: &Problem, truth: &Values) -> Vec<TransformError> {
+        truth_errors(
+            problem,
+            &self.report.values,
+            truth,
+            &self.report.unobservable,
+        )
+    }
+}
+
+/// Runs `solver` on `data` from the problem's nominal values, then compares the validation
+/// mismatch before and after.
+pub fn calibrate(
+    problem: &Problem,
+    solver: &dyn Solver,
+    data: &Dataset,
+    validation: Option<&Dataset>,
+) -> Result<Calibration, PipelineError> {
+    let solve_error = |error: armcal_problem::SolveError| PipelineError::Solve {
+        solver: solver.name().to_string(),
+        data: data
+            .source
+            .as_deref()
+            .map_or("simulated data".into(), |p| p.display().to_string()),
+        error: Box::new(error),
+    };
+    solver
+        .supports(problem)
+        .map_err(|e| solve_error(e.into()))?;
+    let report = solver
+        .solve(problem, data, &problem.system.nominal)
+        .map_err(solve_error)?;
+    let mismatch = validation
+        .map(|v| MismatchComparison::compute(problem, &report.values, v))
+        .transpose()?;
+    Ok(Calibration { report, mismatch })
+}

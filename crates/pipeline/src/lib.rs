@@ -1,0 +1,64 @@
+//! The calibration pipeline as a library: what `armcal run`, `simulate` and `calibrate` do,
+//! for the CLI, the tests and study runners alike.
+//!
+//! - [`simulate`] / [`simulate_blocks`]: a scenario's data collection, every block from a
+//!   random stream of its own ([`block_stream`]);
+//! - [`calibrate`]: a solver on a dataset, validated on another ([`Calibration`]);
+//! - [`changes`]: each unknown's change from nominal in the paper's parameterisation (the
+//!   ω/Δz of Tables 3–4);
+//! - [`calibrate_json`] / [`run_json`]: the JSON report (`docs/cli.md`).
+//!
+//! The pipeline names no plugin: it takes a loaded [`Scenario`](armcal_scenario::Scenario)
+//! built through whatever registry the caller has.
+
+mod calibrate;
+mod change;
+mod report;
+mod simulate;
+
+use std::path::PathBuf;
+
+pub use calibrate::{Calibration, calibrate};
+pub use change::{Change, UnknownChange, changes};
+pub use report::{calibrate_json, run_json, truth_errors_json};
+pub use simulate::{Simulated, block_stream, simulate, simulate_blocks};
+
+/// Why a pipeline step failed. Messages name the scenario file, the block or the solver.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PipelineError {
+    /// Simulation was asked of a scenario without a `[simulation]` table.
+    #[error(
+        "{}: the scenario has neither [data] nor [simulation]; use `armcal calibrate --data FILE`",
+        path.display()
+    )]
+    NoSimulation {
+        /// The scenario file.
+        path: PathBuf,
+    },
+    /// A block's simulation failed.
+    #[error("simulating block `{block}`, {label} ({purpose}): {error}")]
+    Simulation {
+        /// The block's name.
+        block: String,
+        /// Its constraint's label.
+        label: String,
+        /// `measurements` or `validation`.
+        purpose: String,
+        /// What went wrong.
+        error: Box<armcal_problem::SimError>,
+    },
+    /// A solver refused the problem or its data.
+    #[error("solver `{solver}` on {data}: {error}")]
+    Solve {
+        /// The solver.
+        solver: String,
+        /// The data file, or `simulated data`.
+        data: String,
+        /// What went wrong.
+        error: Box<armcal_problem::SolveError>,
+    },
+    /// The validation set could not be evaluated.
+    #[error("validation: {0}")]
+    Metrics(#[from] armcal_metrics::MetricsError),
+}

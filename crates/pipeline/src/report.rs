@@ -1,0 +1,167 @@
+//! The JSON report of a calibration (`docs/cli.md`): the keys users' scripts read.
+
+use armcal_metrics::{Summary, TransformError};
+use armcal_problem::{SolveReport, Status};
+use armcal_scenario::Scenario;
+use serde_json::{Map, Value, json};
+
+use crate::{Calibration, Simulated};
+
+/// A calibration's JSON: solver, status, transforms, mismatch, unobservable directions,
+/// residuals, history and (when the scenario frees kinematic parameters) the kinematics.
+pub fn calibrate_json(scenario: &Scenario, result: &Calibration) -> Value {
+    let units = &scenario.units;
+    let system = &scenario.problem.system;
+    let report = &result.report;
+    let transforms: Map<String, Value> = system
+        .unknowns
+        .iter()
+        .map(|u| {
+            (
+                u.name.clone(),
+                armcal_scenario::transform_json(
+                    &report.values.unknowns[u.id.0],
+                    &u.parent_name,
+                    units,
+                ),
+            )
+        })
+        .collect();
+    let mut out = json!({
+        "solver": report.solver,
+        "converged": report.status == Status::Converged,
+        "status": report.status,
+        "termination": report.termination,
+        "iterations": report.iterations,
+        "elapsed_secs": report.elapsed_secs,
+        "units": { "length": units.length_name() },
+        "transforms": transforms,
+        "unobservable": report.unobservable,
+        "residuals": report.residuals,
+        "history": report.history.iter().map(|h| json!({ "iteration": h.iteration, "step": h.step, "cost": h.cost })).collect::<Vec<_>>(),
+    });
+    if let Some(m) = &result.mismatch {
+        let summary = |before: &Summary, after: &Summary| {
+            json!({
+                "before_mean": units.length_from_si(before.mean),
+                "before_max": units.length_from_si(before.max),
+                "after_mean": units.length_from_si(after.mean),
+                "after_max": units.length_from_si(after.max),
+            })
+        };
+        let mut mismatch = summary(&m.before, &m.after);
+        if scenario.problem.constraints.len() > 1 {
+            mismatch["blocks"] = Value::Object(
+                m.blocks
+                    .iter()
+                    .map(|b| {
+                        let mut v = summary(&b.before, &b.after);
+                        v["meaning"] = json!(b.meaning);
+                        (b.block.clone(), v)
+                    })
+                    .collect(),
+            );
+        }
+        out["mismatch"] = mismatch;
+    }
+    if !system.kinematic_unknowns.is_empty() {
+        out["kinematics"] = kinematics_json(scenario, report);
+    }
+    out
+}
+
+/// Each robot's table (the scenario's `links` layout, file units) and, per row, one standard
+/// deviation for each parameter the solver estimated.
+fn kinematics_json(scenario: &Scenario, report: &SolveReport) -> Value {
+    let units = &scenario.units;
+    let system = &scenario.problem.system;
+    let mut out = Map::new();
+    for robot in &system.robots {
+        let chain = &report.values.chains[robot.id.0];
+        let mut sigma: Vec<Map<String, Value>> = vec![Map::new(); chain.links.len()];
+        for (link, param) in chain.parameters() {
+            let name = format!("{}.link{}.{}", robot.name, link + 1, param.name());
+            if let Some((_, s)) = report.standard_deviations.iter().find(|(n, _)| *n == name) {
+                let s = match param {
+                    armcal_kinematics::Param::A | armcal_kinematics::Param::D => {
+                        units.length_from_si(*s)
+                    }
+                    _ => units.angle_from_si(*s),
+                };
+                sigma[link].insert(param.name().into(), json!(s));
+            }
+        }
+        out.insert(
+            robot.name.clone(),
+            json!({ "links": armcal_scenario::chain_json(chain, units), "sigma": sigma }),
+        );
+    }
+    Value::Object(out)
+}
+
+/// `truth_errors`: per unknown frame, its observable error parts (degrees, millimetres).
+pub fn truth_errors_json(errors: &[TransformError]) -> Value {
+    Value::Object(
+        errors
+            .iter()
+            .map(|e| {
+                let mut m = Map::new();
+                m.insert("parent".into(), json!(e.parent));
+                if let Some(r) = e.rot_rad {
+                    m.insert("rot_deg".into(), json!(r.to_degrees()));
+                }
+                if let Some(p) = e.pos_m {
+                    m.insert("pos_mm".into(), json!(p * 1e3));
+                }
+                if let Some(a) = e.axis_rad {
+                    m.insert("axis_deg".into(), json!(a.to_degrees()));
+                }
+                if let Some(p) = e.perp_m {
+                    m.insert("perp_mm".into(), json!(p * 1e3));
+                }
+                (e.frame.clone(), Value::Object(m))
+            })
+            .collect(),
+    )
+}
+
+/// [`calibrate_json`] plus, when simulated, `truth_errors`.
+fn solver_json(scenario: &Scenario, simulated: Option<&Simulated>, result: &Calibration) -> Value {
+    let mut out = calibrate_json(scenario, result);
+    if let Some(sim) = simulated {
+        out["truth_errors"] =
+            truth_errors_json(&result.truth_errors(&scenario.problem, &sim.truth));
+    }
+    out
+}
+
+/// A run's JSON: the first solver's [`calibrate_json`] plus `truth_errors` and the
+/// simulation's counts; with several solvers, `comparison` holds one such object per solver,
+/// in order.
+///
+/// # Panics
+/// If `results` is empty.
+pub fn run_json(
+    scenario: &Scenario,
+    simulated: Option<&Simulated>,
+    results: &[Calibration],
+) -> Value {
+    let mut out = solver_json(scenario, simulated, &results[0]);
+    if let Some(sim) = simulated {
+        out["simulation"] = json!({
+            "seed": sim.seed,
+            "rows": sim.measurements.dataset.rows.len(),
+            "rejected": sim.measurements.rejected,
+            "validation_rows": sim.validation.as_ref().map(|v| v.dataset.rows.len()),
+        });
+    }
+    if results.len() > 1 {
+        out["comparison"] = Value::Array(
+            results
+                .iter()
+                .map(|r| solver_json(scenario, simulated, r))
+                .collect(),
+        );
+    }
+    out
+}

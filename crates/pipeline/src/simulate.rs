@@ -1,0 +1,134 @@
+//! Simulating a whole scenario: every block, each from a random stream of its own.
+
+use armcal_kinematics::Chain;
+use armcal_problem::{BlockReach, Dataset, Problem, RobotId, SimError, SimOutput, SimPlan, Values};
+use armcal_scenario::Scenario;
+
+use crate::PipelineError;
+
+/// Simulated measurements and validation set, with the truth they came from.
+#[derive(Debug, Clone)]
+pub struct Simulated {
+    /// The measurements.
+    pub measurements: SimOutput,
+    /// The validation set, when the scenario has `[simulation.validation]`.
+    pub validation: Option<SimOutput>,
+    /// The seed of every random stream.
+    pub seed: u64,
+    /// The measurement plan (per block).
+    pub plan: SimPlan,
+    /// The true system.
+    pub truth: Values,
+}
+
+/// Simulates the scenario's `[simulation]`: the measurements (purpose `measurements`) and, if
+/// asked for, the validation set (purpose `validation`), on the scenario's true system.
+///
+/// An error if the scenario has no `[simulation]` table.
+pub fn simulate(scenario: &Scenario) -> Result<Simulated, PipelineError> {
+    let Some(sim) = &scenario.simulation else {
+        return Err(PipelineError::NoSimulation {
+            path: scenario.path.clone(),
+        });
+    };
+    let problem = &scenario.problem;
+    let measurements = simulate_blocks(problem, &sim.truth, &sim.plan, sim.seed, "measurements")?;
+    let validation = sim
+        .validation
+        .as_ref()
+        .map(|plan| simulate_blocks(problem, &sim.truth, plan, sim.seed, "validation"))
+        .transpose()?;
+    Ok(Simulated {
+        measurements,
+        validation,
+        seed: sim.seed,
+        plan: sim.plan.clone(),
+        truth: sim.truth.clone(),
+    })
+}
+
+/// The random stream block `b` of `problem` draws from for `purpose`: `stream(seed, purpose)`
+/// when the problem has one block, `stream(seed, "<purpose>:<block name>")` with several, so
+/// that editing one block's simulation changes no other block's data.
+pub fn block_stream(problem: &Problem, b: usize, seed: u64, purpose: &str) -> armcal_sim::SimRng {
+    if problem.constraints.len() == 1 {
+        armcal_sim::stream(seed, purpose)
+    } else {
+        armcal_sim::stream(seed, &format!("{purpose}:{}", problem.constraints[b].name))
+    }
+}
+
+/// One data collection of every block of `problem` on the true values `truth`: `plan` for
+/// each block (its ids start at `plan.first_id` in every block), each block from its own
+/// [`block_stream`]. Rows come block by block. The logged joints of a robot off a block's
+/// paths are left out (empty: empty cells in a data file), and every logged joint value lies
+/// within its joint's limits (a controller reports no reading beyond them: joint noise that
+/// would cross a limit stops at it).
+///
+/// ```no_run
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// let registry = armcal_problem::Registry::new(); // with the plugins the scenario uses
+/// let scenario = armcal_scenario::load("scenarios/three_arm_ring.toml".as_ref(), &registry)?;
+/// let sim = scenario.simulation.as_ref().unwrap();
+/// let out = armcal_pipeline::simulate_blocks(&scenario.problem, &sim.truth, &sim.plan, 7, "measurements")?;
+/// assert_eq!(out.dataset.rows_per_block(3), vec![28, 28, 28]);
+/// # Ok(()) }
+/// ```
+pub fn simulate_blocks(
+    problem: &Problem,
+    truth: &Values,
+    plan: &SimPlan,
+    seed: u64,
+    purpose: &str,
+) -> Result<SimOutput, PipelineError> {
+    let system = &problem.system;
+    let mut rows = Vec::new();
+    let mut rejected = 0;
+    for (b, block) in problem.constraints.iter().enumerate() {
+        let mut rng = block_stream(problem, b, seed, purpose);
+        let block_plan = SimPlan {
+            block: b,
+            ..plan.clone()
+        };
+        let out = block
+            .simulate(system, truth, &block_plan, &mut rng)
+            .map_err(|error| PipelineError::Simulation {
+                block: block.name.clone(),
+                label: block.label(),
+                purpose: purpose.to_string(),
+                error: Box::new(error),
+            })?;
+        let reach =
+            BlockReach::of(system, block.as_ref()).map_err(|e| PipelineError::Simulation {
+                block: block.name.clone(),
+                label: block.label(),
+                purpose: purpose.to_string(),
+                error: Box::new(SimError::Graph(e)),
+            })?;
+        rejected += out.rejected;
+        for mut row in out.dataset.rows {
+            row.block = b;
+            for (r, q) in row.sample.joints.iter_mut().enumerate() {
+                if reach.declared && !reach.robots.contains(&RobotId(r)) {
+                    q.clear();
+                } else if let Some(chain) = truth.chains.get(r) {
+                    clamp_to_limits(chain, q);
+                }
+            }
+            rows.push(row);
+        }
+    }
+    Ok(SimOutput {
+        dataset: Dataset { rows, source: None },
+        rejected,
+    })
+}
+
+/// Each joint value clipped to its joint's limits.
+fn clamp_to_limits(chain: &Chain, q: &mut [f64]) {
+    for (v, limits) in q.iter_mut().zip(chain.joint_limits()) {
+        if let Some([lo, hi]) = limits {
+            *v = v.clamp(lo, hi);
+        }
+    }
+}
