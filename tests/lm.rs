@@ -123,7 +123,18 @@ fn with_unmodelled_kinematic_error_lm_over_everything_wins_tenfold() {
             .solver
             .solve(&s.problem, &data, nominal)
             .unwrap();
-        assert_eq!(report.status, Status::Converged, "{}", report.solver);
+        // Taking the tables as true leaves a misfit far above the alignment noise: those
+        // solves are honest about it; freeing the kinematics brings it down to the noise.
+        let expected = if i == 2 {
+            Status::Converged
+        } else {
+            Status::Inconsistent
+        };
+        assert_eq!(
+            report.status, expected,
+            "{}: {:?}",
+            report.solver, report.consistency
+        );
         let m =
             armcal::metrics::MismatchComparison::compute(&s.problem, &report.values, &validation)
                 .unwrap();

@@ -2,6 +2,7 @@
 
 mod bad_input;
 mod common;
+mod consistency;
 mod custom_constraint;
 mod errata;
 mod jacobians;

@@ -42,6 +42,21 @@ pub fn print_run(
         report.termination,
         report.elapsed_secs * 1e3
     );
+    if let Some(c) = &report.consistency {
+        let verdict = if c.consistent {
+            "consistent with the stated noise".to_string()
+        } else {
+            "far above the stated noise: the model, the data or the stated σ is wrong".to_string()
+        };
+        println!(
+            "misfit: χ² = {:.4} over {} degrees of freedom ({:.3} per degree; {:.1}% bound {:.4}): {verdict}",
+            c.statistic,
+            c.dof,
+            c.reduced(),
+            100.0 * (1.0 - c.level),
+            c.threshold
+        );
+    }
     println!();
     println!("Estimated errors (estimate − nominal), as in the paper's Tables 3 and 4:");
     let truth = simulated.map(|s| &s.truth);
@@ -165,12 +180,21 @@ pub fn print_run(
     }
 }
 
+/// The status as the JSON writes it (`max_iterations`).
+fn status_key(s: Status) -> String {
+    serde_json::to_value(s)
+        .ok()
+        .and_then(|v| v.as_str().map(String::from))
+        .unwrap_or_default()
+}
+
 fn status_name(s: Status) -> &'static str {
     match s {
         Status::Converged => "converged",
         Status::MaxIterations => "stopped at the iteration limit",
         Status::Diverged => "DIVERGED",
         Status::NumericallySingular => "numerically singular",
+        Status::Inconsistent => "INCONSISTENT with the stated noise",
     }
 }
 
@@ -206,7 +230,7 @@ pub fn print_comparison(
         let mut line = format!(
             "  {:<16} {:<10} {:>5} {:>10.3}",
             report.solver,
-            format!("{:?}", report.status).to_lowercase(),
+            status_key(report.status),
             report.iterations,
             report.elapsed_secs * 1e3
         );

@@ -5,8 +5,8 @@ use std::time::Instant;
 use armcal_graph::Values;
 use armcal_lsq::{LevenbergMarquardt, LinearSolver, LmSettings, LmStatus};
 use armcal_problem::{
-    BuildContext, Dataset, DirectionKind, Iteration, Problem, ResidualStatistics, SolveError,
-    SolveReport, Solver, SpecError, Status, Termination, Unobservable, Unsupported,
+    BuildContext, Consistency, Dataset, DirectionKind, Iteration, Problem, ResidualStatistics,
+    SolveError, SolveReport, Solver, SpecError, Status, Termination, Unobservable, Unsupported,
 };
 use serde::Deserialize;
 
@@ -147,6 +147,14 @@ impl Solver for Lm {
                     unobservable: vec![],
                 }
             })?;
+        let free: usize = blocks
+            .iter()
+            .map(|b| {
+                (0..b.manifold.tangent_dim())
+                    .filter(|i| b.is_free(*i))
+                    .count()
+            })
+            .sum();
         let report = match self.lm.solve(&model, blocks) {
             Ok(r) => r,
             Err(armcal_lsq::LmError::NoFreeParameters) => {
@@ -201,7 +209,13 @@ impl Solver for Lm {
             .as_ref()
             .map(|c| c.names.iter().cloned().zip(c.sigma()).collect())
             .unwrap_or_default();
-        Ok(SolveReport {
+        // χ² over the data and prior rows, with the estimated (free, observable) coordinates.
+        let consistency = Consistency::chi_square(
+            2.0 * report.final_cost,
+            report.residual_count,
+            free.saturating_sub(report.null_space.len()),
+        );
+        let solved = SolveReport {
             solver: self.label(),
             status,
             termination: Termination::new(reason, value, threshold),
@@ -217,7 +231,9 @@ impl Solver for Lm {
             }),
             standard_deviations,
             elapsed_secs: started.elapsed().as_secs_f64(),
-        })
+            consistency: None,
+        };
+        Ok(solved.assessed(consistency))
     }
 }
 

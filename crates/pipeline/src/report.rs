@@ -38,6 +38,7 @@ pub fn calibrate_json(scenario: &Scenario, result: &Calibration) -> Value {
         "transforms": transforms,
         "unobservable": report.unobservable,
         "residuals": report.residuals,
+        "consistency": report.consistency,
         "history": report.history.iter().map(|h| json!({ "iteration": h.iteration, "step": h.step, "cost": h.cost })).collect::<Vec<_>>(),
     });
     if let Some(m) = &result.mismatch {

@@ -12,6 +12,7 @@
 //!   program registers plugins explicitly; nothing is discovered by linker tricks.
 
 pub mod check;
+mod consistency;
 mod constraint;
 mod data;
 pub mod measured_pose;
@@ -22,6 +23,7 @@ mod system;
 mod units;
 
 pub use armcal_lsq::Loss;
+pub use consistency::{CONSISTENCY_LEVEL, Consistency};
 pub use constraint::{
     Constraint, Linearization, SimError, SimOutput, SimPlan, Weighting, finite_differences,
 };
@@ -32,7 +34,7 @@ pub use registry::{
 };
 pub use report::{
     DirectionKind, FrameDirection, Iteration, ResidualStatistics, SolveError, SolveReport, Solver,
-    Status, Termination, Unobservable, Unsupported,
+    Status, Termination, Unobservable, Unsupported, estimated_coordinates,
 };
 pub use structure::{BlockReach, Coverage, CoverageError, Gauge};
 pub use system::{Block, KinematicUnknown, Problem, Robot, System, Unknown};

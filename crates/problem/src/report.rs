@@ -6,7 +6,7 @@ use std::fmt;
 use armcal_graph::{GraphError, Values};
 use serde::Serialize;
 
-use crate::{Constraint, DataError, Dataset, Problem, System};
+use crate::{Consistency, Constraint, DataError, Dataset, Problem, System, UnknownId};
 
 /// How a solve ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -20,6 +20,9 @@ pub enum Status {
     Diverged,
     /// A linear system was singular: some parameters are not determined by the data.
     NumericallySingular,
+    /// The step criteria were met, but the misfit is far above the noise the scenario states
+    /// (the χ² test of [`Consistency`](crate::Consistency)): the model or the data are wrong.
+    Inconsistent,
 }
 
 impl Status {
@@ -271,6 +274,39 @@ impl ResidualStatistics {
     /// assert!((stats.initial_cost - 4.0).abs() < 1e-9);
     /// assert_eq!((stats.final_cost, stats.rms), (0.0, 0.0));
     /// ```
+    /// The statistics of every block of `problem` on `data`, each block on its own rows
+    /// ([`ResidualStatistics::of_constraint`] summed).
+    pub fn of_problem(
+        problem: &Problem,
+        data: &Dataset,
+        init: &Values,
+        values: &Values,
+    ) -> Result<Self, GraphError> {
+        let mut total = ResidualStatistics {
+            rows: 0,
+            initial_cost: 0.0,
+            final_cost: 0.0,
+            rms: 0.0,
+        };
+        let mut squares = 0.0;
+        for (b, block) in problem.constraints.iter().enumerate() {
+            let s = ResidualStatistics::of_constraint(
+                block.as_ref(),
+                &problem.system,
+                &data.of_block(b),
+                init,
+                values,
+            )?;
+            total.rows += s.rows;
+            total.initial_cost += s.initial_cost;
+            total.final_cost += s.final_cost;
+            squares += s.rms * s.rms * s.rows as f64;
+        }
+        total.rms = (squares / total.rows.max(1) as f64).sqrt();
+        Ok(total)
+    }
+
+    /// The statistics of one constraint's rows: every row of `data` is taken as its.
     pub fn of_constraint<C: Constraint + ?Sized>(
         constraint: &C,
         system: &System,
@@ -327,6 +363,71 @@ pub struct SolveReport {
     pub standard_deviations: Vec<(String, f64)>,
     /// Wall-clock time of the solve (s).
     pub elapsed_secs: f64,
+    /// The χ² test of the misfit against the stated noise, for solvers that assess it.
+    pub consistency: Option<Consistency>,
+}
+
+impl SolveReport {
+    /// Records the consistency test: a converged solve whose misfit is inconsistent with the
+    /// stated noise becomes [`Status::Inconsistent`].
+    pub fn assessed(mut self, consistency: Consistency) -> Self {
+        if self.status == Status::Converged && !consistency.consistent {
+            self.status = Status::Inconsistent;
+        }
+        self.consistency = Some(consistency);
+        self
+    }
+
+    /// Tests the misfit in [`SolveReport::residuals`] — `Σρ(‖r/σ‖²)`, twice its final cost,
+    /// over its rows — against `parameters` estimated coordinates. For solvers that minimise
+    /// something else (closed forms, algebraic costs); a report without residual statistics
+    /// is returned as it is.
+    pub fn assessed_with(self, parameters: usize) -> Self {
+        match self.residuals {
+            Some(r) => {
+                let test = Consistency::chi_square(2.0 * r.final_cost, r.rows, parameters);
+                self.assessed(test)
+            }
+            None => self,
+        }
+    }
+}
+
+/// The coordinates a solver estimates for `unknowns`: six each, less the single directions of
+/// them that `unobservable` names (held at their nominal values).
+///
+/// ```
+/// use armcal_problem::*;
+/// let mut b = FrameGraph::builder();
+/// b.frame("flange").frame("camera").link("flange", "camera", Link::Unknown(UnknownId(0)));
+/// let graph = b.build().unwrap();
+/// let unknown = Unknown {
+///     id: UnknownId(0),
+///     frame: graph.frame("camera").unwrap(),
+///     parent: graph.frame("flange").unwrap(),
+///     name: "camera".into(),
+///     parent_name: "flange".into(),
+///     prior_sigma: None,
+/// };
+/// let system = System { graph, robots: vec![], unknowns: vec![unknown], nominal: Values::default(), kinematic_unknowns: vec![] };
+/// let held = Unobservable::about_and_along("camera", "flange", [0.0, 0.0, 1.0], "roll", "depth");
+/// assert_eq!(estimated_coordinates(&system, &[UnknownId(0)], &held), 4);
+/// ```
+pub fn estimated_coordinates(
+    system: &System,
+    unknowns: &[UnknownId],
+    unobservable: &[Unobservable],
+) -> usize {
+    let held = unobservable
+        .iter()
+        .filter_map(|u| u.direction.as_ref())
+        .filter(|d| {
+            unknowns
+                .iter()
+                .any(|id| system.unknowns.get(id.0).is_some_and(|x| x.name == d.frame))
+        })
+        .count();
+    (6 * unknowns.len()).saturating_sub(held)
 }
 
 /// A solver cannot handle a problem of this shape.

@@ -6,7 +6,7 @@ use armcal_geometry::{Iso3, Vector6, se3};
 use armcal_graph::{FrameId, Link, Sample, UnknownId, Values};
 use armcal_problem::{
     DataError, Dataset, DirectionKind, Iteration, Problem, ResidualStatistics, SolveError,
-    SolveReport, Solver, SpecError, Unobservable, Unsupported, check,
+    SolveReport, Solver, SpecError, Unobservable, Unsupported, check, estimated_coordinates,
 };
 use serde::Deserialize;
 
@@ -289,7 +289,7 @@ impl Solver for Wu2016 {
         // The whitened residuals at the start and at the estimate, not the algebraic cost the
         // iteration minimises (which is in the history).
         let residuals = ResidualStatistics::of_constraint(axbycz, system, data, init, &values)?;
-        Ok(SolveReport {
+        let report = SolveReport {
             solver: SOLVER.into(),
             status: solution.status,
             termination: solution.termination,
@@ -300,7 +300,11 @@ impl Solver for Wu2016 {
             residuals: Some(residuals),
             standard_deviations: Vec::new(),
             elapsed_secs: started.elapsed().as_secs_f64(),
-        })
+            consistency: None,
+        };
+        let estimated: Vec<UnknownId> = system.unknowns.iter().map(|u| u.id).collect();
+        let parameters = estimated_coordinates(system, &estimated, &report.unobservable);
+        Ok(report.assessed_with(parameters))
     }
 }
 

@@ -6,8 +6,9 @@ use armcal_geometry::{Iso3, Matrix3, Unit, Vector3, s2, skew, so3};
 use armcal_graph::{Sample, Values};
 use armcal_optical_axis::{OpticalAxis, fit_line};
 use armcal_problem::{
-    Dataset, DirectionKind, Iteration, Problem, SolveError, SolveReport, Solver, SpecError, Status,
-    Termination, Unobservable, Unsupported, check,
+    Dataset, DirectionKind, Iteration, Problem, ResidualStatistics, SolveError, SolveReport,
+    Solver, SpecError, Status, Termination, Unobservable, Unsupported, check,
+    estimated_coordinates,
 };
 use nalgebra::{Rotation3, Translation3, UnitQuaternion};
 use serde::Deserialize;
@@ -208,18 +209,25 @@ impl Solver for Zhu2019 {
         };
         values.unknowns[layout.x.0] = x;
 
-        Ok(SolveReport {
+        // The whitened point-to-axis residuals at the estimate, for the consistency test.
+        let residuals =
+            ResidualStatistics::of_constraint(constraint.as_ref(), system, data, init, &values)?;
+        let unobservable = constraint.unobservable(system);
+        let parameters = estimated_coordinates(system, &[layout.x, layout.y], &unobservable);
+        let report = SolveReport {
             solver: NAME.into(),
             status: rotation.status,
             termination: rotation.termination,
             iterations: rotation.history.len(),
             history: rotation.history,
             values,
-            unobservable: constraint.unobservable(system),
-            residuals: None,
+            unobservable,
+            residuals: Some(residuals),
             standard_deviations: Vec::new(),
             elapsed_secs: started.elapsed().as_secs_f64(),
-        })
+            consistency: None,
+        };
+        Ok(report.assessed_with(parameters))
     }
 }
 

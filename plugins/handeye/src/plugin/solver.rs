@@ -14,7 +14,7 @@ use armcal_graph::{Link, Sample, UnknownId, Values};
 use armcal_problem::{
     BuildContext, DataError, Dataset, GraphError, Iteration, Problem, ResidualStatistics, Robot,
     Row, SolveError, SolveReport, Solver, SolverKind, SpecError, Status, Termination, Unobservable,
-    Unsupported,
+    Unsupported, estimated_coordinates,
 };
 use nalgebra::{Translation3, UnitQuaternion};
 use serde::Deserialize;
@@ -392,7 +392,7 @@ impl Solver for ClosedForm {
             });
         }
         let residuals = ResidualStatistics::of_constraint(c, system, data, init, &values)?;
-        Ok(SolveReport {
+        let report = SolveReport {
             solver: self.method.name().into(),
             status: Status::Converged,
             termination: Termination::closed_form(),
@@ -408,7 +408,10 @@ impl Solver for ClosedForm {
             residuals: Some(residuals),
             standard_deviations: Vec::new(),
             elapsed_secs: started.elapsed().as_secs_f64(),
-        })
+            consistency: None,
+        };
+        let parameters = estimated_coordinates(system, &on_loop, &report.unobservable);
+        Ok(report.assessed_with(parameters))
     }
 }
 
