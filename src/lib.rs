@@ -17,6 +17,7 @@
 //! | [`zhu2019`] | armcal-zhu2019 (plugin) | the paper's rotation + SVD solver |
 //! | [`lsq`] | armcal-lsq | nonlinear least squares on manifolds (LM on argmin + faer) |
 //! | [`lm`] | armcal-lm | the `lm` solver: joint LM over transforms and kinematics |
+//! | [`posegraph`] | armcal-posegraph | many arms: blocks on their own, `pairwise` and `posegraph` |
 //! | [`handeye`] | armcal-handeye (plugin) | AX = XB and AX = YB: constraints, closed forms, ML |
 //! | [`laser_line`] | armcal-laser-line (plugin) | the laser-line constraint |
 //! | [`axbycz`] | armcal-axbycz (plugin) | the dual-arm AXB = YCZ constraint and solver |
@@ -38,6 +39,7 @@ pub use armcal_lsq as lsq;
 pub use armcal_metrics as metrics;
 pub use armcal_optical_axis as optical_axis;
 pub use armcal_pipeline as pipeline;
+pub use armcal_posegraph as posegraph;
 pub use armcal_problem as problem;
 pub use armcal_scenario as scenario;
 pub use armcal_sim as sim;
@@ -53,6 +55,7 @@ pub fn default_registry() -> Result<problem::Registry, problem::RegistryError> {
         .add_plugin(&handeye::HandEyePlugin)?
         .add_plugin(&laser_line::LaserLinePlugin)?
         .add_plugin(&axbycz::AxbyczPlugin)?
-        .add_plugin(&lm::LmPlugin)?;
+        .add_plugin(&lm::LmPlugin)?
+        .add_plugin(&posegraph::PoseGraphPlugin)?;
     Ok(registry)
 }

@@ -114,3 +114,151 @@ fn parallel_optical_axes_name_the_unobservable_parameters() {
     );
     assert!(err.to_string().contains("parallel"), "{err}");
 }
+
+/// Runs `f` on a thread and fails the test if it does not return within a minute: a hang is
+/// a failure, not a stuck test suite.
+fn within_a_minute<T: Send + 'static>(f: impl FnOnce() -> T + Send + 'static) -> T {
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(f());
+    });
+    rx.recv_timeout(std::time::Duration::from_secs(60))
+        .expect("did not return within a minute: hung")
+}
+
+/// Regression: a line of exactly two points panicked in the line fit (a third singular value
+/// was indexed), whether simulated with `points_per_constraint = 2` or read from a CSV.
+#[test]
+fn virtual_lines_of_two_points_calibrate() {
+    let mut table = reference_table();
+    table["simulation"]
+        .as_table_mut()
+        .unwrap()
+        .insert("points_per_constraint".into(), 2.into());
+    let scenario = scenario_from(&table);
+    let sim = scenario.simulation.as_ref().unwrap();
+    let data = simulate(&scenario, &sim.plan, "measurements", sim.seed).dataset;
+    assert!(data.groups().values().all(|rows| rows.len() == 2));
+    let report = scenario.solvers[0]
+        .solver
+        .solve(&scenario.problem, &data, &scenario.problem.system.nominal)
+        .unwrap();
+    assert_eq!(report.status, armcal::problem::Status::Converged);
+
+    // In a file: the first line keeps two of its four points.
+    let scenario = scenario_from(&reference_table());
+    let sim = scenario.simulation.as_ref().unwrap();
+    let mut data = simulate(&scenario, &sim.plan, "measurements", sim.seed).dataset;
+    let first = data.rows[0].line;
+    let mut kept = 0;
+    data.rows.retain(|r| {
+        kept += usize::from(r.line == first);
+        r.line != first || kept <= 2
+    });
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("two.csv");
+    armcal::scenario::write_dataset(&path, &scenario.problem, &data).unwrap();
+    let back = armcal::scenario::read_dataset(&path, &scenario.problem).unwrap();
+    assert_eq!(back.groups()[&first].len(), 2);
+    scenario.solvers[0]
+        .solver
+        .solve(&scenario.problem, &back, &scenario.problem.system.nominal)
+        .unwrap();
+}
+
+/// A reference measurement file with one cell replaced: `(row, column) → text`.
+fn edited_csv(dir: &std::path::Path, row: usize, column: &str, text: &str) -> std::path::PathBuf {
+    let scenario = scenario_from(&reference_table());
+    let sim = scenario.simulation.as_ref().unwrap();
+    let data = simulate(&scenario, &sim.plan, "measurements", sim.seed).dataset;
+    let path = dir.join("m.csv");
+    armcal::scenario::write_dataset(&path, &scenario.problem, &data).unwrap();
+    let body = std::fs::read_to_string(&path).unwrap();
+    let mut lines: Vec<Vec<String>> = body
+        .lines()
+        .map(|l| l.split(',').map(String::from).collect())
+        .collect();
+    let col = lines[0].iter().position(|c| c == column).unwrap();
+    lines[row][col] = text.into();
+    let text: String = lines.iter().map(|l| l.join(",") + "\n").collect();
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Regression: a row with a joint value outside the scenario's limits was accepted silently
+/// (one row at 4.0 rad against ±170° moved the base by 101 mm). It is an error naming the
+/// row, the column and the limit; so is ±1e300, which used to hang `zhu2019`.
+#[test]
+fn joint_values_outside_the_limits_are_errors_naming_row_column_and_limit() {
+    let dir = tempfile::tempdir().unwrap();
+    let problem = scenario_from(&reference_table()).problem;
+    for (row, column, text) in [
+        (6, "active.q3", "4.0"),
+        (1, "passive.q2", "1e300"),
+        (1, "active.q1", "-1e300"),
+    ] {
+        let path = edited_csv(dir.path(), row, column, text);
+        let err = armcal::scenario::read_dataset(&path, &problem)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains(&format!("m.csv:{}: column `{column}`", row + 1))
+                && err.contains(
+                    "outside the joint's limits [-2.9671, 2.9671] radians = [-170.0°, 170.0°]"
+                ),
+            "{err}"
+        );
+    }
+}
+
+/// Regression: without joint limits, ±1e300 in the first row of a line hung `zhu2019` at full
+/// CPU (a NaN pose fed nalgebra's unbounded SVD iteration). It now ends, with an error or an
+/// answer, but ends.
+#[test]
+fn a_huge_joint_value_without_limits_does_not_hang() {
+    let text = std::fs::read_to_string(reference_path())
+        .unwrap()
+        .replace(", limits = [-170, 170]", "");
+    let registry = armcal::default_registry().unwrap();
+    let scenario = armcal::scenario::from_str(&text, &reference_path(), &registry).unwrap();
+    let sim = scenario.simulation.as_ref().unwrap();
+    let mut data = simulate(&scenario, &sim.plan, "measurements", sim.seed).dataset;
+    data.rows[0].sample.joints[0][0] = 1e300;
+    let outcome = within_a_minute(move || {
+        scenario.solvers[0]
+            .solver
+            .solve(&scenario.problem, &data, &scenario.problem.system.nominal)
+            .map(|r| r.status)
+    });
+    if let Ok(status) = outcome {
+        assert_ne!(status, armcal::problem::Status::Converged);
+    }
+}
+
+/// Regression: `joint_noise = 1e300` hung the simulation; a standard deviation beyond a
+/// quarter turn is refused at its key, and noisy readings stay within the joint limits.
+#[test]
+fn absurd_joint_noise_is_refused_and_noisy_readings_stay_within_the_limits() {
+    let text = std::fs::read_to_string(reference_path()).unwrap();
+    let err = load_text(&text.replace("seed = 2019", "seed = 2019\njoint_noise = 1e300"));
+    assert!(
+        err.contains("simulation.joint_noise") && err.contains("below 90 deg"),
+        "{err}"
+    );
+    let mut table = reference_table();
+    table["simulation"]
+        .as_table_mut()
+        .unwrap()
+        .insert("joint_noise".into(), 20.0.into());
+    let scenario = scenario_from(&table);
+    let sim = scenario.simulation.as_ref().unwrap();
+    let data = simulate(&scenario, &sim.plan, "measurements", sim.seed).dataset;
+    let limit = 170f64.to_radians();
+    assert!(
+        data.rows
+            .iter()
+            .flat_map(|r| r.sample.joints.iter().flatten())
+            .all(|q| q.abs() <= limit),
+        "a noisy reading beyond ±170°"
+    );
+}

@@ -20,8 +20,14 @@ pub fn print_run(
     let report = &result.report;
     println!("scenario: {} ({})", scenario.name, scenario.path.display());
     if let Some(sim) = simulated {
+        let blocks = scenario.problem.constraints.len();
         println!(
-            "simulated: {} virtual constraints × {} points (seed {}), {} candidate poses rejected as unreachable",
+            "simulated: {}{} virtual constraints × {} points (seed {}), {} candidate poses rejected as unreachable",
+            if blocks > 1 {
+                format!("{blocks} blocks, ")
+            } else {
+                String::new()
+            },
             sim.plan.constraints,
             sim.plan.points_per_constraint,
             sim.seed,
@@ -103,6 +109,13 @@ pub fn print_run(
                 "  {:<16} {:<28} {:>10.4} {:>10.4} {:>10.4}{}",
                 c.frame, label, v.x, v.y, v.z, truth_cols
             );
+        }
+    }
+    if !report.provenance.is_empty() {
+        println!();
+        println!("Where the estimates come from:");
+        for (what, from) in &report.provenance {
+            println!("  {what:<24} {from}");
         }
     }
     if !report.unobservable.is_empty() {

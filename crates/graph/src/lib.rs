@@ -114,6 +114,9 @@ pub enum GraphError {
         child: String,
         what: String,
     },
+    /// Two runs to collapse share a link.
+    #[error("the link `{parent}` → `{child}` lies on two of the runs to collapse")]
+    SharedLink { parent: String, child: String },
     /// Kinematic evaluation failed (e.g. wrong number of joint values).
     #[error("robot chain `{parent}` → `{child}`: {source}")]
     Kinematics {
@@ -484,6 +487,99 @@ impl FrameGraph {
         }
         out.extend(current);
         out
+    }
+
+    /// A copy of the graph in which each run of `runs` is one link, `Link::Unknown(UnknownId(i))`
+    /// for `runs[i]`, and every other unknown link is fixed at its value in `values`: the
+    /// graph of one constraint block seen on its own, whose unknowns are the composites the
+    /// block determines. Frames keep their ids; frames that only the runs connected may end
+    /// up disconnected (path queries between the block's frames still work).
+    ///
+    /// Each collapsed link is oriented `from → to` unless the run only climbs (walks every
+    /// edge child → parent), then `to → from`, so that every frame keeps at most one parent.
+    /// Returns the graph and, per run, `(parent, child)` of its link. Runs must not share an
+    /// edge.
+    ///
+    /// ```
+    /// use armcal_geometry::Iso3;
+    /// use armcal_graph::{FrameGraph, Link, RobotId, Sample, UnknownId, Values};
+    /// let mut b = FrameGraph::builder();
+    /// b.frame("r0").frame("r1").frame("r2").frame("r2.flange");
+    /// b.link("r0", "r1", Link::Unknown(UnknownId(0)))
+    ///     .link("r0", "r2", Link::Unknown(UnknownId(1)))
+    ///     .link("r2", "r2.flange", Link::Chain(RobotId(0)));
+    /// let g = b.build().unwrap();
+    /// let (r1, r2) = (g.frame("r1").unwrap(), g.frame("r2").unwrap());
+    /// let runs = g.runs(&g.path(r1, r2).unwrap());
+    /// let values = Values {
+    ///     unknowns: vec![Iso3::translation(1.0, 0.0, 0.0), Iso3::translation(0.0, 2.0, 0.0)],
+    ///     chains: vec![],
+    /// };
+    /// let (one, links) = g.collapse_runs(&runs, &values).unwrap();
+    /// assert_eq!(links, vec![(r1, r2)]);
+    /// // The collapsed link's value is the composite r1_from_r2 = (r0_from_r1)⁻¹·r0_from_r2.
+    /// let composite = Values { unknowns: vec![Iso3::translation(-1.0, 2.0, 0.0)], chains: vec![] };
+    /// let t = one.transform(r1, r2, &composite, &Sample::default()).unwrap();
+    /// assert_eq!(t, g.transform(r1, r2, &values, &Sample::default()).unwrap());
+    /// ```
+    pub fn collapse_runs(
+        &self,
+        runs: &[Run],
+        values: &Values,
+    ) -> Result<(FrameGraph, Vec<(FrameId, FrameId)>), GraphError> {
+        let mut graph = self.graph.clone();
+        let mut removed: Vec<EdgeIndex> = Vec::new();
+        for run in runs {
+            for step in &run.steps {
+                if removed.contains(&step.edge) {
+                    let (p, c, _) = self.edge(step.edge);
+                    return Err(GraphError::SharedLink {
+                        parent: self.name(p).to_string(),
+                        child: self.name(c).to_string(),
+                    });
+                }
+                removed.push(step.edge);
+            }
+        }
+        // Unknown links outside the runs are known here: fix them at their values.
+        let fixed: Vec<(EdgeIndex, Iso3)> = self
+            .graph
+            .edge_references()
+            .filter(|e| !removed.contains(&e.id()))
+            .filter_map(|e| {
+                match e.weight() {
+                    Link::Unknown(_) => {
+                        Some(self.evaluate_edge(e.id(), values, &Sample::default()))
+                    }
+                    _ => None,
+                }
+                .map(|t| t.map(|t| (e.id(), t)))
+            })
+            .collect::<Result<_, _>>()?;
+        for (edge, t) in fixed {
+            graph[edge] = Link::Fixed(t);
+        }
+        for edge in &removed {
+            graph.remove_edge(*edge);
+        }
+        let mut links = Vec::with_capacity(runs.len());
+        for (i, run) in runs.iter().enumerate() {
+            let climbs = run.steps.iter().all(|s| !s.forward);
+            let (parent, child) = if climbs {
+                (run.to, run.from)
+            } else {
+                (run.from, run.to)
+            };
+            graph.add_edge(parent.0, child.0, Link::Unknown(UnknownId(i)));
+            links.push((parent, child));
+        }
+        Ok((
+            FrameGraph {
+                graph,
+                by_name: self.by_name.clone(),
+            },
+            links,
+        ))
     }
 
     /// The unknowns on the path `from → to`, in path order.

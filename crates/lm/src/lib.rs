@@ -12,7 +12,8 @@
 mod model;
 mod solver;
 
-pub use solver::{Lm, Settings};
+pub use model::structural_unobservables;
+pub use solver::{Lm, Settings, gauge_unobservable};
 
 use armcal_problem::{
     BuildContext, Plugin, Registry, RegistryError, Solver, SolverKind, SpecError,

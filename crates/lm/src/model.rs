@@ -2,7 +2,7 @@
 
 use std::sync::Arc;
 
-use armcal_graph::{RobotId, Values};
+use armcal_graph::{RobotId, UnknownId, Values};
 use armcal_lsq::{Euclidean, EvalError, GroupSpec, ParameterBlock, Prior, Residuals, Se3};
 use armcal_problem::{Dataset, Problem, Unobservable};
 use nalgebra::DMatrix;
@@ -43,18 +43,22 @@ pub struct Model<'a> {
     groups: Vec<GroupSpec>,
     /// Per group: (constraint index, row index).
     rows: Vec<(usize, usize)>,
+    /// Per group: its block, the cluster of the engine's null-space analysis (a block alone
+    /// sees only its own composites: a ring's blocks pin their bases one after another).
+    clusters: Vec<usize>,
     /// Whether kinematic parameters are estimated.
     kinematics: bool,
 }
 
 impl<'a> Model<'a> {
     /// Parameter blocks at `init` and the model. With `kinematics` false, the kinematic
-    /// unknowns stay fixed at their `init` values.
+    /// unknowns stay fixed at their `init` values; the unknowns in `held` (the gauge) too.
     pub fn new(
         problem: &'a Problem,
         data: &'a Dataset,
         init: &Values,
         kinematics: bool,
+        held: &[UnknownId],
     ) -> Result<(Model<'a>, Vec<ParameterBlock>), EvalError> {
         let system = &problem.system;
         let mut params = Vec::new();
@@ -74,6 +78,7 @@ impl<'a> Model<'a> {
                 .iter()
                 .map(|n| structural.iter().any(|s| s.parameter == *n))
                 .collect();
+            b.fixed = held.contains(&u.id);
             b.prior = u.prior_sigma.map(|sigma| Prior {
                 mean: Se3::store(&system.nominal.unknowns[u.id.0]),
                 sigma: sigma.to_vec(),
@@ -147,6 +152,7 @@ impl<'a> Model<'a> {
             }
         }
         let base = init.clone();
+        let clusters = rows.iter().map(|(c, _)| *c).collect();
         Ok((
             Model {
                 problem,
@@ -155,6 +161,7 @@ impl<'a> Model<'a> {
                 blocks,
                 groups,
                 rows,
+                clusters,
                 kinematics: kinematics && !system.kinematic_unknowns.is_empty(),
             },
             params,
@@ -185,6 +192,10 @@ impl<'a> Model<'a> {
 impl Residuals for Model<'_> {
     fn groups(&self) -> &[GroupSpec] {
         &self.groups
+    }
+
+    fn clusters(&self) -> Option<&[usize]> {
+        Some(&self.clusters)
     }
 
     fn evaluate(

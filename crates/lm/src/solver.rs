@@ -2,11 +2,13 @@
 
 use std::time::Instant;
 
+use armcal_graph::UnknownId;
 use armcal_graph::Values;
 use armcal_lsq::{LevenbergMarquardt, LinearSolver, LmSettings, LmStatus};
 use armcal_problem::{
-    BuildContext, Consistency, Dataset, DirectionKind, Iteration, Problem, ResidualStatistics,
-    SolveError, SolveReport, Solver, SpecError, Status, Termination, Unobservable, Unsupported,
+    BuildContext, Consistency, Coverage, Dataset, DirectionKind, Gauge, Iteration, Problem,
+    ResidualStatistics, SolveError, SolveReport, Solver, SpecError, Status, Termination,
+    Unobservable, Unsupported,
 };
 use serde::Deserialize;
 
@@ -140,12 +142,13 @@ impl Solver for Lm {
             None => init.clone(),
             Some(solver) => solver.solve(problem, data, init)?.values,
         };
-        let (model, blocks) =
-            Model::new(problem, data, &seed, self.settings.kinematics).map_err(|e| {
-                SolveError::Degenerate {
-                    reason: e.to_string(),
-                    unobservable: vec![],
-                }
+        // Unknowns the blocks determine only in combination: hold one of each (the gauge).
+        let gauges = Coverage::of(problem)?.gauges;
+        let held: Vec<UnknownId> = gauges.iter().map(|g| g.held).collect();
+        let (model, blocks) = Model::new(problem, data, &seed, self.settings.kinematics, &held)
+            .map_err(|e| SolveError::Degenerate {
+                reason: e.to_string(),
+                unobservable: vec![],
             })?;
         let free: usize = blocks
             .iter()
@@ -198,6 +201,7 @@ impl Solver for Lm {
             })
             .collect();
         let mut unobservable = structural_unobservables(problem);
+        unobservable.extend(gauges.iter().map(|g| gauge_unobservable(problem, g)));
         unobservable.extend(
             report
                 .null_space
@@ -232,8 +236,39 @@ impl Solver for Lm {
             standard_deviations,
             elapsed_secs: started.elapsed().as_secs_f64(),
             consistency: None,
+            provenance: Vec::new(),
         };
         Ok(solved.assessed(consistency))
+    }
+}
+
+/// A gauge freedom as an unobservable direction: the held unknown, named with those it moves
+/// with and the composites that are determined instead.
+pub fn gauge_unobservable(problem: &Problem, gauge: &Gauge) -> Unobservable {
+    let system = &problem.system;
+    let name = |id: UnknownId| system.unknowns[id.0].name.clone();
+    let with: Vec<String> = gauge.with.iter().map(|u| name(*u)).collect();
+    let determined: Vec<String> = gauge
+        .determined
+        .iter()
+        .map(|(from, to)| {
+            format!(
+                "{}_from_{}",
+                system.graph.name(*from),
+                system.graph.name(*to)
+            )
+        })
+        .collect();
+    Unobservable {
+        parameter: format!("{} (gauge: with {})", name(gauge.held), with.join(", ")),
+        description: format!(
+            "the blocks determine only {}: moving {} together with {} changes no residual, so {} is held at its initial value",
+            determined.join(", "),
+            name(gauge.held),
+            with.join(", "),
+            name(gauge.held)
+        ),
+        direction: None,
     }
 }
 

@@ -5,18 +5,24 @@
 //! - [`Residuals`]: groups of whitened residual rows with analytic tangent Jacobians and a
 //!   robust [`Loss`] per group;
 //! - [`LevenbergMarquardt`]: Nielsen's damping update, step/gradient/cost-change termination,
-//!   run by argmin's `Executor`; dense Cholesky (faer). Directions the data cannot determine
-//!   (the null space of the column-scaled Jacobian, by faer's SVD) are held at their initial
-//!   value and reported by coordinate name; the covariance of the rest comes with the report.
+//!   run by argmin's `Executor`; block-sparse normal equations assembled group by group,
+//!   solved by dense or sparse Cholesky (faer). Directions the data cannot determine (the null
+//!   space of the column-scaled Jacobian, found cluster by cluster with faer's SVD) are held at
+//!   their initial value and reported by coordinate name; the covariance of the rest comes
+//!   with the report.
 
 mod linear;
 mod lm;
 mod manifold;
+mod model;
+mod normal;
+mod null_space;
 mod problem;
 
 pub use lm::{
     Covariance, LevenbergMarquardt, LinearSolver, LmError, LmIteration, LmReport, LmSettings,
-    LmStatus, NullDirection, SPARSE_THRESHOLD,
+    LmStatus, SPARSE_THRESHOLD,
 };
 pub use manifold::{Euclidean, Manifold, S2, Se3, So3, quaternion};
+pub use null_space::NullDirection;
 pub use problem::{EvalError, GroupSpec, Loss, ParameterBlock, Prior, Residuals};

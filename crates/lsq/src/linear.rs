@@ -1,130 +1,136 @@
-//! Dense linear algebra of the normal equations (faer).
+//! Linear algebra (faer): Cholesky of a symmetric matrix given by its lower triangle in
+//! compressed sparse columns, dense or sparse; singular values and vectors.
 
 use faer::Side;
-use faer::linalg::solvers::Solve;
-use faer::sparse::{SparseColMat, Triplet};
-use nalgebra::{DMatrix, DVector};
+use faer::linalg::solvers::{DenseSolveCore, ShapeCore, Solve};
+use faer::sparse::linalg::solvers::{Llt as SparseLlt, SymbolicLlt};
+use faer::sparse::{SparseColMatRef, SymbolicSparseColMat};
+use nalgebra::DMatrix;
 
-/// The Gauss–Newton normal equations `A·h = −g` with `A = JᵀJ`, `g = Jᵀr`, dense or sparse.
-pub(crate) enum Normal {
-    Dense {
-        a: faer::Mat<f64>,
-        g: faer::Mat<f64>,
-    },
-    Sparse {
-        n: usize,
-        entries: Vec<(usize, usize, f64)>,
-        diagonal: Vec<f64>,
-        g: Vec<f64>,
-    },
+/// A symmetric matrix in the form its [`Cholesky`] solver factors.
+pub(crate) enum Symmetric {
+    Dense(faer::Mat<f64>),
+    /// The values of the solver's lower-triangle structure.
+    Sparse(Vec<f64>),
 }
 
-impl Normal {
-    pub(crate) fn dense(j: &DMatrix<f64>, r: &DVector<f64>) -> Normal {
-        let fj = faer::Mat::<f64>::from_fn(j.nrows(), j.ncols(), |i, k| j[(i, k)]);
-        let fr = faer::Mat::<f64>::from_fn(r.len(), 1, |i, _| r[i]);
-        let jt = fj.transpose();
-        Normal::Dense {
-            a: jt * &fj,
-            g: jt * &fr,
-        }
-    }
+/// A Cholesky solver for symmetric matrices of one lower-triangle structure (rows ascending,
+/// the diagonal first in each column).
+pub(crate) struct Cholesky {
+    structure: SymbolicSparseColMat<usize>,
+    /// With the sparse solver: the symbolic factorisation (AMD ordering, elimination tree),
+    /// computed once for every matrix of the structure; `None` if it failed (out of memory).
+    sparse: Option<Option<SymbolicLlt<usize>>>,
+}
 
-    /// From `A`'s entries (duplicates add up) and `g`.
-    pub(crate) fn sparse(n: usize, entries: &[(usize, usize, f64)], g: &[f64]) -> Normal {
-        let mut diagonal = vec![0.0; n];
-        for &(i, j, v) in entries {
-            if i == j {
-                diagonal[i] += v;
-            }
-        }
-        Normal::Sparse {
-            n,
-            entries: entries.to_vec(),
-            diagonal,
-            g: g.to_vec(),
-        }
+impl Cholesky {
+    /// A solver of `n × n` matrices with this lower-triangle structure.
+    pub(crate) fn new(n: usize, col_ptr: Vec<usize>, row_idx: Vec<usize>, sparse: bool) -> Self {
+        let structure = SymbolicSparseColMat::new_checked(n, n, col_ptr, None, row_idx);
+        let sparse = sparse.then(|| SymbolicLlt::try_new(structure.as_ref(), Side::Lower).ok());
+        Cholesky { structure, sparse }
     }
 
     fn n(&self) -> usize {
-        match self {
-            Normal::Dense { a, .. } => a.nrows(),
-            Normal::Sparse { n, .. } => *n,
+        self.structure.nrows()
+    }
+
+    /// The matrix with these values of the structure.
+    pub(crate) fn matrix(&self, values: Vec<f64>) -> Symmetric {
+        if self.sparse.is_some() {
+            return Symmetric::Sparse(values);
         }
-    }
-
-    fn diagonal(&self, i: usize) -> f64 {
-        match self {
-            Normal::Dense { a, .. } => a[(i, i)],
-            Normal::Sparse { diagonal, .. } => diagonal[i],
+        let mut a = faer::Mat::<f64>::zeros(self.n(), self.n());
+        let (col_ptr, row_idx) = (self.structure.col_ptr(), self.structure.row_idx());
+        for j in 0..self.n() {
+            for e in col_ptr[j]..col_ptr[j + 1] {
+                a[(row_idx[e], j)] = values[e];
+                a[(j, row_idx[e])] = values[e];
+            }
         }
+        Symmetric::Dense(a)
     }
 
-    fn gradient(&self, i: usize) -> f64 {
-        match self {
-            Normal::Dense { g, .. } => g[(i, 0)],
-            Normal::Sparse { g, .. } => g[i],
-        }
-    }
-
-    pub(crate) fn max_diagonal(&self) -> f64 {
-        (0..self.n()).map(|i| self.diagonal(i)).fold(0.0, f64::max)
-    }
-
-    pub(crate) fn gradient_inf_norm(&self) -> f64 {
-        (0..self.n())
-            .map(|i| self.gradient(i).abs())
-            .fold(0.0, f64::max)
-    }
-
-    /// Marquardt's scaling: D = diag(A), floored so that a zero column still gets damped.
-    fn damping_diagonal(&self, i: usize) -> f64 {
-        self.diagonal(i)
-            .max(1e-12 * self.max_diagonal())
-            .max(1e-300)
-    }
-
-    /// Solves `(A + μ·D)·h = −g` by Cholesky; `None` if not positive definite.
-    pub(crate) fn solve_damped(&self, mu: f64) -> Option<DVector<f64>> {
-        let n = self.n();
-        let h = match self {
-            Normal::Dense { a, g } => {
-                let mut m = a.clone();
-                for i in 0..n {
-                    m[(i, i)] += mu * self.damping_diagonal(i);
+    /// The Cholesky factor of `a + diag(shift)`; `None` if it is not positive definite.
+    pub(crate) fn factor(&self, a: &Symmetric, shift: &[f64]) -> Option<Factor> {
+        match (a, &self.sparse) {
+            (Symmetric::Dense(a), None) => {
+                let mut a = a.clone();
+                for (i, s) in shift.iter().enumerate() {
+                    a[(i, i)] += s;
                 }
-                m.llt(Side::Lower).ok()?.solve(-g)
+                a.llt(Side::Lower).ok().map(Factor::Dense)
             }
-            Normal::Sparse { entries, g, .. } => {
-                let mut triplets: Vec<Triplet<usize, usize, f64>> = entries
-                    .iter()
-                    .map(|&(i, j, v)| Triplet::new(i, j, v))
-                    .collect();
-                triplets.extend((0..n).map(|i| Triplet::new(i, i, mu * self.damping_diagonal(i))));
-                let a = SparseColMat::<usize, f64>::try_new_from_triplets(n, n, &triplets).ok()?;
-                let llt = a.sp_cholesky(Side::Lower).ok()?;
-                let rhs = faer::Mat::<f64>::from_fn(n, 1, |i, _| -g[i]);
-                llt.solve(&rhs)
+            (Symmetric::Sparse(values), Some(symbolic)) => {
+                let mut values = values.clone();
+                for (j, s) in shift.iter().enumerate() {
+                    values[self.structure.col_ptr()[j]] += s;
+                }
+                let a = SparseColMatRef::new(self.structure.as_ref(), &values);
+                SparseLlt::try_new_with_symbolic(symbolic.clone()?, a, Side::Lower)
+                    .ok()
+                    .map(Factor::Sparse)
             }
-        };
-        let h = DVector::from_fn(n, |i, _| h[(i, 0)]);
-        h.iter().all(|v| v.is_finite()).then_some(h)
-    }
-
-    /// `hᵀ(μ·D·h − g)`: twice the decrease the damped model predicts.
-    pub(crate) fn predicted_decrease(&self, h: &DVector<f64>, mu: f64) -> f64 {
-        (0..h.len())
-            .map(|i| h[i] * (mu * self.damping_diagonal(i) * h[i] - self.gradient(i)))
-            .sum()
+            _ => None,
+        }
     }
 }
 
-/// Singular values (descending, padded with zeros to the column count) and right singular
-/// vectors of `m`.
-pub(crate) fn right_singular(m: &faer::Mat<f64>) -> (Vec<f64>, DMatrix<f64>) {
+/// A Cholesky factorisation.
+pub(crate) enum Factor {
+    Dense(faer::linalg::solvers::Llt<f64>),
+    Sparse(SparseLlt<usize, f64>),
+}
+
+impl Factor {
+    pub(crate) fn solve(&self, rhs: &[f64]) -> Vec<f64> {
+        let mut x = faer::Mat::<f64>::from_fn(rhs.len(), 1, |i, _| rhs[i]);
+        match self {
+            Factor::Dense(llt) => llt.solve_in_place(&mut x),
+            Factor::Sparse(llt) => llt.solve_in_place(&mut x),
+        }
+        (0..rhs.len()).map(|i| x[(i, 0)]).collect()
+    }
+
+    /// The inverse of the factored matrix (the sparse one by solving against the identity).
+    pub(crate) fn inverse(&self) -> DMatrix<f64> {
+        let x = match self {
+            Factor::Dense(llt) => llt.inverse(),
+            Factor::Sparse(llt) => {
+                let n = llt.nrows();
+                let mut x = faer::Mat::<f64>::identity(n, n);
+                llt.solve_in_place(&mut x);
+                x
+            }
+        };
+        DMatrix::from_fn(x.nrows(), x.ncols(), |i, j| x[(i, j)])
+    }
+}
+
+/// The SVD did not converge.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("the singular value decomposition of a {rows} × {cols} Jacobian did not converge")]
+pub(crate) struct SvdFailed {
+    pub rows: usize,
+    pub cols: usize,
+}
+
+/// Singular values of `m`, descending, padded with zeros to its column count.
+pub(crate) fn singular_values(m: &faer::Mat<f64>) -> Result<Vec<f64>, SvdFailed> {
     let n = m.ncols();
     if m.nrows() == 0 || n == 0 {
-        return (vec![0.0; n], DMatrix::identity(n, n));
+        return Ok(vec![0.0; n]);
+    }
+    let mut s = m.singular_values().map_err(|_| failed(m))?;
+    s.resize(n, 0.0);
+    Ok(s)
+}
+
+/// Singular values (as [`singular_values`]) and right singular vectors of `m`.
+pub(crate) fn right_singular(m: &faer::Mat<f64>) -> Result<(Vec<f64>, DMatrix<f64>), SvdFailed> {
+    let n = m.ncols();
+    if m.nrows() == 0 || n == 0 {
+        return Ok((vec![0.0; n], DMatrix::identity(n, n)));
     }
     // The thin SVD keeps U at m × n (the full one would be m × m); with fewer rows than
     // columns only the full SVD gives all of V.
@@ -132,14 +138,19 @@ pub(crate) fn right_singular(m: &faer::Mat<f64>) -> (Vec<f64>, DMatrix<f64>) {
         m.thin_svd()
     } else {
         m.svd()
-    };
-    let Ok(svd) = svd else {
-        return (vec![0.0; n], DMatrix::identity(n, n));
-    };
+    }
+    .map_err(|_| failed(m))?;
     let s = svd.S().column_vector();
     let v = svd.V();
     let sv: Vec<f64> = (0..n)
         .map(|i| if i < s.nrows() { s[i] } else { 0.0 })
         .collect();
-    (sv, DMatrix::from_fn(n, n, |i, k| v[(i, k)]))
+    Ok((sv, DMatrix::from_fn(n, n, |i, k| v[(i, k)])))
+}
+
+fn failed(m: &faer::Mat<f64>) -> SvdFailed {
+    SvdFailed {
+        rows: m.nrows(),
+        cols: m.ncols(),
+    }
 }

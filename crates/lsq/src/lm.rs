@@ -6,13 +6,13 @@ use argmin::core::observers::{Observe, ObserverMode};
 use argmin::core::{
     Executor, IterState, KV, Problem, Solver, State, TerminationReason, TerminationStatus,
 };
-use faer::Side;
-use faer::linalg::solvers::Solve;
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
 
-use crate::linear::{self, Normal};
-use crate::{GroupSpec, ParameterBlock, Residuals};
+use crate::model::{Layout, Linearization, Model};
+use crate::normal::{Normal, Reduction};
+use crate::null_space::{NullSpace, null_space};
+use crate::{NullDirection, ParameterBlock, Residuals};
 
 /// Settings of [`LevenbergMarquardt`]. Each tolerance is disabled by setting it to 0.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -22,11 +22,12 @@ pub struct LmSettings {
     pub max_iterations: usize,
     /// Stop when `(F − F_new)/F ≤ function_tolerance` after an accepted step.
     pub function_tolerance: f64,
-    /// Stop when `‖Jᵀr‖∞ ≤ gradient_tolerance`.
+    /// Stop when `‖Bᵀg‖∞ ≤ gradient_tolerance` (the gradient in the scaled step coordinates:
+    /// each free coordinate's over the norm of its data column).
     pub gradient_tolerance: f64,
     /// Stop when the scaled step `‖h‖ ≤ parameter_tolerance·(‖y‖ + parameter_tolerance)`.
     pub parameter_tolerance: f64,
-    /// τ of the initial damping `μ₀ = τ·max diag(JᵀJ)`.
+    /// τ of the initial damping `μ₀ = τ·max diag(BᵀJᵀJB)`, in the scaled step coordinates.
     pub initial_damping: f64,
     /// Directions whose scaled singular value is below `null_space_tolerance·σ_max` are
     /// unobservable: they are held at their initial value and reported.
@@ -44,11 +45,10 @@ pub enum LinearSolver {
     /// Dense below [`SPARSE_THRESHOLD`] free coordinates, sparse from there on.
     #[default]
     Auto,
-    /// Dense Cholesky of `JᵀJ` (faer), with null-space analysis and covariance.
+    /// Dense Cholesky (faer) of the normal equations.
     Dense,
-    /// Sparse Cholesky of the block-sparse `JᵀJ` assembled group by group (faer). No
-    /// null-space analysis (a rank-deficient problem ends `numerically_singular`) and no
-    /// covariance.
+    /// Sparse Cholesky (faer) of the normal equations, its symbolic factorisation computed
+    /// once per solve. Same null-space analysis and covariance as [`LinearSolver::Dense`].
     Sparse,
 }
 
@@ -99,17 +99,8 @@ pub struct LmIteration {
     pub accepted: bool,
 }
 
-/// A direction of the free coordinates that the data do not determine.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct NullDirection {
-    /// Scaled singular value relative to the largest.
-    pub relative_singular_value: f64,
-    /// The coordinates involved, with weights (unit vector in scaled coordinates), largest
-    /// first; weights below 0.05 are left out.
-    pub weights: Vec<(String, f64)>,
-}
-
-/// Covariance of the free, observable coordinates: `(J̃ᵀJ̃)⁺` in the full coordinate space.
+/// Covariance of the free, observable coordinates: `B·(BᵀJ̃ᵀJ̃B)⁻¹·Bᵀ` in the full coordinate
+/// space (`J̃` with priors, `B` the basis of the observable directions).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Covariance {
     /// Coordinate names (free coordinates, in order).
@@ -237,6 +228,10 @@ impl LevenbergMarquardt {
     }
 
     /// Minimises `½Σρ(‖r_g‖²) + ½Σ‖prior‖²` from `blocks`.
+    ///
+    /// If the null space cannot be analysed (an SVD that does not converge), the solve ends
+    /// `numerically_singular` with the termination `null_space_svd`: at the start without a
+    /// step, at the re-check at the solution with the solution found.
     pub fn solve(
         &self,
         residuals: &dyn Residuals,
@@ -252,26 +247,39 @@ impl LevenbergMarquardt {
             LinearSolver::Sparse => true,
             LinearSolver::Auto => layout.n >= SPARSE_THRESHOLD,
         };
-        let model = Model {
-            residuals,
-            layout,
-            sparse,
-        };
+        let model = Model::new(residuals, &blocks, layout, sparse)?;
         let first = model.linearize(&blocks)?;
-        let null = if sparse {
-            NullSpace::none()
-        } else {
-            model.null_space(&first, self.settings.null_space_tolerance)
-        };
+        let tolerance = self.settings.null_space_tolerance;
         let initial_cost = first.cost;
-        let (mut core, mut reason) = self.run(&model, null, first.clone(), blocks.clone());
-        if !sparse {
-            // Some directions are unobservable only at the solution (a residual that scales
-            // with a parameter "sees" it while it is large): look again there, and if more
-            // appear, solve again from the start with those held too.
-            let at_solution = model.null_space(&core.current, self.settings.null_space_tolerance);
-            if at_solution.directions.len() > core.null.directions.len() {
+        let null = match null_space(&model, &first, tolerance) {
+            Ok(null) => null,
+            Err(_) => {
+                return Ok(LmReport {
+                    status: LmStatus::NumericallySingular,
+                    termination: ("null_space_svd".into(), 0.0, 0.0),
+                    iterations: 0,
+                    initial_cost,
+                    final_cost: initial_cost,
+                    history: Vec::new(),
+                    blocks,
+                    null_space: Vec::new(),
+                    covariance: None,
+                    residual_count: first.rows,
+                    residual_rms: first.data_rms,
+                    elapsed_secs: started.elapsed().as_secs_f64(),
+                });
+            }
+        };
+        let (mut core, mut reason) = self.run(&model, null, first, blocks.clone());
+        // Some directions are unobservable only at the solution (a residual that scales with a
+        // parameter "sees" it while it is large): look again there, and if more appear, solve
+        // again from the start with those held too.
+        let recheck = null_space(&model, &core.current, tolerance);
+        let recheck_failed = recheck.is_err();
+        if let Ok(at_solution) = recheck {
+            if at_solution.directions.len() > core.directions.len() {
                 let history = std::mem::take(&mut core.history);
+                let first = model.linearize(&blocks)?;
                 let (again, again_reason) = self.run(&model, at_solution, first, blocks);
                 core = again;
                 reason = again_reason;
@@ -285,13 +293,17 @@ impl LevenbergMarquardt {
             }
         }
         let (mut status, mut termination) = core.outcome(reason.as_ref());
-        let covariance = if sparse { None } else { core.covariance() };
-        // Without a null-space analysis, a singular JᵀJ at the solution is the only sign that
-        // some parameters are not determined: say so rather than return them as estimated.
-        if sparse && status == LmStatus::Converged && core.normal.solve_damped(0.0).is_none() {
+        if recheck_failed {
             status = LmStatus::NumericallySingular;
-            termination = ("singular_normal_equations".into(), 0.0, 0.0);
+            termination = ("null_space_svd".into(), 0.0, 0.0);
         }
+        let covariance = core
+            .reduction
+            .covariance(&core.normal)
+            .map(|matrix| Covariance {
+                names: model.layout.names.clone(),
+                matrix,
+            });
         let final_lin = &core.current;
         Ok(LmReport {
             status,
@@ -301,9 +313,9 @@ impl LevenbergMarquardt {
             final_cost: final_lin.cost,
             history: core.history.clone(),
             blocks: core.blocks.clone(),
-            null_space: core.null.directions.clone(),
+            null_space: core.directions.clone(),
             covariance,
-            residual_count: final_lin.r.len(),
+            residual_count: final_lin.rows,
             residual_rms: final_lin.data_rms,
             elapsed_secs: started.elapsed().as_secs_f64(),
         })
@@ -342,286 +354,6 @@ impl LevenbergMarquardt {
     }
 }
 
-/// Which tangent coordinates are optimised, and their column in the Jacobian.
-#[derive(Debug, Clone)]
-pub(crate) struct Layout {
-    /// Per block, per tangent coordinate: its column, if free.
-    pub columns: Vec<Vec<Option<usize>>>,
-    /// Number of free coordinates.
-    pub n: usize,
-    /// Names of the free coordinates.
-    pub names: Vec<String>,
-}
-
-impl Layout {
-    fn new(blocks: &[ParameterBlock]) -> Layout {
-        let mut n = 0;
-        let mut names = Vec::new();
-        let columns = blocks
-            .iter()
-            .map(|b| {
-                (0..b.manifold.tangent_dim())
-                    .map(|i| {
-                        b.is_free(i).then(|| {
-                            names.push(
-                                b.coordinate_names
-                                    .get(i)
-                                    .cloned()
-                                    .unwrap_or_else(|| format!("{}.{i}", b.name)),
-                            );
-                            n += 1;
-                            n - 1
-                        })
-                    })
-                    .collect()
-            })
-            .collect();
-        Layout { columns, n, names }
-    }
-}
-
-/// `JᵀJ` as (row, column, value) entries, duplicates adding up, and `Jᵀr`.
-pub(crate) type SparseNormal = (Vec<(usize, usize, f64)>, Vec<f64>);
-
-/// A linearisation at one point: robustified, whitened residuals and Jacobian rows.
-#[derive(Debug, Clone)]
-pub(crate) struct Linearization {
-    /// Residuals (data rows, then prior rows), robustified.
-    pub r: DVector<f64>,
-    /// Jacobian in the free coordinates, same rows. Dense.
-    pub j: DMatrix<f64>,
-    /// Number of data rows (the rest are priors).
-    pub data_rows: usize,
-    /// The cost `½Σρ + ½Σprior²`.
-    pub cost: f64,
-    /// RMS of the raw whitened data residuals.
-    pub data_rms: f64,
-    /// With the sparse solver: `JᵀJ` as (row, column, value) entries (duplicates add up) and
-    /// `Jᵀr`; `j` is then empty.
-    pub sparse: Option<SparseNormal>,
-}
-
-pub(crate) struct Model<'a> {
-    residuals: &'a dyn Residuals,
-    pub layout: Layout,
-    /// Assemble `JᵀJ` sparsely instead of a dense `J`.
-    pub sparse: bool,
-}
-
-impl Model<'_> {
-    fn groups(&self) -> &[GroupSpec] {
-        self.residuals.groups()
-    }
-
-    /// Residuals and Jacobian at `blocks`.
-    pub(crate) fn linearize(
-        &self,
-        blocks: &[ParameterBlock],
-    ) -> Result<Linearization, crate::EvalError> {
-        let groups = self.groups();
-        let data_rows: usize = groups.iter().map(|g| g.rows).sum();
-        let prior_rows: usize = blocks
-            .iter()
-            .filter(|b| b.prior.is_some())
-            .map(|b| {
-                (0..b.manifold.tangent_dim())
-                    .filter(|i| b.is_free(*i))
-                    .count()
-            })
-            .sum();
-        let mut raw = vec![0.0; data_rows];
-        let mut jac: Vec<Vec<DMatrix<f64>>> = groups
-            .iter()
-            .map(|g| {
-                g.blocks
-                    .iter()
-                    .map(|b| DMatrix::zeros(g.rows, blocks[*b].manifold.tangent_dim()))
-                    .collect()
-            })
-            .collect();
-        self.residuals.evaluate(blocks, &mut raw, Some(&mut jac))?;
-        let n = self.layout.n;
-        let mut r = DVector::zeros(data_rows + prior_rows);
-        let mut j = if self.sparse {
-            DMatrix::zeros(0, n)
-        } else {
-            DMatrix::zeros(data_rows + prior_rows, n)
-        };
-        let mut normal: Vec<(usize, usize, f64)> = Vec::new();
-        let mut gradient = vec![0.0; if self.sparse { n } else { 0 }];
-        let mut cost = 0.0;
-        let mut row0 = 0;
-        let mut sum_sq = 0.0;
-        for (g, group) in groups.iter().enumerate() {
-            let rows = &raw[row0..row0 + group.rows];
-            let s: f64 = rows.iter().map(|x| x * x).sum();
-            sum_sq += s;
-            let (rho, d_rho) = group.loss.evaluate(s);
-            cost += 0.5 * rho;
-            // Triggs' first-order correction: scale rows by √ρ'.
-            let w = d_rho.max(0.0).sqrt();
-            for (i, v) in rows.iter().enumerate() {
-                r[row0 + i] = w * v;
-            }
-            if self.sparse {
-                let weighted = &r.as_slice()[row0..row0 + group.rows];
-                self.accumulate(group, &jac[g], w, weighted, &mut normal, &mut gradient);
-            } else {
-                for (k, &b) in group.blocks.iter().enumerate() {
-                    for (c, col) in self.layout.columns[b].iter().enumerate() {
-                        if let Some(col) = col {
-                            for i in 0..group.rows {
-                                j[(row0 + i, *col)] += w * jac[g][k][(i, c)];
-                            }
-                        }
-                    }
-                }
-            }
-            row0 += group.rows;
-        }
-        for (b, block) in blocks.iter().enumerate() {
-            let Some(prior) = &block.prior else { continue };
-            let mut d = vec![0.0; block.manifold.tangent_dim()];
-            block.manifold.minus(&block.value, &prior.mean, &mut d);
-            for (c, col) in self.layout.columns[b].iter().enumerate() {
-                if let Some(col) = col {
-                    r[row0] = d[c] / prior.sigma[c];
-                    // ∂(x ⊟ μ)/∂δ ≈ I near the prior mean.
-                    if self.sparse {
-                        normal.push((*col, *col, 1.0 / (prior.sigma[c] * prior.sigma[c])));
-                        gradient[*col] += r[row0] / prior.sigma[c];
-                    } else {
-                        j[(row0, *col)] = 1.0 / prior.sigma[c];
-                    }
-                    cost += 0.5 * r[row0] * r[row0];
-                    row0 += 1;
-                }
-            }
-        }
-        let data_rms = if data_rows > 0 {
-            (sum_sq / data_rows as f64).sqrt()
-        } else {
-            0.0
-        };
-        if !cost.is_finite() {
-            return Err(crate::EvalError(format!("the cost is not finite ({cost})")));
-        }
-        let sparse = self.sparse.then_some((normal, gradient));
-        Ok(Linearization {
-            r,
-            j,
-            data_rows,
-            cost,
-            data_rms,
-            sparse,
-        })
-    }
-
-    /// Adds one group's `J̃ᵀJ̃` entries and `J̃ᵀr̃` (J̃ = w·J; `r` is already weighted).
-    fn accumulate(
-        &self,
-        group: &GroupSpec,
-        jac: &[DMatrix<f64>],
-        w: f64,
-        r: &[f64],
-        normal: &mut Vec<(usize, usize, f64)>,
-        gradient: &mut [f64],
-    ) {
-        let cols = |b: usize| {
-            self.layout.columns[b]
-                .iter()
-                .enumerate()
-                .filter_map(|(c, col)| col.map(|col| (c, col)))
-        };
-        for (k, &bk) in group.blocks.iter().enumerate() {
-            for (ck, colk) in cols(bk) {
-                gradient[colk] += (0..group.rows)
-                    .map(|i| w * jac[k][(i, ck)] * r[i])
-                    .sum::<f64>();
-                for (l, &bl) in group.blocks.iter().enumerate() {
-                    for (cl, coll) in cols(bl) {
-                        let v: f64 = (0..group.rows)
-                            .map(|i| jac[k][(i, ck)] * jac[l][(i, cl)])
-                            .sum();
-                        if v != 0.0 {
-                            normal.push((colk, coll, w * w * v));
-                        }
-                    }
-                }
-            }
-        }
-    }
-
-    /// Unobservable directions of the data Jacobian (priors excluded), by SVD of the
-    /// column-scaled Jacobian.
-    fn null_space(&self, lin: &Linearization, tolerance: f64) -> NullSpace {
-        let n = self.layout.n;
-        let data = lin.j.rows(0, lin.data_rows);
-        let scale: Vec<f64> = (0..n).map(|c| data.column(c).norm()).collect();
-        let max_scale = scale.iter().copied().fold(0.0, f64::max);
-        let scale: Vec<f64> = scale
-            .iter()
-            .map(|s| {
-                if *s > 1e-12 * max_scale.max(1e-300) {
-                    *s
-                } else {
-                    1.0
-                }
-            })
-            .collect();
-        let scaled = faer::Mat::<f64>::from_fn(data.nrows(), n, |i, j| data[(i, j)] / scale[j]);
-        let (sv, v) = linear::right_singular(&scaled);
-        let smax = sv.first().copied().unwrap_or(0.0);
-        let mut observable = Vec::new();
-        let mut directions = Vec::new();
-        for k in 0..n {
-            let s = sv.get(k).copied().unwrap_or(0.0);
-            let col = v.column(k).into_owned();
-            if s > tolerance * smax {
-                observable.push(col);
-            } else {
-                let mut weights: Vec<(String, f64)> = col
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, w)| w.abs() >= 0.05)
-                    .map(|(i, w)| (self.layout.names[i].clone(), *w))
-                    .collect();
-                weights.sort_by(|a, b| b.1.abs().total_cmp(&a.1.abs()));
-                // A sign convention so that reports are reproducible: largest weight positive.
-                if weights.first().is_some_and(|w| w.1 < 0.0) {
-                    weights.iter_mut().for_each(|w| w.1 = -w.1);
-                }
-                directions.push(NullDirection {
-                    relative_singular_value: if smax > 0.0 { s / smax } else { 0.0 },
-                    weights,
-                });
-            }
-        }
-        // δ = C⁻¹·V_obs·y keeps every step away from the null directions.
-        let basis = DMatrix::from_fn(n, observable.len(), |i, k| observable[k][i] / scale[i]);
-        NullSpace {
-            directions,
-            basis: Some(basis),
-        }
-    }
-}
-
-pub(crate) struct NullSpace {
-    pub directions: Vec<NullDirection>,
-    /// n × r: the free coordinates' step from the reduced coordinates; `None` is the identity
-    /// (no null space analysed).
-    pub basis: Option<DMatrix<f64>>,
-}
-
-impl NullSpace {
-    fn none() -> NullSpace {
-        NullSpace {
-            directions: Vec::new(),
-            basis: None,
-        }
-    }
-}
-
 /// Logs each iteration (argmin's observer protocol) to standard error.
 struct Progress;
 
@@ -648,15 +380,6 @@ impl Observe<LmState> for Progress {
     }
 }
 
-/// The normal equations of a linearisation in the reduced coordinates.
-fn normal_equations(model: &Model<'_>, null: &NullSpace, lin: &Linearization) -> Normal {
-    match (&lin.sparse, &null.basis) {
-        (Some((entries, g)), _) => Normal::sparse(model.layout.n, entries, g),
-        (None, Some(basis)) => Normal::dense(&(&lin.j * basis), &lin.r),
-        (None, None) => Normal::dense(&lin.j, &lin.r),
-    }
-}
-
 /// argmin's view of the problem: the LM core does the work, argmin runs the loop.
 struct LsqProblem;
 
@@ -666,7 +389,9 @@ type LmState = IterState<usize, (), (), (), (), f64>;
 struct LmCore<'m, 'r> {
     model: &'m Model<'r>,
     settings: LmSettings,
-    null: NullSpace,
+    /// The directions held, and the reduced normal equations that hold them.
+    directions: Vec<NullDirection>,
+    reduction: Reduction,
     current: Linearization,
     /// The normal equations of `current`, rebuilt only when a step is accepted (a rejected
     /// step only changes the damping).
@@ -695,11 +420,13 @@ impl<'m, 'r> LmCore<'m, 'r> {
         current: Linearization,
         blocks: Vec<ParameterBlock>,
     ) -> Self {
-        let normal = normal_equations(model, &null, &current);
+        let reduction = Reduction::new(&model.pattern, null.basis, model.sparse);
+        let normal = reduction.assemble(&current.normal);
         LmCore {
             model,
             settings,
-            null,
+            directions: null.directions,
+            reduction,
             current,
             normal,
             blocks,
@@ -711,11 +438,9 @@ impl<'m, 'r> LmCore<'m, 'r> {
         }
     }
 
-    fn apply(&self, h: &DVector<f64>) -> Vec<ParameterBlock> {
-        let delta = match &self.null.basis {
-            Some(basis) => basis * h,
-            None => h.clone(),
-        };
+    /// The blocks moved by the reduced step `h`.
+    fn apply(&self, h: &[f64]) -> Vec<ParameterBlock> {
+        let delta = self.reduction.basis().step(h);
         let mut blocks = self.blocks.clone();
         for (b, block) in blocks.iter_mut().enumerate() {
             let cols = &self.model.layout.columns[b];
@@ -749,23 +474,6 @@ impl<'m, 'r> LmCore<'m, 'r> {
             ),
             Some(other) => (LmStatus::Diverged, (other.text().to_string(), last, 0.0)),
         }
-    }
-
-    fn covariance(&self) -> Option<Covariance> {
-        // (J_redᵀJ_red)⁻¹ mapped back: C = B·(J_redᵀJ_red)⁻¹·Bᵀ.
-        let identity = DMatrix::identity(self.model.layout.n, self.model.layout.n);
-        let basis = self.null.basis.as_ref().unwrap_or(&identity);
-        let jr = &self.current.j * basis;
-        let a = jr.transpose() * &jr;
-        let r = a.nrows();
-        let fa = faer::Mat::<f64>::from_fn(r, r, |i, j| a[(i, j)]);
-        let llt = fa.llt(Side::Lower).ok()?;
-        let inv = llt.solve(faer::Mat::<f64>::identity(r, r));
-        let inv = DMatrix::from_fn(r, r, |i, j| inv[(i, j)]);
-        Some(Covariance {
-            names: self.model.layout.names.clone(),
-            matrix: basis * inv * basis.transpose(),
-        })
     }
 
     fn finish(&mut self, status: LmStatus, reason: &'static str, value: f64, threshold: f64) {
@@ -808,7 +516,7 @@ impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
             return Ok((state, None));
         }
         let iteration = self.history.len() + 1;
-        let Some(h) = self.normal.solve_damped(self.mu) else {
+        let Some(h) = self.reduction.solve_damped(&self.normal, self.mu) else {
             // Not factorable even with damping: raise it once more, give up past a bound.
             self.mu *= self.nu;
             self.nu *= 2.0;
@@ -824,7 +532,7 @@ impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
             }
             return Ok((state, None));
         };
-        let step = h.norm();
+        let step = h.iter().map(|v| v * v).sum::<f64>().sqrt();
         if step
             <= self.settings.parameter_tolerance * (self.y_norm + self.settings.parameter_tolerance)
         {
@@ -871,7 +579,7 @@ impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
                 let rho = (cost - t.cost) / predicted;
                 let decrease = (cost - t.cost) / cost.max(1e-300);
                 self.blocks = candidate;
-                self.normal = normal_equations(self.model, &self.null, &t);
+                self.normal = self.reduction.assemble(&t.normal);
                 self.current = t;
                 self.y_norm = (self.y_norm * self.y_norm + step * step).sqrt();
                 self.mu *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));

@@ -139,4 +139,14 @@ pub trait Residuals: Send + Sync {
         residuals: &mut [f64],
         jacobians: Option<&mut [Vec<DMatrix<f64>>]>,
     ) -> Result<(), EvalError>;
+
+    /// A cluster id per group (in the order of [`Residuals::groups`]), e.g. one per
+    /// constraint block: groups whose rows may determine the blocks they touch by themselves.
+    ///
+    /// Only the null-space analysis uses it, to examine small clusters instead of the whole
+    /// Jacobian; the answer does not depend on how groups are clustered, only its cost does.
+    /// `None` (the default) is one cluster holding every group.
+    fn clusters(&self) -> Option<&[usize]> {
+        None
+    }
 }

@@ -417,12 +417,10 @@ fn sparse_cholesky_agrees_with_dense() {
     let (auto, dense) = (run(LinearSolver::Auto), run(LinearSolver::Dense));
     assert_eq!(auto.status, LmStatus::Converged);
     assert_eq!(dense.status, LmStatus::Converged);
-    assert!(
-        auto.covariance.is_none(),
-        "Auto went sparse above the threshold ({} coordinates)",
-        402
-    );
-    assert!(dense.covariance.is_some());
+    // Auto goes sparse above the threshold (402 coordinates); the sparse solver has a
+    // covariance too.
+    let (ca, cd) = (auto.covariance.unwrap(), dense.covariance.unwrap());
+    assert!((&ca.matrix - &cd.matrix).norm() <= 1e-8 * cd.matrix.norm());
     for (a, d) in auto.blocks.iter().zip(&dense.blocks) {
         for (x, y) in a.value.iter().zip(&d.value) {
             assert!((x - y).abs() < 1e-9, "sparse {x} vs dense {y}");
@@ -436,7 +434,7 @@ fn sparse_cholesky_agrees_with_dense() {
 }
 
 #[test]
-fn a_rank_deficient_sparse_problem_is_numerically_singular_and_dense_names_it() {
+fn a_rank_deficient_sparse_problem_names_its_null_space_as_dense_does() {
     // Seen only through the offset: points and offset trade off (a 2-d gauge).
     let problem = Points::new(160, false);
     let sparse = LevenbergMarquardt::new(LmSettings {
@@ -448,7 +446,7 @@ fn a_rank_deficient_sparse_problem_is_numerically_singular_and_dense_names_it() 
     .unwrap();
     assert_eq!(
         sparse.status,
-        LmStatus::NumericallySingular,
+        LmStatus::Converged,
         "{:?}",
         sparse.termination
     );
@@ -461,6 +459,7 @@ fn a_rank_deficient_sparse_problem_is_numerically_singular_and_dense_names_it() 
     .unwrap();
     assert_eq!(dense.status, LmStatus::Converged);
     assert_eq!(dense.null_space.len(), 2);
+    assert_eq!(sparse.null_space, dense.null_space);
 }
 
 #[test]

@@ -9,8 +9,8 @@
 //!   move along.
 
 use armcal_geometry::{Vector3, so3};
-use armcal_graph::{GraphError, Values};
-use armcal_problem::{Dataset, DirectionKind, Problem, Unobservable};
+use armcal_graph::{FrameId, GraphError, Sample, Values};
+use armcal_problem::{Coverage, Dataset, DirectionKind, Problem, Unobservable};
 use serde::Serialize;
 
 /// Statistics of a set of mismatches (m).
@@ -183,18 +183,33 @@ pub struct TransformError {
     pub perp_m: Option<f64>,
 }
 
-/// Errors of every unknown transform of `estimate` against `truth`.
+/// Errors of every unknown transform of `estimate` against `truth`. An unknown held for the
+/// gauge ([`armcal_problem::Gauge`]) is not an estimate: its fields are `None`, and the
+/// composites the blocks determine instead get an entry each (`frame` the composite's end,
+/// `parent` its start).
 pub fn truth_errors(
     problem: &Problem,
     estimate: &Values,
     truth: &Values,
     unobservable: &[Unobservable],
 ) -> Vec<TransformError> {
-    problem
+    let gauges = Coverage::of(problem).map(|c| c.gauges).unwrap_or_default();
+    let held: Vec<_> = gauges.iter().map(|g| g.held).collect();
+    let mut out: Vec<TransformError> = problem
         .system
         .unknowns
         .iter()
         .map(|u| {
+            if held.contains(&u.id) {
+                return TransformError {
+                    frame: u.name.clone(),
+                    parent: u.parent_name.clone(),
+                    rot_rad: None,
+                    pos_m: None,
+                    axis_rad: None,
+                    perp_m: None,
+                };
+            }
             let (est, tru) = (estimate.unknowns[u.id.0], truth.unknowns[u.id.0]);
             let mut e = TransformError {
                 frame: u.name.clone(),
@@ -236,5 +251,28 @@ pub fn truth_errors(
             }
             e
         })
-        .collect()
+        .collect();
+    let graph = &problem.system.graph;
+    let mut composites: Vec<(FrameId, FrameId)> = gauges
+        .iter()
+        .flat_map(|g| g.determined.iter().copied())
+        .collect();
+    composites.dedup();
+    for (from, to) in composites {
+        let at = |v: &Values| graph.transform(from, to, v, &Sample::default()).ok();
+        if let (Some(est), Some(tru)) = (at(estimate), at(truth)) {
+            out.push(TransformError {
+                frame: graph.name(to).to_string(),
+                parent: graph.name(from).to_string(),
+                rot_rad: Some(so3::angle_between(
+                    &est.rotation.to_rotation_matrix(),
+                    &tru.rotation.to_rotation_matrix(),
+                )),
+                pos_m: Some((est.translation.vector - tru.translation.vector).norm()),
+                axis_rad: None,
+                perp_m: None,
+            });
+        }
+    }
+    out
 }

@@ -21,7 +21,7 @@ use std::path::PathBuf;
 pub use calibrate::{Calibration, calibrate};
 pub use change::{Change, UnknownChange, changes};
 pub use report::{calibrate_json, run_json, truth_errors_json};
-pub use simulate::{Simulated, block_stream, simulate, simulate_blocks};
+pub use simulate::{Simulated, block_stream, simulate, simulate_blocks, simulate_plans};
 
 /// Why a pipeline step failed. Messages name the scenario file, the block or the solver.
 #[derive(Debug, thiserror::Error)]

@@ -68,6 +68,15 @@ pub fn calibrate_json(scenario: &Scenario, result: &Calibration) -> Value {
     if !system.kinematic_unknowns.is_empty() {
         out["kinematics"] = kinematics_json(scenario, report);
     }
+    if !report.provenance.is_empty() {
+        out["sources"] = Value::Object(
+            report
+                .provenance
+                .iter()
+                .map(|(u, from)| (u.clone(), json!(from)))
+                .collect(),
+        );
+    }
     out
 }
 

@@ -32,11 +32,15 @@ pub fn simulate(scenario: &Scenario) -> Result<Simulated, PipelineError> {
         });
     };
     let problem = &scenario.problem;
-    let measurements = simulate_blocks(problem, &sim.truth, &sim.plan, sim.seed, "measurements")?;
+    let plans: Vec<SimPlan> = sim.blocks.iter().map(|b| b.measurements.clone()).collect();
+    let measurements = simulate_plans(problem, &sim.truth, &plans, sim.seed, "measurements")?;
     let validation = sim
-        .validation
-        .as_ref()
-        .map(|plan| simulate_blocks(problem, &sim.truth, plan, sim.seed, "validation"))
+        .blocks
+        .iter()
+        .map(|b| b.validation.clone())
+        .collect::<Option<Vec<SimPlan>>>()
+        .filter(|v| !v.is_empty())
+        .map(|plans| simulate_plans(problem, &sim.truth, &plans, sim.seed, "validation"))
         .transpose()?;
     Ok(Simulated {
         measurements,
@@ -81,10 +85,23 @@ pub fn simulate_blocks(
     seed: u64,
     purpose: &str,
 ) -> Result<SimOutput, PipelineError> {
+    let plans = vec![plan.clone(); problem.constraints.len()];
+    simulate_plans(problem, truth, &plans, seed, purpose)
+}
+
+/// [`simulate_blocks`] with a plan per block (`plans[b]` for block `b`; blocks past the end
+/// of `plans` are not simulated).
+pub fn simulate_plans(
+    problem: &Problem,
+    truth: &Values,
+    plans: &[SimPlan],
+    seed: u64,
+    purpose: &str,
+) -> Result<SimOutput, PipelineError> {
     let system = &problem.system;
     let mut rows = Vec::new();
     let mut rejected = 0;
-    for (b, block) in problem.constraints.iter().enumerate() {
+    for ((b, block), plan) in problem.constraints.iter().enumerate().zip(plans) {
         let mut rng = block_stream(problem, b, seed, purpose);
         let block_plan = SimPlan {
             block: b,

@@ -128,6 +128,8 @@ pub enum RegistryError {
 pub struct Registry {
     constraints: BTreeMap<&'static str, Box<dyn ConstraintKind>>,
     solvers: BTreeMap<&'static str, Box<dyn SolverKind>>,
+    /// Solver names in registration order.
+    solver_order: Vec<&'static str>,
 }
 
 impl std::fmt::Debug for Registry {
@@ -175,7 +177,18 @@ impl Registry {
                 name: name.into(),
             });
         }
+        self.solver_order.push(name);
         Ok(self)
+    }
+
+    /// The first registered solver that names `kind` among the constraint kinds it accepts
+    /// ([`SolverKind::accepts`]; general solvers, which accept any, are not considered): the
+    /// specialised method for one block of that kind.
+    pub fn specialised_solver(&self, kind: &str) -> Option<&dyn SolverKind> {
+        self.solver_order
+            .iter()
+            .map(|n| self.solvers[n].as_ref())
+            .find(|s| s.accepts().contains(&kind))
     }
 
     /// The constraint kind with this name.

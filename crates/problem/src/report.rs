@@ -365,6 +365,9 @@ pub struct SolveReport {
     pub elapsed_secs: f64,
     /// The χ² test of the misfit against the stated noise, for solvers that assess it.
     pub consistency: Option<Consistency>,
+    /// For solvers that combine others' estimates: where each unknown's value came from,
+    /// `(unknown, source)` (e.g. `("r2.base", "block r2_r0 (zhu2019 → lm)")`).
+    pub provenance: Vec<(String, String)>,
 }
 
 impl SolveReport {

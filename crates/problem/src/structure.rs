@@ -98,6 +98,11 @@ pub struct Coverage {
     pub blocks: Vec<BlockReach>,
     /// The gauge freedoms, one per held unknown, in unknown order.
     pub gauges: Vec<Gauge>,
+    /// Unknowns on no block's path (none are reported when any block does not declare its
+    /// frames).
+    pub untouched: Vec<UnknownId>,
+    /// Robots on no block's path (likewise).
+    pub unreached: Vec<RobotId>,
 }
 
 /// A system part that no block can determine.
@@ -141,8 +146,8 @@ pub enum CoverageError {
 
 impl Coverage {
     /// Analyses a problem. With no blocks, or with a block that does not declare its frames,
-    /// nothing is reported as untouched or unreached.
-    pub fn of(problem: &Problem) -> Result<Coverage, CoverageError> {
+    /// nothing is reported as untouched or unreached and no gauge is found.
+    pub fn of(problem: &Problem) -> Result<Coverage, GraphError> {
         let system = &problem.system;
         let blocks = problem
             .constraints
@@ -150,37 +155,59 @@ impl Coverage {
             .map(|b| BlockReach::of(system, b.as_ref()))
             .collect::<Result<Vec<_>, _>>()?;
         let judged = !blocks.is_empty() && blocks.iter().all(|b| b.declared);
-        if judged {
-            let touched: BTreeSet<UnknownId> = blocks
-                .iter()
-                .flat_map(|b| b.unknowns.iter().copied())
-                .collect();
-            if let Some(u) = system.unknowns.iter().find(|u| !touched.contains(&u.id)) {
-                return Err(CoverageError::UntouchedUnknown {
-                    frame: u.name.clone(),
-                    parent: u.parent_name.clone(),
-                    around: around(system, &[u.parent, u.frame]),
-                });
-            }
-            let reached: BTreeSet<RobotId> = blocks
-                .iter()
-                .flat_map(|b| b.robots.iter().copied())
-                .collect();
-            if let Some(r) = system.robots.iter().find(|r| !reached.contains(&r.id)) {
-                return Err(CoverageError::UnreachedRobot {
-                    robot: r.name.clone(),
-                    base: system.graph.name(r.base).to_string(),
-                    flange: system.graph.name(r.flange).to_string(),
-                    around: around(system, &[r.base, r.flange]),
-                });
-            }
+        if !judged {
+            return Ok(Coverage {
+                blocks,
+                gauges: Vec::new(),
+                untouched: Vec::new(),
+                unreached: Vec::new(),
+            });
         }
-        let gauges = if judged {
-            gauges(system, &blocks)
-        } else {
-            Vec::new()
-        };
-        Ok(Coverage { blocks, gauges })
+        let touched: BTreeSet<UnknownId> = blocks
+            .iter()
+            .flat_map(|b| b.unknowns.iter().copied())
+            .collect();
+        let reached: BTreeSet<RobotId> = blocks
+            .iter()
+            .flat_map(|b| b.robots.iter().copied())
+            .collect();
+        Ok(Coverage {
+            gauges: gauges(system, &blocks),
+            untouched: system
+                .unknowns
+                .iter()
+                .map(|u| u.id)
+                .filter(|u| !touched.contains(u))
+                .collect(),
+            unreached: system
+                .robots
+                .iter()
+                .map(|r| r.id)
+                .filter(|r| !reached.contains(r))
+                .collect(),
+            blocks,
+        })
+    }
+
+    /// The first unknown no block touches, or robot no block reaches, as an error naming it
+    /// and the frames around it: what a scenario may not declare.
+    pub fn check(&self, system: &System) -> Result<(), CoverageError> {
+        if let Some(u) = self.untouched.first().map(|u| &system.unknowns[u.0]) {
+            return Err(CoverageError::UntouchedUnknown {
+                frame: u.name.clone(),
+                parent: u.parent_name.clone(),
+                around: around(system, &[u.parent, u.frame]),
+            });
+        }
+        if let Some(r) = self.unreached.first().map(|r| &system.robots[r.0]) {
+            return Err(CoverageError::UnreachedRobot {
+                robot: r.name.clone(),
+                base: system.graph.name(r.base).to_string(),
+                flange: system.graph.name(r.flange).to_string(),
+                around: around(system, &[r.base, r.flange]),
+            });
+        }
+        Ok(())
     }
 
     /// The unknowns held to fix the gauge.

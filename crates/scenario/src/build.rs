@@ -24,7 +24,7 @@ use crate::raw::{
     RawModel, RawPose, RawRobot, RawScenario, RawSimulation, RawTruth, Selection,
 };
 use crate::span::{SpanIndex, quote_key};
-use crate::{DataFiles, KinematicError, Scenario, Simulation, SolverEntry};
+use crate::{BlockPlans, DataFiles, KinematicError, Scenario, Simulation, SolverEntry};
 
 /// The only schema this version reads.
 const SCHEMA_VERSION: i64 = 1;
@@ -255,9 +255,10 @@ impl Cx<'_> {
             validation: d.validation.map(|v| base.join(v)),
         });
 
+        let block_names: Vec<&str> = constraints.iter().map(|b| b.name.as_str()).collect();
         let simulation = raw
             .simulation
-            .map(|s| self.simulation(&s, &system, &units))
+            .map(|s| self.simulation(&s, &system, &units, &block_names))
             .transpose()?;
 
         if raw.solvers.is_empty() {
@@ -294,7 +295,10 @@ impl Cx<'_> {
             constraints,
         };
         // Before any data: every unknown on some block's path, every robot reached.
-        Coverage::of(&problem).map_err(|e| self.coverage_error(e, &raw.robots, &raw.frames))?;
+        Coverage::of(&problem)
+            .map_err(CoverageError::from)
+            .and_then(|c| c.check(&problem.system))
+            .map_err(|e| self.coverage_error(e, &raw.robots, &raw.frames))?;
         Ok(Scenario {
             path: self.file.to_path_buf(),
             name: raw.name,
@@ -873,6 +877,7 @@ impl Cx<'_> {
         raw: &RawSimulation,
         system: &System,
         units: &Units,
+        block_names: &[&str],
     ) -> Result<Simulation> {
         let at_least_one = |key: &str, v: usize| {
             if v == 0 {
@@ -962,12 +967,71 @@ impl Cx<'_> {
         if let Some(k) = &kinematic_error {
             apply_kinematic_error(k, raw.seed, &mut truth.chains);
         }
+        for name in raw.blocks.keys() {
+            if !block_names.contains(&name.as_str()) {
+                return Err(self.invalid(
+                    format!("simulation.blocks.{}", quote_key(name)),
+                    format!(
+                        "there is no constraint block `{name}`; blocks: {}",
+                        block_names.join(", ")
+                    ),
+                ));
+            }
+        }
+        let blocks = block_names
+            .iter()
+            .map(|name| {
+                let Some(sizes) = raw.blocks.get(*name) else {
+                    return Ok(BlockPlans {
+                        measurements: plan.clone(),
+                        validation: validation.clone(),
+                    });
+                };
+                let key = format!("simulation.blocks.{}", quote_key(name));
+                let measurements = SimPlan {
+                    constraints: match sizes.constraints {
+                        Some(n) => at_least_one(&format!("{key}.constraints"), n)?,
+                        None => plan.constraints,
+                    },
+                    points_per_constraint: match sizes.points_per_constraint {
+                        Some(n) => at_least_one(&format!("{key}.points_per_constraint"), n)?,
+                        None => plan.points_per_constraint,
+                    },
+                    ..plan.clone()
+                };
+                let block_validation = match (&sizes.validation, &validation) {
+                    (Some(v), Some(base)) => Some(SimPlan {
+                        constraints: at_least_one(
+                            &format!("{key}.validation.constraints"),
+                            v.constraints,
+                        )?,
+                        points_per_constraint: at_least_one(
+                            &format!("{key}.validation.points_per_constraint"),
+                            v.points_per_constraint,
+                        )?,
+                        ..base.clone()
+                    }),
+                    (Some(_), None) => {
+                        return Err(self.invalid(
+                            format!("{key}.validation"),
+                            "a block's validation size needs a [simulation.validation] table",
+                        ));
+                    }
+                    (None, v) => v.clone(),
+                };
+                Ok(BlockPlans {
+                    measurements,
+                    validation: block_validation,
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
         Ok(Simulation {
             seed: raw.seed,
             plan,
             validation,
             truth,
             kinematic_error,
+            blocks,
         })
     }
 

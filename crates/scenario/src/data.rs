@@ -104,8 +104,15 @@ pub enum DataFileError {
     },
     /// A joint value outside its joint's limits.
     #[error(
-        "{}:{line}: column `{column}`: {value} {unit} is outside the joint's limits [{}, {}] {unit} (the scenario's `limits`)",
-        path.display(), limits[0], limits[1]
+        "{}:{line}: column `{column}`: {value} {unit} is outside the joint's limits [{:.4}, {:.4}] {unit}{} (the scenario's `limits`)",
+        path.display(),
+        limits[0],
+        limits[1],
+        if *unit == "radians" {
+            format!(" = [{:.1}°, {:.1}°]", limits[0].to_degrees(), limits[1].to_degrees())
+        } else {
+            String::new()
+        }
     )]
     OutOfLimits {
         /// The file.

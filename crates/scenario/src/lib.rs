@@ -108,6 +108,19 @@ pub struct Simulation {
     pub truth: Values,
     /// The random kinematic error of `[simulation.kinematic_error]`, if given.
     pub kinematic_error: Option<KinematicError>,
+    /// Per block (by index in the problem's blocks): its measurement and validation plans,
+    /// [`Simulation::plan`] and [`Simulation::validation`] with the sizes of
+    /// `[simulation.blocks.<name>]` where given.
+    pub blocks: Vec<BlockPlans>,
+}
+
+/// One block's simulation plans.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BlockPlans {
+    /// Its measurements.
+    pub measurements: SimPlan,
+    /// Its validation set, when the scenario asks for one.
+    pub validation: Option<SimPlan>,
 }
 
 /// `[simulation.kinematic_error]` in SI units: the true robots differ from their nominal

@@ -262,6 +262,18 @@ pub(crate) struct RawSimulation {
     #[serde(default)]
     pub truth: BTreeMap<String, RawTruth>,
     pub kinematic_error: Option<RawKinematicError>,
+    /// Per-block sizes, by block name.
+    #[serde(default)]
+    pub blocks: BTreeMap<String, RawBlockSizes>,
+}
+
+/// `[simulation.blocks.<name>]`: one block's sizes instead of the global ones.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawBlockSizes {
+    pub constraints: Option<usize>,
+    pub points_per_constraint: Option<usize>,
+    pub validation: Option<RawSimValidation>,
 }
 
 /// `[simulation.kinematic_error]`: standard deviations in the file's units.

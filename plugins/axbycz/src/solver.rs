@@ -301,6 +301,7 @@ impl Solver for Wu2016 {
             standard_deviations: Vec::new(),
             elapsed_secs: started.elapsed().as_secs_f64(),
             consistency: None,
+            provenance: Vec::new(),
         };
         let estimated: Vec<UnknownId> = system.unknowns.iter().map(|u| u.id).collect();
         let parameters = estimated_coordinates(system, &estimated, &report.unobservable);

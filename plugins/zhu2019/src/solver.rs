@@ -226,6 +226,7 @@ impl Solver for Zhu2019 {
             standard_deviations: Vec::new(),
             elapsed_secs: started.elapsed().as_secs_f64(),
             consistency: None,
+            provenance: Vec::new(),
         };
         Ok(report.assessed_with(parameters))
     }

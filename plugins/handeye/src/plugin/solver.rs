@@ -409,6 +409,7 @@ impl Solver for ClosedForm {
             standard_deviations: Vec::new(),
             elapsed_secs: started.elapsed().as_secs_f64(),
             consistency: None,
+            provenance: Vec::new(),
         };
         let parameters = estimated_coordinates(system, &on_loop, &report.unobservable);
         Ok(report.assessed_with(parameters))
