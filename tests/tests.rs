@@ -7,4 +7,5 @@ mod custom_constraint;
 mod errata;
 mod jacobians;
 mod lm;
+mod multi_arm;
 mod reference;

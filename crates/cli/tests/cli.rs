@@ -328,3 +328,121 @@ fn every_reference_formulation_runs_end_to_end() {
         }
     }
 }
+
+fn scenario(name: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(format!("../../scenarios/{name}.toml"))
+        .display()
+        .to_string()
+}
+
+/// `run --solver NAME --json` and `calibrate --solver NAME --json` give the same shape for the
+/// joint solve and both baselines: a transform for every unknown frame and, from `run`, a
+/// truth error for every unknown frame; the multi-block data carry the `block` column.
+#[test]
+fn the_joint_solve_and_the_baselines_write_the_same_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let ring = scenario("three_arm_ring");
+    let unknowns = ["r0.camera", "r1.base", "r1.camera", "r2.base", "r2.camera"];
+    let sim_dir = dir.path().join("sim");
+    let o = armcal(&["simulate", &ring, "--out", sim_dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(sim_dir.join("measurements.csv")).unwrap();
+    assert!(csv.starts_with("block,constraint,r0.q1,"), "{}", &csv[..40]);
+    for solver in ["lm", "pairwise", "posegraph"] {
+        let ran = dir.path().join(format!("run-{solver}.json"));
+        let o = armcal(&[
+            "run",
+            &ring,
+            "--solver",
+            solver,
+            "--json",
+            ran.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{solver}: {}", stderr(&o));
+        let calibrated = dir.path().join(format!("cal-{solver}.json"));
+        let o = armcal(&[
+            "calibrate",
+            &ring,
+            "--data",
+            sim_dir.join("measurements.csv").to_str().unwrap(),
+            "--validation",
+            sim_dir.join("validation.csv").to_str().unwrap(),
+            "--solver",
+            solver,
+            "--json",
+            calibrated.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{solver}: {}", stderr(&o));
+        let (r, c) = (json(&ran), json(&calibrated));
+        for j in [&r, &c] {
+            assert_eq!(j["solver"], solver);
+            assert_eq!(j["status"], "converged", "{solver}");
+            assert_eq!(j["converged"], true);
+            assert_eq!(j["consistency"]["consistent"], true);
+            for u in unknowns {
+                assert_eq!(
+                    matrix(&j["transforms"][u]["matrix"]).len(),
+                    16,
+                    "{solver} {u}"
+                );
+            }
+            for block in ["r0_r1", "r1_r2", "r2_r0"] {
+                assert!(
+                    j["mismatch"]["blocks"][block]["after_mean"]
+                        .as_f64()
+                        .unwrap()
+                        < 0.1
+                );
+            }
+        }
+        for u in unknowns {
+            let e = &r["truth_errors"][u];
+            let (rot, pos) = if u.ends_with(".base") {
+                (&e["rot_deg"], &e["pos_mm"])
+            } else {
+                (&e["axis_deg"], &e["perp_mm"])
+            };
+            assert!(
+                rot.as_f64().unwrap() < 0.01 && pos.as_f64().unwrap() < 0.1,
+                "{solver} {u}: {e}"
+            );
+        }
+        // The same data, the same answer.
+        for u in unknowns {
+            let (a, b) = (
+                matrix(&r["transforms"][u]["matrix"]),
+                matrix(&c["transforms"][u]["matrix"]),
+            );
+            assert!(
+                a.iter().zip(&b).all(|(x, y)| (x - y).abs() < 1e-6),
+                "{solver} {u}"
+            );
+        }
+        if solver != "lm" {
+            assert!(
+                r["sources"]["r2.base"].as_str().unwrap().contains("r2_r0"),
+                "{}",
+                r["sources"]
+            );
+        }
+    }
+}
+
+/// The multi-arm reference scenarios run end to end, every solver they list ending
+/// consistent with the stated noise.
+#[test]
+fn every_multi_arm_scenario_runs_end_to_end() {
+    for name in ["four_arm_ring", "four_arm_star", "three_arm_mixed"] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("run.json");
+        let o = armcal(&["run", &scenario(name), "--json", out.to_str().unwrap()]);
+        assert!(o.status.success(), "{name}: {}", stderr(&o));
+        let text = stdout(&o);
+        assert!(text.contains("Validation mismatch, per block"), "{name}");
+        let j = json(&out);
+        let comparison = j["comparison"].as_array().unwrap();
+        assert_eq!(comparison.len(), 3);
+        assert_eq!(comparison[0]["status"], "converged", "{name}");
+    }
+}

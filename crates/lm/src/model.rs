@@ -4,21 +4,49 @@ use std::sync::Arc;
 
 use armcal_graph::{RobotId, UnknownId, Values};
 use armcal_lsq::{Euclidean, EvalError, GroupSpec, ParameterBlock, Prior, Residuals, Se3};
-use armcal_problem::{Dataset, Problem, Unobservable};
+use armcal_problem::{BlockReach, Dataset, Problem, Unobservable};
 use nalgebra::DMatrix;
 
 /// Names of the tangent coordinates of an unknown transform (right perturbation, `[θ; ρ]`).
 pub const SE3_COORDINATES: [&str; 6] = ["rot_x", "rot_y", "rot_z", "pos_x", "pos_y", "pos_z"];
 
-/// The single-coordinate directions the problem's constraints declare unobservable.
+/// The single-coordinate directions of unknown transforms that no block can observe: each
+/// block whose paths cross the unknown declares it unobservable ([`Constraint::unobservable`]).
+/// A camera's roll is unobservable to an optical axis, but not when a pose block sees the
+/// same camera too.
+///
+/// [`Constraint::unobservable`]: armcal_problem::Constraint::unobservable
 pub fn structural_unobservables(problem: &Problem) -> Vec<Unobservable> {
+    let system = &problem.system;
+    let declared: Vec<Vec<Unobservable>> = problem
+        .constraints
+        .iter()
+        .map(|c| c.unobservable(system))
+        .collect();
+    // Which unknowns each block reaches (all of them for a block that does not say).
+    let reaches: Vec<Vec<String>> = problem
+        .constraints
+        .iter()
+        .map(|c| match BlockReach::of(system, c.as_ref()) {
+            Ok(r) if r.declared => r
+                .unknowns
+                .iter()
+                .map(|u| system.unknowns[u.0].name.clone())
+                .collect(),
+            _ => system.unknowns.iter().map(|u| u.name.clone()).collect(),
+        })
+        .collect();
     let mut out: Vec<Unobservable> = Vec::new();
-    for c in &problem.constraints {
-        for u in c.unobservable(&problem.system) {
-            let named = SE3_COORDINATES.iter().any(|k| u.parameter.ends_with(k));
-            if named && u.direction.is_some() && !out.iter().any(|o| o.parameter == u.parameter) {
-                out.push(u);
-            }
+    for u in declared.iter().flatten() {
+        let named = SE3_COORDINATES.iter().any(|k| u.parameter.ends_with(k));
+        let Some(direction) = u.direction.as_ref().filter(|_| named) else {
+            continue;
+        };
+        let seen_by_another = reaches.iter().zip(&declared).any(|(reach, theirs)| {
+            reach.contains(&direction.frame) && !theirs.iter().any(|t| t.parameter == u.parameter)
+        });
+        if !seen_by_another && !out.iter().any(|o| o.parameter == u.parameter) {
+            out.push(u.clone());
         }
     }
     out
