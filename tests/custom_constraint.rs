@@ -5,7 +5,7 @@ use std::any::Any;
 
 use armcal::problem::{
     BuildContext, Column, Constraint, ConstraintKind, DataError, Dataset, FrameId, GraphError,
-    Quantity, Row, SimError, SimOutput, SimPlan, SpecError, System, Values,
+    Loss, Quantity, Row, SimError, SimOutput, SimPlan, SpecError, System, Values, Weighting,
 };
 
 /// The origin of `point` lies `probe.gap` above the plane z = 0 of frame `plane` (a feeler
@@ -28,6 +28,13 @@ impl Constraint for PointOnPlane {
     }
     fn columns(&self) -> Vec<Column> {
         vec![Column::new("probe.gap", Quantity::Length)]
+    }
+    /// A feeler gauge reads to 10 µm.
+    fn weighting(&self) -> Weighting {
+        Weighting {
+            sigma: 1e-5,
+            loss: Loss::Trivial,
+        }
     }
     fn check(&self, _: &System, data: &Dataset) -> Result<(), DataError> {
         if data.rows.len() < 3 {

@@ -513,3 +513,54 @@ fn two_unknown_bases_joined_by_one_block_are_a_named_combination() {
         );
     }
 }
+
+/// Rows (in `lm`) and blocks (in `pairwise`, `posegraph`) are evaluated in parallel, each into
+/// its own slot: one thread or four give the same numbers, to the bit.
+#[test]
+fn the_thread_count_changes_no_number() {
+    let s = load("three_arm_mixed");
+    let data = measurements(&s, s.simulation.as_ref().unwrap().seed);
+    let solve_all = |threads: usize| -> Vec<(String, Status, Vec<f64>)> {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| {
+                s.solvers
+                    .iter()
+                    .map(|entry| {
+                        let r = entry
+                            .solver
+                            .solve(&s.problem, &data, &s.problem.system.nominal)
+                            .unwrap();
+                        let numbers = r
+                            .values
+                            .unknowns
+                            .iter()
+                            .flat_map(|t| t.to_homogeneous().iter().copied().collect::<Vec<_>>())
+                            .chain(r.residuals.map(|x| x.final_cost))
+                            .collect();
+                        (r.solver, r.status, numbers)
+                    })
+                    .collect()
+            })
+    };
+    let one = solve_all(1);
+    let four = solve_all(4);
+    assert_eq!(one.len(), 3);
+    for (a, b) in one.iter().zip(&four) {
+        assert_eq!(a.0, b.0);
+        assert_eq!(a.1, b.1, "{}", a.0);
+        let same =
+            a.2.iter()
+                .zip(&b.2)
+                .all(|(x, y)| x.to_bits() == y.to_bits());
+        assert!(
+            same && a.2.len() == b.2.len(),
+            "{}: {:?} vs {:?}",
+            a.0,
+            a.2,
+            b.2
+        );
+    }
+}

@@ -50,9 +50,11 @@ pub fn print_run(
     );
     if let Some(c) = &report.consistency {
         let verdict = if c.consistent {
-            "consistent with the stated noise".to_string()
+            "consistent with the stated noise"
+        } else if c.statistic <= 2.0 * c.threshold {
+            "above the bound of the stated noise: a model error, misassigned rows or too small a stated σ (or, rarely, chance)"
         } else {
-            "far above the stated noise: the model, the data or the stated σ is wrong".to_string()
+            "far above the stated noise: the model, the data or the stated σ is wrong"
         };
         println!(
             "misfit: χ² = {:.4} over {} degrees of freedom ({:.3} per degree; {:.1}% bound {:.4}): {verdict}",
@@ -172,7 +174,15 @@ pub fn print_run(
             if let Some(p) = e.perp_m {
                 parts.push(format!("position across the axis {:.3e} mm", p * 1e3));
             }
-            println!("  {:<16} {}", e.frame, parts.join(", "));
+            if parts.is_empty() {
+                parts.push("held for the gauge: not an estimate".into());
+            }
+            let name = if e.combination {
+                format!("{}_from_{}", e.parent, e.frame)
+            } else {
+                e.frame.clone()
+            };
+            println!("  {name:<16} {}", parts.join(", "));
         }
     }
     println!();

@@ -14,7 +14,9 @@
 use armcal_geometry::{Iso3, Vector3, Vector6};
 use nalgebra::Matrix6xX;
 
-use crate::{Chain, JointKind, Link, LinkModel, Param, rot, trans};
+use nalgebra::{Translation3, Unit, UnitQuaternion};
+
+use crate::{Chain, JointKind, Link, LinkModel, Param};
 
 impl Param {
     /// The unit generator of the elementary factor this parameter scales, as
@@ -67,11 +69,11 @@ impl Link {
 /// `Exp(g·value)` for the generator of `p`.
 fn factor_transform(p: Param, value: f64) -> Iso3 {
     match p.generator() {
-        (true, axis) => rot(axis, value),
-        (false, axis) => {
-            let t = axis * value;
-            trans(t.x, t.y, t.z)
-        }
+        (true, axis) => Iso3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&Unit::new_unchecked(axis), value),
+        ),
+        (false, axis) => Iso3::translation(axis.x * value, axis.y * value, axis.z * value),
     }
 }
 

@@ -25,7 +25,7 @@
 //! ```
 
 use armcal_geometry::Iso3;
-use nalgebra::{Translation3, Unit, UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 mod ik;
@@ -209,28 +209,39 @@ impl Link {
             JointKind::Prismatic => (self.theta, self.d + q),
             JointKind::Fixed => (self.theta, self.d),
         };
-        let rz = rot(Vector3::z(), theta);
-        let rx = rot(Vector3::x(), self.alpha);
-        let tx = trans(self.a, 0.0, 0.0);
-        match self.model {
-            LinkModel::Dh => rz * trans(0.0, 0.0, d) * tx * rx,
-            LinkModel::ModifiedDh => rx * tx * rz * trans(0.0, 0.0, d),
-            LinkModel::Hayati => rz * tx * rx * rot(Vector3::y(), self.beta),
-        }
+        // Closed forms of the products below, from half-angle quaternions: the forward
+        // kinematics is the inner loop of every solver (two half-angle sincos per link
+        // instead of three rotations and four products). Any finite angle gives a finite
+        // pose (a scaled axis's norm would overflow beyond 1e154).
+        let (sz, cz) = (0.5 * theta).sin_cos();
+        let (sx, cx) = (0.5 * self.alpha).sin_cos();
+        let qz = Quaternion::new(cz, 0.0, 0.0, sz);
+        let qx = Quaternion::new(cx, sx, 0.0, 0.0);
+        // cos θ and sin θ from the half angle.
+        let (cos_t, sin_t) = (cz * cz - sz * sz, 2.0 * sz * cz);
+        let (rotation, t) = match self.model {
+            // Rz(θ)·Tz(d)·Tx(a)·Rx(α)
+            LinkModel::Dh => (qz * qx, Vector3::new(self.a * cos_t, self.a * sin_t, d)),
+            // Rx(α)·Tx(a)·Rz(θ)·Tz(d)
+            LinkModel::ModifiedDh => {
+                let (cos_a, sin_a) = (cx * cx - sx * sx, 2.0 * sx * cx);
+                (qx * qz, Vector3::new(self.a, -d * sin_a, d * cos_a))
+            }
+            // Rz(θ)·Tx(a)·Rx(α)·Ry(β)
+            LinkModel::Hayati => {
+                let (sy, cy) = (0.5 * self.beta).sin_cos();
+                let qy = Quaternion::new(cy, 0.0, sy, 0.0);
+                (
+                    qz * qx * qy,
+                    Vector3::new(self.a * cos_t, self.a * sin_t, 0.0),
+                )
+            }
+        };
+        Iso3::from_parts(
+            Translation3::from(t),
+            UnitQuaternion::new_unchecked(rotation),
+        )
     }
-}
-
-fn rot(axis: Vector3<f64>, angle: f64) -> Iso3 {
-    // From the unit axis and the angle, not from `axis·angle`: the norm of a scaled axis
-    // overflows for |angle| > 1e154 and the pose would turn NaN.
-    Iso3::from_parts(
-        Translation3::identity(),
-        UnitQuaternion::from_axis_angle(&Unit::new_unchecked(axis), angle),
-    )
-}
-
-fn trans(x: f64, y: f64, z: f64) -> Iso3 {
-    Iso3::translation(x, y, z)
 }
 
 /// Errors from kinematic evaluation.

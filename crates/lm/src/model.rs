@@ -2,6 +2,8 @@
 
 use std::sync::Arc;
 
+use rayon::prelude::*;
+
 use armcal_graph::{RobotId, UnknownId, Values};
 use armcal_lsq::{Euclidean, EvalError, GroupSpec, ParameterBlock, Prior, Residuals, Se3};
 use armcal_problem::{BlockReach, Dataset, Problem, Unobservable};
@@ -71,6 +73,8 @@ pub struct Model<'a> {
     groups: Vec<GroupSpec>,
     /// Per group: (constraint index, row index).
     rows: Vec<(usize, usize)>,
+    /// Per parameter block: the unknown transform it holds, if it is one.
+    unknown_of_block: Vec<Option<usize>>,
     /// Per group: its block, the cluster of the engine's null-space analysis (a block alone
     /// sees only its own composites: a ring's blocks pin their bases one after another).
     clusters: Vec<usize>,
@@ -154,23 +158,57 @@ impl<'a> Model<'a> {
         // One group per (constraint, row), touching the blocks its path crosses.
         let mut groups = Vec::new();
         let mut rows = Vec::new();
+        let kinematics = kinematics && !system.kinematic_unknowns.is_empty();
+        let touched_by = |lin: &armcal_problem::Linearization| -> Vec<usize> {
+            let mut touched: Vec<usize> = lin
+                .unknowns
+                .iter()
+                .map(|(id, _)| blocks.unknowns[id.0])
+                .collect();
+            touched.extend(
+                lin.chains
+                    .iter()
+                    .filter_map(|(r, _)| blocks.kinematics[r.0].as_ref().map(|k| k.0)),
+            );
+            touched
+        };
         for (c, constraint) in problem.constraints.iter().enumerate() {
             let weighting = constraint.weighting();
+            // The blocks a row touches are those its block's paths cross; a constraint that
+            // does not declare its frames (or whose first row reaches further) is asked row by
+            // row.
+            let reach = BlockReach::of(system, constraint.as_ref())
+                .ok()
+                .filter(|r| r.declared)
+                .map(|r| {
+                    let mut touched: Vec<usize> =
+                        r.unknowns.iter().map(|u| blocks.unknowns[u.0]).collect();
+                    touched.extend(
+                        r.robots
+                            .iter()
+                            .filter_map(|rb| blocks.kinematics[rb.0].as_ref().map(|k| k.0)),
+                    );
+                    touched
+                });
+            let mut shared: Option<Vec<usize>> = None;
             // A block's constraint sees its own rows only.
             for (i, row) in data.rows.iter().enumerate().filter(|(_, r)| r.block == c) {
-                let lin = constraint
-                    .linearize(system, init, row, kinematics)
-                    .map_err(|e| EvalError(format!("{}: {e}", data.locate(i))))?;
-                let mut touched: Vec<usize> = lin
-                    .unknowns
-                    .iter()
-                    .map(|(id, _)| blocks.unknowns[id.0])
-                    .collect();
-                touched.extend(
-                    lin.chains
-                        .iter()
-                        .filter_map(|(r, _)| blocks.kinematics[r.0].as_ref().map(|k| k.0)),
-                );
+                let touched = match (&reach, &shared) {
+                    (_, Some(t)) => t.clone(),
+                    (reach, None) => {
+                        let lin = constraint
+                            .linearize(system, init, row, kinematics)
+                            .map_err(|e| EvalError(format!("{}: {e}", data.locate(i))))?;
+                        let own = touched_by(&lin);
+                        match reach {
+                            Some(r) if own.iter().all(|b| r.contains(b)) => {
+                                shared = Some(r.clone());
+                                r.clone()
+                            }
+                            _ => own,
+                        }
+                    }
+                };
                 groups.push(GroupSpec {
                     rows: constraint.residual_dim(),
                     blocks: touched,
@@ -181,6 +219,10 @@ impl<'a> Model<'a> {
         }
         let base = init.clone();
         let clusters = rows.iter().map(|(c, _)| *c).collect();
+        let mut unknown_of_block = vec![None; params.len()];
+        for (u, b) in blocks.unknowns.iter().enumerate() {
+            unknown_of_block[*b] = Some(u);
+        }
         Ok((
             Model {
                 problem,
@@ -189,8 +231,9 @@ impl<'a> Model<'a> {
                 blocks,
                 groups,
                 rows,
+                unknown_of_block,
                 clusters,
-                kinematics: kinematics && !system.kinematic_unknowns.is_empty(),
+                kinematics,
             },
             params,
         ))
@@ -226,33 +269,67 @@ impl Residuals for Model<'_> {
         Some(&self.clusters)
     }
 
+    /// Rows are linearised in parallel (rayon), each into its own slots, so the numbers do
+    /// not depend on the thread count; the first failing row in order is reported.
     fn evaluate(
         &self,
         params: &[ParameterBlock],
         residuals: &mut [f64],
-        mut jacobians: Option<&mut [Vec<DMatrix<f64>>]>,
+        jacobians: Option<&mut [Vec<DMatrix<f64>>]>,
     ) -> Result<(), EvalError> {
         let values = self.values(params);
-        let system = &self.problem.system;
-        let mut row0 = 0;
-        for (g, (&(c, i), group)) in self.rows.iter().zip(&self.groups).enumerate() {
+        let mut slices: Vec<&mut [f64]> = Vec::with_capacity(self.groups.len());
+        let mut rest = residuals;
+        for group in &self.groups {
+            let (mine, others) = std::mem::take(&mut rest).split_at_mut(group.rows);
+            slices.push(mine);
+            rest = others;
+        }
+        let one = |g: usize, out: &mut [f64], jac: Option<&mut Vec<DMatrix<f64>>>| {
+            let (c, i) = self.rows[g];
             let constraint = &self.problem.constraints[c];
             let sigma = constraint.weighting().sigma;
             let row = &self.data.rows[i];
-            let lin = constraint
-                .linearize(system, &values, row, self.kinematics)
-                .map_err(|e| EvalError(format!("{}: {e}", self.data.locate(i))))?;
-            for (k, r) in lin.residual.iter().enumerate() {
-                residuals[row0 + k] = r / sigma;
-            }
-            if let Some(jac) = jacobians.as_deref_mut() {
-                for (slot, block) in group.blocks.iter().enumerate() {
-                    jac[g][slot] = self.block_jacobian(&lin, *block, sigma);
+            let system = &self.problem.system;
+            let located =
+                |e: armcal_problem::GraphError| EvalError(format!("{}: {e}", self.data.locate(i)));
+            match jac {
+                Some(jac) => {
+                    let lin = constraint
+                        .linearize(system, &values, row, self.kinematics)
+                        .map_err(located)?;
+                    for (o, r) in out.iter_mut().zip(&lin.residual) {
+                        *o = r / sigma;
+                    }
+                    for (slot, block) in self.groups[g].blocks.iter().enumerate() {
+                        jac[slot] = self.block_jacobian(&lin, *block, sigma);
+                    }
+                }
+                None => {
+                    constraint
+                        .residual(system, &values, row, out)
+                        .map_err(located)?;
+                    out.iter_mut().for_each(|o| *o /= sigma);
                 }
             }
-            row0 += group.rows;
-        }
-        Ok(())
+            Ok(())
+        };
+        let results: Vec<Result<(), EvalError>> = match jacobians {
+            Some(jac) => slices
+                .into_par_iter()
+                .zip(jac.par_iter_mut())
+                .enumerate()
+                .with_min_len(16)
+                .map(|(g, (out, jac))| one(g, out, Some(jac)))
+                .collect(),
+            None => slices
+                .into_par_iter()
+                .enumerate()
+                .with_min_len(16)
+                .map(|(g, out)| one(g, out, None))
+                .collect(),
+        };
+        results.into_iter().collect()
     }
 }
 
@@ -264,7 +341,7 @@ impl Model<'_> {
         block: usize,
         sigma: f64,
     ) -> DMatrix<f64> {
-        if let Some(u) = self.blocks.unknowns.iter().position(|b| *b == block) {
+        if let Some(u) = self.unknown_of_block.get(block).copied().flatten() {
             let m = lin
                 .unknowns
                 .iter()

@@ -35,6 +35,9 @@ pub struct Settings {
     pub gradient_tolerance: f64,
     /// Relative step below which LM stops.
     pub parameter_tolerance: f64,
+    /// Step, in standard deviations of the estimate, below which LM stops (the residuals are
+    /// whitened by the stated noise); 0 turns the test off.
+    pub step_tolerance: f64,
     /// Relative singular value below which a direction counts as unobservable.
     pub null_space_tolerance: f64,
     /// Normal-equation solver: `auto` (dense below 300 coordinates), `dense` or `sparse`.
@@ -54,6 +57,7 @@ impl Default for Settings {
             function_tolerance: lm.function_tolerance,
             gradient_tolerance: lm.gradient_tolerance,
             parameter_tolerance: lm.parameter_tolerance,
+            step_tolerance: armcal_lsq::STEP_IN_SIGMAS,
             null_space_tolerance: lm.null_space_tolerance,
             linear_solver: lm.linear_solver,
             verbose: lm.verbose,
@@ -79,6 +83,7 @@ impl Lm {
             parameter_tolerance: settings.parameter_tolerance,
             initial_damping: LmSettings::default().initial_damping,
             null_space_tolerance: settings.null_space_tolerance,
+            step_tolerance: settings.step_tolerance,
             linear_solver: settings.linear_solver,
             verbose: settings.verbose,
         })

@@ -21,7 +21,7 @@ mod problem;
 
 pub use lm::{
     Covariance, LevenbergMarquardt, LinearSolver, LmError, LmIteration, LmReport, LmSettings,
-    LmStatus, SPARSE_THRESHOLD,
+    LmStatus, SPARSE_THRESHOLD, STEP_IN_SIGMAS,
 };
 pub use manifold::{Euclidean, Manifold, S2, Se3, So3, quaternion};
 pub use null_space::NullDirection;

@@ -32,6 +32,12 @@ pub struct LmSettings {
     /// Directions whose scaled singular value is below `null_space_tolerance·σ_max` are
     /// unobservable: they are held at their initial value and reported.
     pub null_space_tolerance: f64,
+    /// Stop when the step's predicted decrease says it moves the estimate by at most
+    /// `step_tolerance` standard deviations (`2·ΔL ≤ step_tolerance²`, with at most mild
+    /// damping, μ ≤ 1). Meaningful only for whitened residuals, where the normal matrix is the
+    /// information; 0 (the default) turns it off. [`STEP_IN_SIGMAS`] is the value for
+    /// whitened models.
+    pub step_tolerance: f64,
     /// How to solve the normal equations.
     pub linear_solver: LinearSolver,
     /// Log every iteration to standard error through an argmin observer.
@@ -52,6 +58,10 @@ pub enum LinearSolver {
     Sparse,
 }
 
+/// [`LmSettings::step_tolerance`] for whitened residuals: a step shorter than this many
+/// standard deviations of the estimate could not change any answer.
+pub const STEP_IN_SIGMAS: f64 = 1e-6;
+
 /// Free coordinates from which [`LinearSolver::Auto`] goes sparse.
 pub const SPARSE_THRESHOLD: usize = 300;
 
@@ -64,6 +74,7 @@ impl Default for LmSettings {
             parameter_tolerance: 1e-12,
             initial_damping: 1e-4,
             null_space_tolerance: 1e-7,
+            step_tolerance: 0.0,
             linear_solver: LinearSolver::Auto,
             verbose: false,
         }
@@ -204,6 +215,7 @@ impl LevenbergMarquardt {
         nonneg("function_tolerance", settings.function_tolerance)?;
         nonneg("gradient_tolerance", settings.gradient_tolerance)?;
         nonneg("parameter_tolerance", settings.parameter_tolerance)?;
+        nonneg("step_tolerance", settings.step_tolerance)?;
         if !(settings.initial_damping > 0.0 && settings.initial_damping.is_finite()) {
             return Err(LmError::Settings("initial_damping", "expected > 0".into()));
         }
@@ -554,9 +566,27 @@ impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
         // L(0) − L(h) = ½·hᵀ(μ·D·h − g) for the damped Gauss–Newton model.
         let predicted = 0.5 * self.normal.predicted_decrease(&h, self.mu);
         let cost = self.current.cost;
-        if predicted <= f64::EPSILON * cost {
+        // With whitened residuals an (at most mildly damped) step that the model says lowers
+        // the cost by ½‖h‖²_A ≤ ½·step_tolerance² moves the estimate by less than
+        // step_tolerance standard deviations: nothing left to estimate.
+        let step_tolerance = self.settings.step_tolerance;
+        let stop = if self.mu <= 1.0 && 2.0 * predicted <= step_tolerance * step_tolerance {
+            Some((
+                "step_in_standard_deviations",
+                (2.0 * predicted.max(0.0)).sqrt(),
+                step_tolerance,
+            ))
+        } else if predicted <= f64::EPSILON * cost {
             // Not even the model expects progress: a minimum to working precision.
-            let relative = predicted / cost.max(1e-300);
+            Some((
+                "function",
+                predicted / cost.max(1e-300),
+                self.settings.function_tolerance,
+            ))
+        } else {
+            None
+        };
+        if let Some((reason, value, threshold)) = stop {
             self.history.push(LmIteration {
                 iteration,
                 cost,
@@ -564,12 +594,7 @@ impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
                 damping: self.mu,
                 accepted: false,
             });
-            self.finish(
-                LmStatus::Converged,
-                "function",
-                relative,
-                self.settings.function_tolerance,
-            );
+            self.finish(LmStatus::Converged, reason, value, threshold);
             return Ok((state, None));
         }
         let candidate = self.apply(&h);

@@ -8,7 +8,7 @@
 //!   the direction of an axis it cannot rotate about, the position across an axis it cannot
 //!   move along.
 
-use armcal_geometry::{Vector3, so3};
+use armcal_geometry::{Iso3, Vector3, so3};
 use armcal_graph::{FrameId, GraphError, Sample, Values};
 use armcal_problem::{Coverage, Dataset, DirectionKind, Problem, Unobservable};
 use serde::Serialize;
@@ -181,6 +181,33 @@ pub struct TransformError {
     pub axis_rad: Option<f64>,
     /// Position error across the axis the position cannot move along (m).
     pub perp_m: Option<f64>,
+    /// Not an unknown but a combination the data fix in place of a gauge's held unknown:
+    /// `parent_from_frame` (e.g. `r0.base_from_r1.base` when `r0.base` is held).
+    pub combination: bool,
+}
+
+impl TransformError {
+    /// The whole rotation and position error of `estimate` against `truth`.
+    fn between(
+        frame: &str,
+        parent: &str,
+        estimate: &Iso3,
+        truth: &Iso3,
+        combination: bool,
+    ) -> TransformError {
+        TransformError {
+            frame: frame.to_string(),
+            parent: parent.to_string(),
+            rot_rad: Some(so3::angle_between(
+                &estimate.rotation.to_rotation_matrix(),
+                &truth.rotation.to_rotation_matrix(),
+            )),
+            pos_m: Some((estimate.translation.vector - truth.translation.vector).norm()),
+            axis_rad: None,
+            perp_m: None,
+            combination,
+        }
+    }
 }
 
 /// Errors of every unknown transform of `estimate` against `truth`. An unknown held for the
@@ -208,20 +235,11 @@ pub fn truth_errors(
                     pos_m: None,
                     axis_rad: None,
                     perp_m: None,
+                    combination: false,
                 };
             }
             let (est, tru) = (estimate.unknowns[u.id.0], truth.unknowns[u.id.0]);
-            let mut e = TransformError {
-                frame: u.name.clone(),
-                parent: u.parent_name.clone(),
-                rot_rad: Some(so3::angle_between(
-                    &est.rotation.to_rotation_matrix(),
-                    &tru.rotation.to_rotation_matrix(),
-                )),
-                pos_m: Some((est.translation.vector - tru.translation.vector).norm()),
-                axis_rad: None,
-                perp_m: None,
-            };
+            let mut e = TransformError::between(&u.name, &u.parent_name, &est, &tru, false);
             let dirs: Vec<_> = unobservable
                 .iter()
                 .filter_map(|x| x.direction.as_ref())
@@ -261,17 +279,13 @@ pub fn truth_errors(
     for (from, to) in composites {
         let at = |v: &Values| graph.transform(from, to, v, &Sample::default()).ok();
         if let (Some(est), Some(tru)) = (at(estimate), at(truth)) {
-            out.push(TransformError {
-                frame: graph.name(to).to_string(),
-                parent: graph.name(from).to_string(),
-                rot_rad: Some(so3::angle_between(
-                    &est.rotation.to_rotation_matrix(),
-                    &tru.rotation.to_rotation_matrix(),
-                )),
-                pos_m: Some((est.translation.vector - tru.translation.vector).norm()),
-                axis_rad: None,
-                perp_m: None,
-            });
+            out.push(TransformError::between(
+                graph.name(to),
+                graph.name(from),
+                &est,
+                &tru,
+                true,
+            ));
         }
     }
     out

@@ -109,7 +109,8 @@ fn kinematics_json(scenario: &Scenario, report: &SolveReport) -> Value {
     Value::Object(out)
 }
 
-/// `truth_errors`: per unknown frame, its observable error parts (degrees, millimetres).
+/// `truth_errors`: per unknown frame, its observable error parts (degrees, millimetres); a
+/// gauge's combination is keyed `<parent>_from_<frame>`.
 pub fn truth_errors_json(errors: &[TransformError]) -> Value {
     Value::Object(
         errors
@@ -129,7 +130,12 @@ pub fn truth_errors_json(errors: &[TransformError]) -> Value {
                 if let Some(p) = e.perp_m {
                     m.insert("perp_mm".into(), json!(p * 1e3));
                 }
-                (e.frame.clone(), Value::Object(m))
+                let key = if e.combination {
+                    format!("{}_from_{}", e.parent, e.frame)
+                } else {
+                    e.frame.clone()
+                };
+                (key, Value::Object(m))
             })
             .collect(),
     )

@@ -9,6 +9,7 @@ use armcal_problem::{
     SpecError, Status,
 };
 use nalgebra::DMatrix;
+use rayon::prelude::*;
 
 use crate::BlockProblem;
 
@@ -108,62 +109,74 @@ pub fn estimate_blocks(
         }),
         other => other,
     };
-    let mut out = Vec::new();
-    for b in 0..problem.constraints.len() {
-        let sub = BlockProblem::new(problem, b, init)?;
-        if sub.runs.is_empty() {
-            continue;
-        }
-        let own = sub.data(data);
-        let kind = sub.problem.constraints[0].kind();
-        let nominal = sub.problem.system.nominal.clone();
-        let mut method = Vec::new();
-        let mut values = nominal.clone();
-        let mut status = Status::Converged;
-        if let Some(s) = solvers.start.get(kind) {
-            if s.supports(&sub.problem).is_ok() {
-                let report = s
-                    .solve(&sub.problem, &own, &nominal)
-                    .map_err(|e| in_block(b, e))?;
-                values = report.values;
-                status = report.status;
-                method.push(s.name().to_string());
-            }
-        }
-        let refine = solvers
-            .refine
-            .as_ref()
-            .filter(|_| status != Status::Diverged);
-        match refine {
-            Some(lm) => {
-                let report = lm
-                    .solve(&sub.problem, &own, &values)
-                    .map_err(|e| in_block(b, e))?;
-                values = report.values;
-                status = report.status;
-                method.push(lm.name().to_string());
-            }
-            None if method.is_empty() => {
-                return Err(SolveError::Unsupported(armcal_problem::Unsupported {
-                    solver: "pairwise".into(),
-                    reason: format!(
-                        "no solver estimates block `{}` ({kind}) on its own: register one that accepts `{kind}`, or refine with lm",
-                        problem.constraints[b].name
-                    ),
-                }));
-            }
-            None => {}
-        }
-        let information = information(&sub, &own, &values)?;
-        out.push(BlockEstimate {
-            sub,
-            values,
-            information,
-            method: method.join(" → "),
-            status,
-        });
+    // Blocks are independent: estimated in parallel, collected in block order (the first
+    // failing block in order is reported, whatever the thread count).
+    let estimates: Vec<Result<Option<BlockEstimate>, SolveError>> = (0..problem.constraints.len())
+        .into_par_iter()
+        .map(|b| estimate_block(problem, data, init, solvers, b).map_err(|e| in_block(b, e)))
+        .collect();
+    estimates
+        .into_iter()
+        .filter_map(Result::transpose)
+        .collect()
+}
+
+/// Block `b`'s estimate, or `None` when its paths cross no unknown.
+fn estimate_block(
+    problem: &Problem,
+    data: &Dataset,
+    init: &Values,
+    solvers: &BlockSolvers,
+    b: usize,
+) -> Result<Option<BlockEstimate>, SolveError> {
+    let sub = BlockProblem::new(problem, b, init)?;
+    if sub.runs.is_empty() {
+        return Ok(None);
     }
-    Ok(out)
+    let own = sub.data(data);
+    let kind = sub.problem.constraints[0].kind();
+    let nominal = sub.problem.system.nominal.clone();
+    let mut method = Vec::new();
+    let mut values = nominal.clone();
+    let mut status = Status::Converged;
+    if let Some(s) = solvers.start.get(kind) {
+        if s.supports(&sub.problem).is_ok() {
+            let report = s.solve(&sub.problem, &own, &nominal)?;
+            values = report.values;
+            status = report.status;
+            method.push(s.name().to_string());
+        }
+    }
+    let refine = solvers
+        .refine
+        .as_ref()
+        .filter(|_| status != Status::Diverged);
+    match refine {
+        Some(lm) => {
+            let report = lm.solve(&sub.problem, &own, &values)?;
+            values = report.values;
+            status = report.status;
+            method.push(lm.name().to_string());
+        }
+        None if method.is_empty() => {
+            return Err(SolveError::Unsupported(armcal_problem::Unsupported {
+                solver: "pairwise".into(),
+                reason: format!(
+                    "no solver estimates block `{}` ({kind}) on its own: register one that accepts `{kind}`, or refine with lm",
+                    problem.constraints[b].name
+                ),
+            }));
+        }
+        None => {}
+    }
+    let information = information(&sub, &own, &values)?;
+    Ok(Some(BlockEstimate {
+        sub,
+        values,
+        information,
+        method: method.join(" → "),
+        status,
+    }))
 }
 
 /// `JᵀJ` of the block's whitened (and robustly reweighted) residuals at `values`, with the
