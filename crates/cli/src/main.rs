@@ -36,6 +36,12 @@ enum Command {
         /// Write the result as JSON to this file.
         #[arg(long, value_name = "OUT")]
         json: Option<PathBuf>,
+        /// Simulate from this seed instead of the scenario's `[simulation] seed`.
+        #[arg(long, value_name = "S")]
+        seed: Option<u64>,
+        /// Leave the elapsed times out of the JSON, so that runs compare byte for byte.
+        #[arg(long)]
+        no_timings: bool,
     },
     /// Simulate the scenario's data collection and write measurements.csv, validation.csv and
     /// truth.json.
@@ -45,6 +51,9 @@ enum Command {
         /// The directory to write into (created if missing).
         #[arg(long, value_name = "DIR")]
         out: PathBuf,
+        /// Simulate from this seed instead of the scenario's `[simulation] seed`.
+        #[arg(long, value_name = "S")]
+        seed: Option<u64>,
     },
     /// Calibrate from logged joint angles (the scenario's [simulation] table is ignored).
     Calibrate {
@@ -62,6 +71,9 @@ enum Command {
         /// Write the result as JSON to this file.
         #[arg(long, value_name = "OUT")]
         json: Option<PathBuf>,
+        /// Leave the elapsed times out of the JSON, so that runs compare byte for byte.
+        #[arg(long)]
+        no_timings: bool,
     },
     /// Hand-eye calibration from plain pose pairs (robot pose and camera-measured target pose
     /// per stop), without a scenario.
@@ -136,13 +148,19 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Simulate { scenario, out } => simulate_command(&load(&scenario, &registry)?, &out),
+        Command::Simulate {
+            scenario,
+            out,
+            seed,
+        } => simulate_command(&load_seeded(&scenario, &registry, seed)?, &out),
         Command::Run {
             scenario,
             solver,
             json,
+            seed,
+            no_timings,
         } => {
-            let scenario = load(&scenario, &registry)?;
+            let scenario = load_seeded(&scenario, &registry, seed)?;
             // With --solver, that one; otherwise every solver the scenario lists, compared.
             let solvers: Vec<SolverRef<'_>> = match solver.as_deref() {
                 Some(name) => vec![pick_solver(&scenario, &registry, Some(name))?],
@@ -184,10 +202,11 @@ fn run(cli: Cli) -> Result<()> {
                 output::print_comparison(&scenario, simulated.as_ref(), &results);
             }
             if let Some(path) = json {
-                write_json(
-                    &path,
-                    &armcal_pipeline::run_json(&scenario, simulated.as_ref(), &results),
-                )?;
+                let mut report = armcal_pipeline::run_json(&scenario, simulated.as_ref(), &results);
+                if no_timings {
+                    armcal_pipeline::without_timings(&mut report);
+                }
+                write_json(&path, &report)?;
             }
             Ok(())
         }
@@ -197,6 +216,7 @@ fn run(cli: Cli) -> Result<()> {
             validation,
             solver,
             json,
+            no_timings,
         } => {
             let scenario = load(&scenario, &registry)?;
             let solver = pick_solver(&scenario, &registry, solver.as_deref())?;
@@ -208,7 +228,11 @@ fn run(cli: Cli) -> Result<()> {
             let result = calibrate(&scenario, solver.as_ref(), &data, validation.as_ref())?;
             output::print_run(&scenario, None, &data, &result);
             if let Some(path) = json {
-                write_json(&path, &armcal_pipeline::calibrate_json(&scenario, &result))?;
+                let mut report = armcal_pipeline::calibrate_json(&scenario, &result);
+                if no_timings {
+                    armcal_pipeline::without_timings(&mut report);
+                }
+                write_json(&path, &report)?;
             }
             Ok(())
         }
@@ -217,6 +241,26 @@ fn run(cli: Cli) -> Result<()> {
 
 fn load(path: &Path, registry: &Registry) -> Result<Scenario> {
     Ok(armcal_scenario::load(path, registry)?)
+}
+
+/// The scenario, simulated from `seed` when one is given (`--seed`).
+fn load_seeded(path: &Path, registry: &Registry, seed: Option<u64>) -> Result<Scenario> {
+    let mut scenario = load(path, registry)?;
+    if let Some(seed) = seed {
+        if scenario.data.is_some() {
+            bail!(
+                "{}: --seed {seed}: the scenario reads logged data ([data]); a seed only changes simulated data",
+                path.display()
+            );
+        }
+        if !scenario.reseed(seed) {
+            bail!(
+                "{}: --seed {seed}: the scenario has no [simulation] table to draw from",
+                path.display()
+            );
+        }
+    }
+    Ok(scenario)
 }
 
 fn read(scenario: &Scenario, path: &Path) -> Result<Dataset> {

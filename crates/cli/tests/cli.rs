@@ -446,3 +446,84 @@ fn every_multi_arm_scenario_runs_end_to_end() {
         assert_eq!(comparison[0]["status"], "converged", "{name}");
     }
 }
+
+/// `run --seed S` is the scenario with `seed = S`; with `--no-timings` two runs write the same
+/// bytes, and another seed other numbers. A seed for logged data is an error naming the file.
+#[test]
+fn a_seed_on_the_command_line_and_runs_that_compare_byte_for_byte() {
+    let dir = tempfile::tempdir().unwrap();
+    let scenario = reference();
+    let run = |name: &str, extra: &[&str]| {
+        let out = dir.path().join(name);
+        let mut args = vec!["run", &scenario, "--json", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = armcal(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        std::fs::read(&out).unwrap()
+    };
+    let a = run("a.json", &["--seed", "7", "--no-timings"]);
+    let b = run("b.json", &["--seed", "7", "--no-timings"]);
+    assert_eq!(a, b, "the same seed, byte for byte");
+    let report: Value = serde_json::from_slice(&a).unwrap();
+    assert_eq!(report["simulation"]["seed"], 7);
+    assert!(report.get("elapsed_secs").is_none());
+    let timed: Value = serde_json::from_slice(&run("c.json", &["--seed", "7"])).unwrap();
+    assert!(timed["elapsed_secs"].as_f64().unwrap() > 0.0);
+    let other: Value =
+        serde_json::from_slice(&run("d.json", &["--seed", "8", "--no-timings"])).unwrap();
+    assert_ne!(
+        report["transforms"]["active.base"],
+        other["transforms"]["active.base"]
+    );
+    // The seed the file states, given on the command line, changes nothing.
+    let default: Value = serde_json::from_slice(&run("e.json", &["--no-timings"])).unwrap();
+    let stated: Value =
+        serde_json::from_slice(&run("f.json", &["--seed", "2019", "--no-timings"])).unwrap();
+    assert_eq!(default, stated);
+
+    // `simulate --seed` writes the data `run --seed` solves.
+    let sim = dir.path().join("sim");
+    let o = armcal(&[
+        "simulate",
+        &scenario,
+        "--out",
+        sim.to_str().unwrap(),
+        "--seed",
+        "7",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = armcal(&[
+        "calibrate",
+        &scenario,
+        "--data",
+        sim.join("measurements.csv").to_str().unwrap(),
+        "--json",
+        dir.path().join("g.json").to_str().unwrap(),
+        "--no-timings",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let calibrated = json(&dir.path().join("g.json"));
+    assert!(calibrated.get("elapsed_secs").is_none());
+    assert_eq!(calibrated["transforms"], report["transforms"]);
+
+    // Logged data: nothing to reseed.
+    let logged = dir.path().join("logged.toml");
+    let text = std::fs::read_to_string(&scenario).unwrap();
+    let data_table = format!(
+        "[data]\nmeasurements = {:?}\n",
+        sim.join("measurements.csv").display().to_string()
+    );
+    let start = text.find("[simulation]").unwrap();
+    let end = text[start..]
+        .find("\n[[")
+        .map_or(text.len(), |i| start + i + 1);
+    let logged_text = format!("{}{data_table}{}", &text[..start], &text[end..]);
+    std::fs::write(&logged, &logged_text).unwrap();
+    let o = armcal(&["run", logged.to_str().unwrap(), "--seed", "7"]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("logged.toml") && err.contains("--seed 7") && err.contains("[data]"),
+        "{err}"
+    );
+}

@@ -6,7 +6,8 @@
 //! - [`calibrate`]: a solver on a dataset, validated on another ([`Calibration`]);
 //! - [`changes`]: each unknown's change from nominal in the paper's parameterisation (the
 //!   ω/Δz of Tables 3–4);
-//! - [`calibrate_json`] / [`run_json`]: the JSON report (`docs/cli.md`).
+//! - [`calibrate_json`] / [`run_json`]: the JSON report (`docs/cli.md`); [`without_timings`]
+//!   makes it comparable byte for byte.
 //!
 //! The pipeline names no plugin: it takes a loaded [`Scenario`](armcal_scenario::Scenario)
 //! built through whatever registry the caller has.
@@ -20,7 +21,7 @@ use std::path::PathBuf;
 
 pub use calibrate::{Calibration, calibrate};
 pub use change::{Change, UnknownChange, changes};
-pub use report::{calibrate_json, run_json, truth_errors_json};
+pub use report::{calibrate_json, run_json, truth_errors_json, without_timings};
 pub use simulate::{Simulated, block_stream, simulate, simulate_blocks, simulate_plans};
 
 /// Why a pipeline step failed. Messages name the scenario file, the block or the solver.

@@ -181,3 +181,25 @@ pub fn run_json(
     }
     out
 }
+
+/// Removes every `elapsed_secs` from a report, so that two runs of the same scenario and seed
+/// compare byte for byte (`armcal run --no-timings`).
+///
+/// ```
+/// let mut report = serde_json::json!({
+///     "solver": "lm", "elapsed_secs": 0.0012,
+///     "comparison": [{ "solver": "lm", "elapsed_secs": 0.0012 }],
+/// });
+/// armcal_pipeline::without_timings(&mut report);
+/// assert_eq!(report, serde_json::json!({ "solver": "lm", "comparison": [{ "solver": "lm" }] }));
+/// ```
+pub fn without_timings(report: &mut Value) {
+    match report {
+        Value::Object(map) => {
+            map.remove("elapsed_secs");
+            map.values_mut().for_each(without_timings);
+        }
+        Value::Array(items) => items.iter_mut().for_each(without_timings),
+        _ => {}
+    }
+}

@@ -1164,7 +1164,7 @@ impl Cx<'_> {
 
 /// Adds `sigma·N(0, 1)` to every kinematic parameter of the listed robots: one stream, robots
 /// in id order, parameters in `Chain::parameters()` order.
-fn apply_kinematic_error(k: &KinematicError, seed: u64, chains: &mut [Chain]) {
+pub(crate) fn apply_kinematic_error(k: &KinematicError, seed: u64, chains: &mut [Chain]) {
     let mut rng = armcal_sim::stream(seed, "kinematic_error");
     for id in &k.robots {
         let Some(chain) = chains.get_mut(id.0) else {

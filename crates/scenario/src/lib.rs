@@ -81,6 +81,36 @@ impl Scenario {
     pub fn solver(&self, name: &str) -> Option<&SolverEntry> {
         self.solvers.iter().find(|s| s.name == name)
     }
+
+    /// Simulates from another seed: every random stream (the measurements, the validation set,
+    /// the random kinematic error of the true robots) is then drawn from `seed`, exactly as if
+    /// the file said `seed = <seed>`. Returns whether the scenario has a `[simulation]` to
+    /// reseed.
+    ///
+    /// ```no_run
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// # let registry = armcal_problem::Registry::new(); // with the plugins the scenario uses
+    /// let mut scenario =
+    ///     armcal_scenario::load("scenarios/zhu2019_dual_reinovo.toml".as_ref(), &registry)?;
+    /// assert!(scenario.reseed(7));
+    /// assert_eq!(scenario.simulation.as_ref().unwrap().seed, 7);
+    /// # Ok(())
+    /// # }
+    /// ```
+    pub fn reseed(&mut self, seed: u64) -> bool {
+        let nominal = &self.problem.system.nominal.chains;
+        match &mut self.simulation {
+            Some(sim) => {
+                sim.seed = seed;
+                sim.truth.chains.clone_from(nominal);
+                if let Some(k) = &sim.kinematic_error {
+                    build::apply_kinematic_error(k, seed, &mut sim.truth.chains);
+                }
+                true
+            }
+            None => false,
+        }
+    }
 }
 
 /// The `[data]` table, with paths resolved against the scenario file's directory.

@@ -1315,3 +1315,26 @@ fn kinematic_error_is_checked() {
         "{e}"
     );
 }
+
+/// `reseed(s)` is the file with `seed = s`: the same simulation, the truth's kinematic error
+/// drawn again; a scenario without `[simulation]` has nothing to reseed.
+#[test]
+fn reseeding_is_editing_the_seed_in_the_file() {
+    let body = "angle = 0.05\nlength = 0.1\n";
+    let load = |text: &str| armcal_scenario::from_str(text, Path::new("x.toml"), &registry());
+    let mut reseeded = load(&with_kinematic_error(7, body)).unwrap();
+    assert!(reseeded.reseed(8));
+    let edited = load(&with_kinematic_error(8, body)).unwrap();
+    assert_eq!(reseeded.simulation, edited.simulation);
+    assert_ne!(
+        reseeded.simulation.unwrap().truth,
+        load(&with_kinematic_error(7, body))
+            .unwrap()
+            .simulation
+            .unwrap()
+            .truth
+    );
+    let mut without = load(BASE).unwrap();
+    assert!(!without.reseed(8));
+    assert!(without.simulation.is_none());
+}
