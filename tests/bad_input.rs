@@ -70,6 +70,25 @@ fn unknown_keys_name_the_key_and_line() {
     assert!(load_text(&bad).contains("colour"));
 }
 
+/// A negative stopping tolerance of `lm` is refused at load time, naming the key and its line.
+#[test]
+fn a_negative_step_tolerance_names_its_key() {
+    let text = std::fs::read_to_string(reference_path()).unwrap()
+        + "\n[[solvers]]\nname = \"lm\"\nstep_tolerance = -1\n";
+    let err = load_text(&text);
+    let line = text
+        .lines()
+        .position(|l| l.starts_with("step_tolerance"))
+        .unwrap()
+        + 1;
+    assert!(
+        err.contains("step_tolerance")
+            && err.contains(&format!(":{line}:"))
+            && err.contains("expected ≥ 0"),
+        "{err}"
+    );
+}
+
 #[test]
 fn fewer_than_three_virtual_constraints_is_an_error() {
     let scenario = scenario_from(&reference_table());
