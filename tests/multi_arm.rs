@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use armcal::metrics::TransformError;
+use armcal::metrics::{Subject, TransformError};
 use armcal::problem::{Dataset, SolveReport, Status, Values};
 use armcal::scenario::Scenario;
 
@@ -501,10 +501,17 @@ fn two_unknown_bases_joined_by_one_block_are_a_named_combination() {
         let errors = errors(&s, &report);
         let held = errors.iter().find(|e| e.frame == "r0.base").unwrap();
         assert_eq!((held.rot_rad, held.pos_m), (None, None));
+        assert_eq!(held.subject, Subject::HeldForGauge);
         let combination = errors
             .iter()
             .find(|e| e.frame == "r1.base" && e.parent == "r0.base")
             .unwrap();
+        assert_eq!(combination.subject, Subject::Combination);
+        // The report keys the combination apart from the unknown `r1.base` (parent `world`).
+        let json = armcal::pipeline::truth_errors_json(&errors);
+        assert_eq!(json["r1.base"]["parent"], "world", "{json}");
+        assert_eq!(json["r0.base_from_r1.base"]["parent"], "r0.base", "{json}");
+        assert!(json["r0.base"].get("pos_mm").is_none(), "{json}");
         assert!(
             combination.rot_rad.unwrap() < 0.01f64.to_radians()
                 && combination.pos_m.unwrap() < 2e-4,

@@ -1,6 +1,7 @@
 //! What `armcal run` and `armcal calibrate` print (their JSON is the pipeline's).
 
 use armcal_geometry::Vector3;
+use armcal_metrics::Subject;
 use armcal_pipeline::{Calibration, Simulated};
 use armcal_problem::{Dataset, Status};
 use armcal_scenario::Scenario;
@@ -174,15 +175,10 @@ pub fn print_run(
             if let Some(p) = e.perp_m {
                 parts.push(format!("position across the axis {:.3e} mm", p * 1e3));
             }
-            if parts.is_empty() {
+            if e.subject == Subject::HeldForGauge {
                 parts.push("held for the gauge: not an estimate".into());
             }
-            let name = if e.combination {
-                format!("{}_from_{}", e.parent, e.frame)
-            } else {
-                e.frame.clone()
-            };
-            println!("  {name:<16} {}", parts.join(", "));
+            println!("  {:<16} {}", e.name(), parts.join(", "));
         }
     }
     println!();
@@ -242,9 +238,10 @@ pub fn print_comparison(
             format!("max after ({len})")
         );
     }
-    if simulated.is_some() {
-        for u in &scenario.problem.system.unknowns {
-            header += &format!("  {:>28}", format!("{} error", u.name));
+    if let (Some(sim), Some(first)) = (simulated, results.first()) {
+        // The entries of the rows below: every unknown, and a gauge's combinations.
+        for e in first.truth_errors(&scenario.problem, &sim.truth) {
+            header += &format!("  {:>28}", format!("{} error", e.name()));
         }
     }
     println!("{header}");

@@ -63,6 +63,24 @@ pub struct Blocks {
     pub kinematics: Vec<Option<(usize, Vec<usize>)>>,
 }
 
+impl Blocks {
+    /// The parameter blocks holding these unknowns and these robots' kinematics (robots whose
+    /// kinematics are not estimated hold none).
+    fn touched(
+        &self,
+        unknowns: impl IntoIterator<Item = UnknownId>,
+        robots: impl IntoIterator<Item = RobotId>,
+    ) -> Vec<usize> {
+        let mut touched: Vec<usize> = unknowns.into_iter().map(|u| self.unknowns[u.0]).collect();
+        touched.extend(
+            robots
+                .into_iter()
+                .filter_map(|r| self.kinematics[r.0].as_ref().map(|k| k.0)),
+        );
+        touched
+    }
+}
+
 /// The least-squares view of a problem on a dataset.
 pub struct Model<'a> {
     problem: &'a Problem,
@@ -159,55 +177,42 @@ impl<'a> Model<'a> {
         let mut groups = Vec::new();
         let mut rows = Vec::new();
         let kinematics = kinematics && !system.kinematic_unknowns.is_empty();
-        let touched_by = |lin: &armcal_problem::Linearization| -> Vec<usize> {
-            let mut touched: Vec<usize> = lin
-                .unknowns
-                .iter()
-                .map(|(id, _)| blocks.unknowns[id.0])
-                .collect();
-            touched.extend(
-                lin.chains
-                    .iter()
-                    .filter_map(|(r, _)| blocks.kinematics[r.0].as_ref().map(|k| k.0)),
-            );
-            touched
-        };
         for (c, constraint) in problem.constraints.iter().enumerate() {
             let weighting = constraint.weighting();
-            // The blocks a row touches are those its block's paths cross; a constraint that
-            // does not declare its frames (or whose first row reaches further) is asked row by
-            // row.
+            // A block's constraint sees its own rows only.
+            let own: Vec<usize> = (0..data.rows.len())
+                .filter(|&i| data.rows[i].block == c)
+                .collect();
+            let touched_by_row = |i: usize| {
+                let lin = constraint
+                    .linearize(system, init, &data.rows[i], kinematics)
+                    .map_err(|e| EvalError(format!("{}: {e}", data.locate(i))))?;
+                Ok::<_, EvalError>(blocks.touched(
+                    lin.unknowns.iter().map(|(u, _)| *u),
+                    lin.chains.iter().map(|(r, _)| *r),
+                ))
+            };
+            // Every row of a block touches the blocks its declared paths cross: linearise one
+            // row to check, not all. A constraint that declares no frames, or whose rows reach
+            // further, is asked row by row.
             let reach = BlockReach::of(system, constraint.as_ref())
                 .ok()
                 .filter(|r| r.declared)
-                .map(|r| {
-                    let mut touched: Vec<usize> =
-                        r.unknowns.iter().map(|u| blocks.unknowns[u.0]).collect();
-                    touched.extend(
-                        r.robots
-                            .iter()
-                            .filter_map(|rb| blocks.kinematics[rb.0].as_ref().map(|k| k.0)),
-                    );
-                    touched
-                });
-            let mut shared: Option<Vec<usize>> = None;
-            // A block's constraint sees its own rows only.
-            for (i, row) in data.rows.iter().enumerate().filter(|(_, r)| r.block == c) {
-                let touched = match (&reach, &shared) {
-                    (_, Some(t)) => t.clone(),
-                    (reach, None) => {
-                        let lin = constraint
-                            .linearize(system, init, row, kinematics)
-                            .map_err(|e| EvalError(format!("{}: {e}", data.locate(i))))?;
-                        let own = touched_by(&lin);
-                        match reach {
-                            Some(r) if own.iter().all(|b| r.contains(b)) => {
-                                shared = Some(r.clone());
-                                r.clone()
-                            }
-                            _ => own,
-                        }
-                    }
+                .map(|r| blocks.touched(r.unknowns.iter().copied(), r.robots.iter().copied()));
+            let shared = match (reach, own.first()) {
+                (Some(reach), Some(&first)) => {
+                    let first_touches = touched_by_row(first)?;
+                    first_touches
+                        .iter()
+                        .all(|b| reach.contains(b))
+                        .then_some(reach)
+                }
+                _ => None,
+            };
+            for i in own {
+                let touched = match &shared {
+                    Some(t) => t.clone(),
+                    None => touched_by_row(i)?,
                 };
                 groups.push(GroupSpec {
                     rows: constraint.residual_dim(),

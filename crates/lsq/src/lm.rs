@@ -577,11 +577,12 @@ impl Solver<LsqProblem, LmState> for &mut LmCore<'_, '_> {
                 step_tolerance,
             ))
         } else if predicted <= f64::EPSILON * cost {
-            // Not even the model expects progress: a minimum to working precision.
+            // Not even the model expects progress: a minimum to working precision. The test is
+            // against machine epsilon, and that is the threshold reported.
             Some((
-                "function",
+                "predicted_decrease",
                 predicted / cost.max(1e-300),
-                self.settings.function_tolerance,
+                f64::EPSILON,
             ))
         } else {
             None

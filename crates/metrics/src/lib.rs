@@ -181,19 +181,41 @@ pub struct TransformError {
     pub axis_rad: Option<f64>,
     /// Position error across the axis the position cannot move along (m).
     pub perp_m: Option<f64>,
-    /// Not an unknown but a combination the data fix in place of a gauge's held unknown:
-    /// `parent_from_frame` (e.g. `r0.base_from_r1.base` when `r0.base` is held).
-    pub combination: bool,
+    /// What the entry is the error of.
+    pub subject: Subject,
+}
+
+/// What a [`TransformError`] is the error of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Subject {
+    /// An unknown transform's estimate.
+    Estimate,
+    /// An unknown held at its initial value for the gauge: not an estimate, every error field
+    /// is `None`.
+    HeldForGauge,
+    /// A combination the data fix in place of a gauge's held unknown, `parent_from_frame`
+    /// (e.g. `r0.base_from_r1.base` when `r0.base` is held).
+    Combination,
 }
 
 impl TransformError {
+    /// How reports name the entry: the unknown's frame, or `<parent>_from_<frame>` for a
+    /// combination (so that it does not clash with the unknown of the same frame).
+    pub fn name(&self) -> String {
+        match self.subject {
+            Subject::Combination => format!("{}_from_{}", self.parent, self.frame),
+            Subject::Estimate | Subject::HeldForGauge => self.frame.clone(),
+        }
+    }
+
     /// The whole rotation and position error of `estimate` against `truth`.
     fn between(
         frame: &str,
         parent: &str,
         estimate: &Iso3,
         truth: &Iso3,
-        combination: bool,
+        subject: Subject,
     ) -> TransformError {
         TransformError {
             frame: frame.to_string(),
@@ -205,7 +227,7 @@ impl TransformError {
             pos_m: Some((estimate.translation.vector - truth.translation.vector).norm()),
             axis_rad: None,
             perp_m: None,
-            combination,
+            subject,
         }
     }
 }
@@ -235,11 +257,12 @@ pub fn truth_errors(
                     pos_m: None,
                     axis_rad: None,
                     perp_m: None,
-                    combination: false,
+                    subject: Subject::HeldForGauge,
                 };
             }
             let (est, tru) = (estimate.unknowns[u.id.0], truth.unknowns[u.id.0]);
-            let mut e = TransformError::between(&u.name, &u.parent_name, &est, &tru, false);
+            let mut e =
+                TransformError::between(&u.name, &u.parent_name, &est, &tru, Subject::Estimate);
             let dirs: Vec<_> = unobservable
                 .iter()
                 .filter_map(|x| x.direction.as_ref())
@@ -284,7 +307,7 @@ pub fn truth_errors(
                 graph.name(from),
                 &est,
                 &tru,
-                true,
+                Subject::Combination,
             ));
         }
     }

@@ -130,12 +130,7 @@ pub fn truth_errors_json(errors: &[TransformError]) -> Value {
                 if let Some(p) = e.perp_m {
                     m.insert("perp_mm".into(), json!(p * 1e3));
                 }
-                let key = if e.combination {
-                    format!("{}_from_{}", e.parent, e.frame)
-                } else {
-                    e.frame.clone()
-                };
-                (key, Value::Object(m))
+                (e.name(), Value::Object(m))
             })
             .collect(),
     )

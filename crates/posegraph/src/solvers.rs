@@ -13,6 +13,7 @@ use armcal_problem::{
 };
 use serde::Deserialize;
 
+use crate::averaging::CERTIFICATE_RELATIVE_TOLERANCE;
 use crate::classes::{self, Classes};
 use crate::estimate::{BlockEstimate, BlockSolvers, estimate_blocks};
 use crate::{fusion, initial};
@@ -162,12 +163,18 @@ impl Solver for MultiArm {
                     let verdict = match (&c.certificate, &c.fallback) {
                         (_, Some(f)) => format!("averaging fell back to chaining ({f})"),
                         (Some(cert), None) if cert.optimal => format!(
-                            "chordal averaging over {} edges, certified globally optimal (smallest eigenvalue {:.3e} ≥ −{:.1e})",
-                            c.edges, cert.min_eigenvalue, cert.tolerance
+                            "chordal averaging over {} edges, certified globally optimal (smallest eigenvalue {:.3e} ≥ −{:.1e}, {:.0e} of the data matrix's norm)",
+                            c.edges,
+                            cert.min_eigenvalue,
+                            cert.tolerance,
+                            CERTIFICATE_RELATIVE_TOLERANCE
                         ),
                         (Some(cert), None) => format!(
-                            "chordal averaging over {} edges, NOT certified (smallest eigenvalue {:.3e} < −{:.1e}): possibly a local optimum",
-                            c.edges, cert.min_eigenvalue, cert.tolerance
+                            "chordal averaging over {} edges, NOT certified (smallest eigenvalue {:.3e} < −{:.1e}, {:.0e} of the data matrix's norm): possibly a local optimum",
+                            c.edges,
+                            cert.min_eigenvalue,
+                            cert.tolerance,
+                            CERTIFICATE_RELATIVE_TOLERANCE
                         ),
                         (None, None) => "chained".into(),
                     };

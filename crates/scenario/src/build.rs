@@ -964,9 +964,7 @@ impl Cx<'_> {
             .as_ref()
             .map(|k| self.kinematic_error(k, system, units))
             .transpose()?;
-        if let Some(k) = &kinematic_error {
-            apply_kinematic_error(k, raw.seed, &mut truth.chains);
-        }
+        truth.chains = true_chains(&system.nominal.chains, kinematic_error.as_ref(), raw.seed);
         for name in raw.blocks.keys() {
             if !block_names.contains(&name.as_str()) {
                 return Err(self.invalid(
@@ -1162,9 +1160,19 @@ impl Cx<'_> {
     }
 }
 
+/// The true robots of a simulation from `seed`: the nominal chains with the random kinematic
+/// error `k` applied, if there is one.
+pub(crate) fn true_chains(nominal: &[Chain], k: Option<&KinematicError>, seed: u64) -> Vec<Chain> {
+    let mut chains = nominal.to_vec();
+    if let Some(k) = k {
+        apply_kinematic_error(k, seed, &mut chains);
+    }
+    chains
+}
+
 /// Adds `sigma·N(0, 1)` to every kinematic parameter of the listed robots: one stream, robots
 /// in id order, parameters in `Chain::parameters()` order.
-pub(crate) fn apply_kinematic_error(k: &KinematicError, seed: u64, chains: &mut [Chain]) {
+fn apply_kinematic_error(k: &KinematicError, seed: u64, chains: &mut [Chain]) {
     let mut rng = armcal_sim::stream(seed, "kinematic_error");
     for id in &k.robots {
         let Some(chain) = chains.get_mut(id.0) else {

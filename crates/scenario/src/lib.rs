@@ -98,18 +98,16 @@ impl Scenario {
     /// # }
     /// ```
     pub fn reseed(&mut self, seed: u64) -> bool {
-        let nominal = &self.problem.system.nominal.chains;
-        match &mut self.simulation {
-            Some(sim) => {
-                sim.seed = seed;
-                sim.truth.chains.clone_from(nominal);
-                if let Some(k) = &sim.kinematic_error {
-                    build::apply_kinematic_error(k, seed, &mut sim.truth.chains);
-                }
-                true
-            }
-            None => false,
-        }
+        let Some(sim) = &mut self.simulation else {
+            return false;
+        };
+        sim.seed = seed;
+        sim.truth.chains = build::true_chains(
+            &self.problem.system.nominal.chains,
+            sim.kinematic_error.as_ref(),
+            seed,
+        );
+        true
     }
 }
 
