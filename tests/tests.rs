@@ -9,3 +9,4 @@ mod jacobians;
 mod lm;
 mod multi_arm;
 mod reference;
+mod simulation;

@@ -377,9 +377,18 @@ fn the_joint_solve_and_the_baselines_write_the_same_json() {
         let (r, c) = (json(&ran), json(&calibrated));
         for j in [&r, &c] {
             assert_eq!(j["solver"], solver);
-            assert_eq!(j["status"], "converged", "{solver}");
-            assert_eq!(j["converged"], true);
-            assert_eq!(j["consistency"]["consistent"], true);
+            // Chaining leaves the loop-closing block's information out, so its misfit there
+            // may exceed the noise (seed 2019 of the fast simulation: χ² 1.66 per degree):
+            // its status must then say so.
+            let consistent = j["consistency"]["consistent"] == true;
+            assert!(consistent || solver == "pairwise", "{solver}");
+            let expected = if consistent {
+                "converged"
+            } else {
+                "inconsistent"
+            };
+            assert_eq!(j["status"], expected, "{solver}");
+            assert_eq!(j["converged"], consistent);
             for u in unknowns {
                 assert_eq!(
                     matrix(&j["transforms"][u]["matrix"]).len(),

@@ -24,6 +24,12 @@ const MIN_DAMPING: f64 = 1e-9;
 const MAX_DAMPING: f64 = 1e4;
 /// Largest change of any joint per iteration (rad or m).
 const MAX_STEP: f64 = 0.5;
+/// An attempt whose cost fell by less than [`STALL_DECREASE`] over this many iterations has
+/// stalled in a local minimum or against a limit: it stops rather than creep on (a converging
+/// iteration falls by orders of magnitude in that many).
+const STALL_WINDOW: usize = 20;
+/// See [`STALL_WINDOW`].
+const STALL_DECREASE: f64 = 0.01;
 
 /// Settings of [`crate::Chain::inverse`].
 #[derive(Debug, Clone, PartialEq)]
@@ -136,38 +142,73 @@ fn clamp(q: &mut [f64], limits: &[Option<[f64; 2]>]) {
 /// The damped-least-squares step from `q`, with joints that would leave their limits pinned
 /// at the limit and the step re-solved for the remaining joints. `None` if the damped normal
 /// equations could not be factorised (only possible with non-finite input).
+///
+/// With `J_F`, `J_P` the free and pinned columns and `s_P` the pinned joints' moves to their
+/// limits, the free step solves `(J_FᵀJ_F + λ²I)·s_F = J_Fᵀ(e − J_P·s_P)`: every block comes
+/// from `JᵀJ` and `Jᵀe`, formed once per step; `work` holds the buffers, so the passes do not
+/// allocate (this is the inner loop of every simulation).
 fn limited_step(
     jacobian: &Matrix6xX<f64>,
     error: &Vector6<f64>,
     damping: f64,
     q: &[f64],
     limits: &[Option<[f64; 2]>],
+    work: &mut StepWork,
 ) -> Option<DVector<f64>> {
     let n = q.len();
-    let mut pinned = vec![false; n];
+    let StepWork {
+        gram,
+        gradient,
+        pinned,
+        normal,
+        rhs,
+    } = work;
+    for j in 0..n {
+        gradient[j] = jacobian.column(j).dot(error);
+        for k in 0..=j {
+            let g = jacobian.column(j).dot(&jacobian.column(k));
+            gram[(j, k)] = g;
+            gram[(k, j)] = g;
+        }
+    }
+    pinned.fill(false);
     let mut step = DVector::zeros(n);
     // Each pass pins at least one more joint, so at most n + 1 passes.
     for _ in 0..=n {
-        let mut free_jacobian = jacobian.clone();
-        for (j, &p) in pinned.iter().enumerate() {
-            if p {
-                free_jacobian.column_mut(j).fill(0.0);
+        let mut buffer = std::mem::replace(normal, DMatrix::zeros(0, 0));
+        for j in 0..n {
+            // Pinned rows become λ²·s_j = 0: the solve leaves their moves to `step`.
+            rhs[j] = if pinned[j] {
+                0.0
+            } else {
+                gradient[j]
+                    - (0..n)
+                        .filter(|&k| pinned[k])
+                        .map(|k| gram[(j, k)] * step[k])
+                        .sum::<f64>()
+            };
+            for k in 0..n {
+                buffer[(j, k)] = if pinned[j] || pinned[k] {
+                    0.0
+                } else {
+                    gram[(j, k)]
+                };
             }
+            buffer[(j, j)] += damping * damping;
         }
-        // What the pinned joints' moves to their limits already achieve.
-        let rhs_error = error - jacobian * &step;
-        let normal = free_jacobian.transpose() * &free_jacobian
-            + DMatrix::identity(n, n) * (damping * damping);
-        let free_step = normal
-            .cholesky()?
-            .solve(&(free_jacobian.transpose() * rhs_error));
+        let Some(cholesky) = buffer.cholesky() else {
+            *normal = DMatrix::zeros(n, n);
+            return None;
+        };
+        cholesky.solve_mut(rhs);
+        *normal = cholesky.unpack();
 
         let mut newly_pinned = false;
         for j in 0..n {
             if pinned[j] {
                 continue;
             }
-            step[j] = free_step[j];
+            step[j] = rhs[j];
             if let Some([lo, hi]) = limits[j] {
                 let target = q[j] + step[j];
                 if target < lo || target > hi {
@@ -192,6 +233,27 @@ fn limited_step(
         step *= MAX_STEP / largest;
     }
     Some(step)
+}
+
+/// The buffers of [`limited_step`], allocated once per IK attempt.
+struct StepWork {
+    gram: DMatrix<f64>,
+    gradient: DVector<f64>,
+    pinned: Vec<bool>,
+    normal: DMatrix<f64>,
+    rhs: DVector<f64>,
+}
+
+impl StepWork {
+    fn new(n: usize) -> Self {
+        StepWork {
+            gram: DMatrix::zeros(n, n),
+            gradient: DVector::zeros(n),
+            pinned: vec![false; n],
+            normal: DMatrix::zeros(n, n),
+            rhs: DVector::zeros(n),
+        }
+    }
 }
 
 impl Chain {
@@ -242,9 +304,16 @@ impl Chain {
         let mut jacobian = self.joint_jacobian(&q);
         let mut damping = options.damping.max(MIN_DAMPING);
         let mut iterations = 0;
+        let mut window_start_cost = residual.cost();
+        let mut work = StepWork::new(q.len());
 
         while !residual.converged(options) {
-            if iterations >= options.max_iterations || damping > MAX_DAMPING {
+            let mut stalled = false;
+            if iterations > 0 && iterations % STALL_WINDOW == 0 {
+                stalled = residual.cost() > (1.0 - STALL_DECREASE) * window_start_cost;
+                window_start_cost = residual.cost();
+            }
+            if stalled || iterations >= options.max_iterations || damping > MAX_DAMPING {
                 return Err(IkError::NotConverged {
                     iterations,
                     attempts: 1,
@@ -253,15 +322,17 @@ impl Chain {
                 });
             }
             iterations += 1;
-            let accepted = limited_step(&jacobian, &residual.twist, damping, &q, &limits)
-                .map(|step| {
-                    let mut candidate: Vec<f64> = q.iter().zip(&step).map(|(a, b)| a + b).collect();
-                    // Only rounding can leave the limits here; keep the promise exactly.
-                    clamp(&mut candidate, &limits);
-                    let r = Residual::at(self, &candidate, target);
-                    (candidate, r)
-                })
-                .filter(|(_, r)| r.cost() < residual.cost());
+            let accepted =
+                limited_step(&jacobian, &residual.twist, damping, &q, &limits, &mut work)
+                    .map(|step| {
+                        let mut candidate: Vec<f64> =
+                            q.iter().zip(&step).map(|(a, b)| a + b).collect();
+                        // Only rounding can leave the limits here; keep the promise exactly.
+                        clamp(&mut candidate, &limits);
+                        let r = Residual::at(self, &candidate, target);
+                        (candidate, r)
+                    })
+                    .filter(|(_, r)| r.cost() < residual.cost());
             match accepted {
                 Some((candidate, r)) => {
                     q = candidate;
@@ -511,10 +582,13 @@ mod tests {
         match err {
             IkError::NotConverged {
                 attempts,
+                iterations,
                 position_error,
                 ..
             } => {
                 assert_eq!(attempts, 4);
+                // Each attempt stops once it stalls, long before max_iterations (300).
+                assert!(iterations <= 4 * 2 * STALL_WINDOW, "{iterations}");
                 // The arm reaches about 1 m, so at least 9 m remain.
                 assert!(position_error > 8.0, "{position_error}");
             }

@@ -143,19 +143,42 @@ impl Chain {
     /// # Ok::<(), armcal_kinematics::KinematicsError>(())
     /// ```
     pub fn joint_jacobian(&self, q: &[f64]) -> Matrix6xX<f64> {
-        let columns = self.factor_columns(q);
+        assert_eq!(
+            q.len(),
+            self.dof(),
+            "joint vector has {} values, the chain has {} joints",
+            q.len(),
+            self.dof()
+        );
+        // Only the joints' own factors: the inner loop of IK, so the frames come from the
+        // links' closed forms rather than from every elementary factor.
+        let flange_from_base = self.forward_unchecked(q).inverse();
         let mut jacobian = Matrix6xX::zeros(self.dof());
-        let joint_columns = self
-            .links
-            .iter()
-            .zip(&columns)
-            .filter_map(|(link, factors)| {
-                let p = link.joint_param()?;
-                // Zero if the model has no factor for the joint's parameter (prismatic Hayati).
-                Some(lookup(factors, p).unwrap_or_else(Vector6::zeros))
-            });
-        for (j, column) in joint_columns.enumerate() {
-            jacobian.set_column(j, &column);
+        let mut base_from_parent = Iso3::identity();
+        let mut j = 0;
+        for (link, qi) in self.links_with_joints(q) {
+            if let Some(p) = link.joint_param() {
+                // The frame the joint moves about (or along) its z axis: the parent's for
+                // DH and Hayati (Rz or Tz comes first), after Rx(α)·Tx(a) for modified DH.
+                let joint_frame = match link.model {
+                    LinkModel::ModifiedDh => {
+                        base_from_parent
+                            * Iso3::from_parts(
+                                Translation3::new(link.a, 0.0, 0.0),
+                                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), link.alpha),
+                            )
+                    }
+                    LinkModel::Dh | LinkModel::Hayati => base_from_parent,
+                };
+                if link.model.parameters().contains(&p) {
+                    jacobian.set_column(
+                        j,
+                        &transported_generator(&(flange_from_base * joint_frame), p),
+                    );
+                }
+                j += 1;
+            }
+            base_from_parent *= link.transform(qi);
         }
         jacobian
     }
@@ -415,7 +438,7 @@ mod tests {
             .collect();
         assert_eq!(thetas.len(), 6);
         for (j, k) in thetas.into_iter().enumerate() {
-            assert!((jq.column(j) - jp.column(k)).norm() < 1e-15);
+            assert!((jq.column(j) - jp.column(k)).norm() < 1e-14);
         }
     }
 

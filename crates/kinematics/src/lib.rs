@@ -30,9 +30,11 @@ use serde::{Deserialize, Serialize};
 
 mod ik;
 mod jacobian;
+pub mod reach;
 pub mod testing;
 
 pub use ik::{IkError, IkOptions, IkSolution};
+pub use reach::ReachBound;
 
 /// The link parameterisation of one row of a kinematic table.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -18,9 +18,7 @@ use armcal_geometry::{Iso3, Unit, UnitQuaternion, Vector3, s2};
 use armcal_graph::{RobotId, Sample, Values};
 use armcal_kinematics::IkOptions;
 use armcal_problem::{Dataset, Row, SimError, SimOutput, SimPlan, System};
-use armcal_sim::viewpoint::{
-    joint_box, middle, random_joints, shoulder_and_reach, with_joint_noise,
-};
+use armcal_sim::viewpoint::{joint_box, middle, random_joints, with_joint_noise};
 use armcal_sim::{normal3, uniform};
 use nalgebra::Translation3;
 use rand::RngCore;
@@ -64,8 +62,11 @@ pub fn simulate(
         system
             .graph
             .transform(constraint.point, passive_robot.flange, truth, &fixed)?;
-    let (passive_shoulder, reach) = shoulder_and_reach(passive_chain);
-    let reach = reach + point_from_flange.translation.vector.norm();
+    // Candidates the point robot provably cannot reach are rejected before any IK.
+    let reach = passive_chain.reach_bound();
+    let point_to_wrist = (point_from_flange * nalgebra::Point3::from(reach.wrist_in_flange()))
+        .coords
+        .norm();
     let ik = IkOptions::default();
 
     let mut rows = Vec::with_capacity(plan.constraints * m);
@@ -100,22 +101,35 @@ pub fn simulate(
             base_from_camera.rotation * Vector3::y(),
         ];
 
+        // Step 2 (eq. 15) with the alignment error across the axis; a line with a point
+        // beyond the point robot's reach is rejected before any IK.
         let step = (settings.distance[1] - settings.distance[0]) / (m - 1) as f64;
+        let points: Vec<Vector3<f64>> = (0..m)
+            .map(|i| {
+                let depth = settings.distance[0] + step * i as f64;
+                let (ex, ey) = alignment_error(&settings.alignment, depth, rng);
+                origin + axis.into_inner() * depth + across[0] * ex + across[1] * ey
+            })
+            .collect();
+        if !points
+            .iter()
+            .all(|p| reach.may_reach_point(p, point_to_wrist))
+        {
+            rejected += 1;
+            continue;
+        }
         let mut line_rows = Vec::with_capacity(m);
+        // Successive points of a line are close: each IK starts from the previous solution.
         let mut seed = middle(&box_passive);
-        for i in 0..m {
-            // Step 2 (eq. 15) with the alignment error across the axis.
-            let depth = settings.distance[0] + step * i as f64;
-            let (ex, ey) = alignment_error(&settings.alignment, depth, rng);
-            let point = origin + axis.into_inner() * depth + across[0] * ex + across[1] * ey;
-            if (point - passive_shoulder).norm() > reach {
-                break;
-            }
+        for &point in &points {
             // Steps 3–4: an orientation satisfying C1 that the point robot can reach.
             let solution = (0..settings.orientation_tries).find_map(|_| {
                 let rotation = plate_orientation(&axis, settings.plate_angle, rng);
                 let base_from_point = Iso3::from_parts(Translation3::from(point), rotation);
                 let target = base_from_point * point_from_flange;
+                if !reach.may_reach(&target) {
+                    return None;
+                }
                 let mut restart = || random_joints(rng, &box_passive);
                 passive_chain
                     .inverse_with_restarts(&target, &seed, &ik, settings.ik_restarts, &mut restart)
