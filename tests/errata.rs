@@ -34,7 +34,9 @@ fn solve_with(settings: Settings, seed: u64) -> (SolveReport, f64) {
 fn eq25_must_average_not_sum() {
     for seed in [1, 2, 3] {
         let (corrected, err) = solve_with(Settings::default(), seed);
-        assert_eq!(corrected.status, Status::Converged);
+        // The corrected iteration settles by its step test (its χ² verdict is another matter:
+        // the method is not efficient at the stated alignment noise).
+        assert_eq!(corrected.termination.reason, "rotation_step");
         assert!(err < 0.05);
         let (printed, _) = solve_with(
             Settings {

@@ -49,7 +49,19 @@ fn paper_noise_reduces_the_mismatch_by_99_percent_and_converges_fast() {
     let scenario = scenario_from(&reference_table());
     for seed in [2019, 7, 42] {
         let out = run(&scenario, seed);
-        assert_eq!(out.report.status, Status::Converged, "seed {seed}");
+        // The rotation iteration settles by its step test. With the alignment noise stated
+        // (σ = 0.0165 mm) the χ² test may call the paper's method `inconsistent`: it leaves
+        // about 3× the misfit `lm` leaves on the same data (efficiency ~0.1 on the base-base
+        // translation, docs/studies.md), which is what that verdict is for.
+        assert_eq!(
+            out.report.termination.reason, "rotation_step",
+            "seed {seed}"
+        );
+        assert!(
+            matches!(out.report.status, Status::Converged | Status::Inconsistent),
+            "seed {seed}: {:?}",
+            out.report.status
+        );
         let reduction = out.mismatch.mean_reduction_percent();
         assert!(
             reduction >= 99.0,

@@ -8,5 +8,6 @@ mod errata;
 mod jacobians;
 mod lm;
 mod multi_arm;
+mod noise_scaling;
 mod reference;
 mod simulation;

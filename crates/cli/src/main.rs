@@ -9,12 +9,13 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use armcal_pipeline::Calibration;
-use armcal_problem::{BuildContext, Dataset, Registry, Solver};
+use armcal_problem::{Dataset, Registry, Solver};
 use armcal_scenario::Scenario;
 use clap::{Parser, Subcommand};
 
 mod handeye;
 mod output;
+mod study;
 
 /// Calibrate systems of robot arms: robot-robot and hand-eye transforms from joint angles.
 #[derive(Debug, Parser)]
@@ -42,6 +43,47 @@ enum Command {
         /// Leave the elapsed times out of the JSON, so that runs compare byte for byte.
         #[arg(long)]
         no_timings: bool,
+        /// Write the figures of the run (each solver's convergence, the validation mismatch
+        /// per point) into this directory, as SVG and PNG.
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
+    /// Monte Carlo study: many trials at several noise levels, every solver on the same data,
+    /// the Cramér–Rao bound beside them; writes results.csv, summary.json, figures and reports.
+    Study {
+        /// The scenario file (TOML); it must have a [simulation] table.
+        scenario: PathBuf,
+        /// Trials per noise level.
+        #[arg(long, value_name = "N")]
+        trials: usize,
+        /// Noise factors, each multiplying every measurement noise the scenario states.
+        #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "1")]
+        noise: Vec<f64>,
+        /// Solvers (registered names, comma-separated); by default the scenario's.
+        #[arg(long, value_name = "LIST", value_delimiter = ',')]
+        solvers: Vec<String>,
+        /// Trial t simulates from seed S + t; by default the scenario's seed.
+        #[arg(long, value_name = "S")]
+        seed: Option<u64>,
+        /// Worker threads (default: one per core); the results do not depend on it.
+        #[arg(long, value_name = "T")]
+        threads: Option<usize>,
+        /// Run only shard i of n (trials t with t mod n = i − 1); merge with study-merge.
+        #[arg(long, value_name = "i/n", default_value = "1/1")]
+        shard: armcal_study::Shard,
+        /// The directory to write into (created if missing).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+    },
+    /// Combine the outputs of `armcal study --shard i/n` runs into what one unsharded run
+    /// writes.
+    StudyMerge {
+        /// The shards' output directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// The directory to write into (created if missing).
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
     },
     /// Simulate the scenario's data collection and write measurements.csv, validation.csv and
     /// truth.json.
@@ -117,6 +159,29 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     let registry = registry()?;
     match cli.command {
+        Command::Study {
+            scenario,
+            trials,
+            noise,
+            solvers,
+            seed,
+            threads,
+            shard,
+            out,
+        } => study::study(
+            study::StudyArgs {
+                scenario,
+                trials,
+                noise,
+                solvers,
+                seed,
+                threads,
+                shard,
+                out,
+            },
+            &registry,
+        ),
+        Command::StudyMerge { dirs, out } => study::merge(&dirs, &out),
         Command::Handeye {
             file,
             problem,
@@ -159,18 +224,23 @@ fn run(cli: Cli) -> Result<()> {
             json,
             seed,
             no_timings,
+            out,
         } => {
             let scenario = load_seeded(&scenario, &registry, seed)?;
             // With --solver, that one; otherwise every solver the scenario lists, compared.
-            let solvers: Vec<SolverRef<'_>> = match solver.as_deref() {
-                Some(name) => vec![pick_solver(&scenario, &registry, Some(name))?],
+            let solvers: Vec<armcal_pipeline::SolverRef<'_>> = match solver.as_deref() {
+                Some(name) => vec![armcal_pipeline::solver_for(
+                    &scenario,
+                    &registry,
+                    Some(name),
+                )?],
                 None if scenario.solvers.is_empty() => {
-                    vec![pick_solver(&scenario, &registry, None)?]
+                    vec![armcal_pipeline::solver_for(&scenario, &registry, None)?]
                 }
                 None => scenario
                     .solvers
                     .iter()
-                    .map(|e| SolverRef::Listed(e.solver.as_ref()))
+                    .map(|e| armcal_pipeline::SolverRef::Listed(e.solver.as_ref()))
                     .collect(),
             };
             let (data, validation, simulated) = match &scenario.data {
@@ -194,12 +264,15 @@ fn run(cli: Cli) -> Result<()> {
             };
             let mut results = Vec::with_capacity(solvers.len());
             for solver in &solvers {
-                let result = calibrate(&scenario, solver.as_ref(), &data, validation.as_ref())?;
+                let result = calibrate(&scenario, solver.as_solver(), &data, validation.as_ref())?;
                 output::print_run(&scenario, simulated.as_ref(), &data, &result);
                 results.push(result);
             }
             if results.len() > 1 {
                 output::print_comparison(&scenario, simulated.as_ref(), &results);
+            }
+            if let Some(dir) = out {
+                write_run_figures(&dir, &scenario, validation.as_ref(), &results)?;
             }
             if let Some(path) = json {
                 let mut report = armcal_pipeline::run_json(&scenario, simulated.as_ref(), &results);
@@ -219,13 +292,13 @@ fn run(cli: Cli) -> Result<()> {
             no_timings,
         } => {
             let scenario = load(&scenario, &registry)?;
-            let solver = pick_solver(&scenario, &registry, solver.as_deref())?;
+            let solver = armcal_pipeline::solver_for(&scenario, &registry, solver.as_deref())?;
             let data = read(&scenario, &data)?;
             let validation = validation
                 .as_deref()
                 .map(|v| read(&scenario, v))
                 .transpose()?;
-            let result = calibrate(&scenario, solver.as_ref(), &data, validation.as_ref())?;
+            let result = calibrate(&scenario, solver.as_solver(), &data, validation.as_ref())?;
             output::print_run(&scenario, None, &data, &result);
             if let Some(path) = json {
                 let mut report = armcal_pipeline::calibrate_json(&scenario, &result);
@@ -267,47 +340,26 @@ fn read(scenario: &Scenario, path: &Path) -> Result<Dataset> {
     Ok(armcal_scenario::read_dataset(path, &scenario.problem)?)
 }
 
-/// A solver from the scenario's list, or a registered one with its default settings.
-fn pick_solver<'a>(
-    scenario: &'a Scenario,
-    registry: &Registry,
-    name: Option<&str>,
-) -> Result<SolverRef<'a>> {
-    match name {
-        None => match scenario.default_solver() {
-            Some(entry) => Ok(SolverRef::Listed(entry.solver.as_ref())),
-            None => bail!(
-                "{}: the scenario lists no [[solvers]]",
-                scenario.path.display()
-            ),
-        },
-        Some(name) => match scenario.solver(name) {
-            Some(entry) => Ok(SolverRef::Listed(entry.solver.as_ref())),
-            None => {
-                let kind = registry.solver(name)?;
-                let ctx = BuildContext {
-                    system: &scenario.problem.system,
-                    units: scenario.units,
-                    registry,
-                };
-                Ok(SolverRef::Built(kind.build(&toml::Table::new(), &ctx)?))
-            }
-        },
+/// The figures of one run: each solver's convergence and the validation per point.
+fn write_run_figures(
+    dir: &Path,
+    scenario: &Scenario,
+    validation: Option<&Dataset>,
+    results: &[Calibration],
+) -> Result<()> {
+    let seed = scenario.simulation.as_ref().map_or(0, |s| s.seed);
+    let reports: Vec<(&str, &armcal_problem::SolveReport)> = results
+        .iter()
+        .map(|r| (r.report.solver.as_str(), &r.report))
+        .collect();
+    let example = armcal_study::Example::of_run(seed, &scenario.problem, validation, &reports);
+    for (stem, figure) in armcal_study::run_figures(&example)? {
+        figure
+            .write(dir, &stem)
+            .with_context(|| format!("writing {stem} into {}", dir.display()))?;
+        println!("wrote {}", dir.join(format!("{stem}.svg")).display());
     }
-}
-
-enum SolverRef<'a> {
-    Listed(&'a dyn Solver),
-    Built(Box<dyn Solver>),
-}
-
-impl SolverRef<'_> {
-    fn as_ref(&self) -> &dyn Solver {
-        match self {
-            SolverRef::Listed(s) => *s,
-            SolverRef::Built(s) => s.as_ref(),
-        }
-    }
+    Ok(())
 }
 
 fn simulate_command(scenario: &Scenario, out: &Path) -> Result<()> {

@@ -53,7 +53,7 @@ pub fn print_run(
         let verdict = if c.consistent {
             "consistent with the stated noise"
         } else if c.statistic <= 2.0 * c.threshold {
-            "above the bound of the stated noise: a model error, misassigned rows or too small a stated σ (or, rarely, chance)"
+            "above the bound of the stated noise: a model error, misassigned rows, too small a stated σ, or an estimator that does not reach the noise floor (refine with `lm`; rarely, chance)"
         } else {
             "far above the stated noise: the model, the data or the stated σ is wrong"
         };

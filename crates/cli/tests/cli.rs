@@ -57,7 +57,15 @@ fn run_prints_the_comparison_and_writes_json() {
     }
     let j = json(&out);
     assert_eq!(j["solver"], "zhu2019");
-    assert_eq!(j["converged"], true);
+    // The scenario states the alignment noise the simulation draws (σ = 0.0165 mm): the paper's
+    // method leaves a misfit about 3× that (χ² 3.1 per degree at seed 2019; its efficiency
+    // against the bound is ~0.1, docs/studies.md), and says so.
+    assert_eq!(j["status"], "inconsistent");
+    assert_eq!(j["converged"], false);
+    assert!(
+        j["consistency"]["statistic"].as_f64().unwrap()
+            > j["consistency"]["threshold"].as_f64().unwrap()
+    );
     assert!(j["iterations"].as_u64().unwrap() >= 1);
     let base = &j["transforms"]["active.base"];
     assert_eq!(base["parent"], "passive.base");
@@ -205,6 +213,8 @@ fn every_subcommand_has_help() {
         &["simulate", "--help"],
         &["calibrate", "--help"],
         &["list", "--help"],
+        &["study", "--help"],
+        &["study-merge", "--help"],
     ] {
         let o = armcal(sub);
         assert!(o.status.success(), "{sub:?}");
@@ -535,4 +545,114 @@ fn a_seed_on_the_command_line_and_runs_that_compare_byte_for_byte() {
         err.contains("logged.toml") && err.contains("--seed 7") && err.contains("[data]"),
         "{err}"
     );
+}
+
+/// `armcal study`: the same seed gives byte-identical results.csv on 1 and 2 threads; shards
+/// 1/2 and 2/2 merged by `study-merge` give the unsharded summary.json and results.csv.
+#[test]
+fn a_study_is_the_same_on_any_thread_count_and_in_shards() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = |name: &str| dir.path().join(name).display().to_string();
+    let study = |extra: &[&str], to: &str| {
+        let mut args = vec![
+            "study",
+            &reference_owned(),
+            "--trials",
+            "5",
+            "--noise",
+            "1,2",
+            "--solvers",
+            "zhu2019,lm",
+            "--seed",
+            "11",
+        ]
+        .into_iter()
+        .map(str::to_string)
+        .collect::<Vec<_>>();
+        args.extend(extra.iter().map(|s| s.to_string()));
+        args.extend(["--out".to_string(), to.to_string()]);
+        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
+        let o = armcal(&refs);
+        assert!(o.status.success(), "{}", stderr(&o));
+        o
+    };
+    let o = study(&["--threads", "1"], &out("one"));
+    assert!(stdout(&o).contains("report.html"), "{}", stdout(&o));
+    study(&["--threads", "2"], &out("two"));
+    study(&["--shard", "1/2"], &out("s1"));
+    study(&["--shard", "2/2"], &out("s2"));
+    let o = armcal(&[
+        "study-merge",
+        &out("s1"),
+        &out("s2"),
+        "--out",
+        &out("merged"),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let read = |d: &str, f: &str| std::fs::read(dir.path().join(d).join(f)).unwrap();
+    assert_eq!(read("one", "results.csv"), read("two", "results.csv"));
+    assert_eq!(read("one", "summary.json"), read("merged", "summary.json"));
+    assert_eq!(read("one", "results.csv"), read("merged", "results.csv"));
+    for f in [
+        "report.md",
+        "report.html",
+        "study.json",
+        "example.json",
+        "convergence.svg",
+        "validation.png",
+    ] {
+        assert!(dir.path().join("merged").join(f).exists(), "{f}");
+    }
+    let summary = json(&dir.path().join("one/summary.json"));
+    assert_eq!(summary["levels"][1]["noise"], 2.0);
+    assert!(summary["levels"][0]["solvers"]["lm"]["efficiency"]["active.base.pos_mm"].is_number());
+}
+
+#[test]
+fn bad_study_flags_say_what_was_expected() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().display().to_string();
+    for (args, expected) in [
+        (vec!["--trials", "3", "--shard", "3/2"], "expected i/n"),
+        (vec!["--trials", "3", "--noise", "0"], "--noise"),
+        (vec!["--trials", "0"], "--trials"),
+        (vec!["--trials", "2", "--solvers", "nope"], "nope"),
+    ] {
+        let mut all = vec!["study", &reference_owned()]
+            .into_iter()
+            .map(str::to_string)
+            .collect::<Vec<_>>();
+        all.extend(args.iter().map(|s| s.to_string()));
+        all.extend(["--out".to_string(), out.clone()]);
+        let refs: Vec<&str> = all.iter().map(String::as_str).collect();
+        let o = armcal(&refs);
+        assert!(!o.status.success(), "{args:?}");
+        assert!(stderr(&o).contains(expected), "{args:?}: {}", stderr(&o));
+    }
+}
+
+/// `armcal run --out DIR` writes the figures of one run.
+#[test]
+fn run_writes_the_figures_of_one_run() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = armcal(&["run", &reference(), "--out", dir.path().to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "convergence.svg",
+        "convergence.png",
+        "validation.svg",
+        "validation.png",
+    ] {
+        let bytes = std::fs::read(dir.path().join(f)).unwrap();
+        assert!(bytes.len() > 1000, "{f}");
+    }
+    let svg = std::fs::read_to_string(dir.path().join("convergence.svg")).unwrap();
+    assert!(
+        svg.contains("zhu2019") && svg.contains("Fig. 7"),
+        "the legend and title"
+    );
+}
+
+fn reference_owned() -> String {
+    reference()
 }

@@ -9,9 +9,11 @@
 //!
 //! Register it with [`LmPlugin`].
 
+mod identification;
 mod model;
 mod solver;
 
+pub use identification::identification;
 pub use model::structural_unobservables;
 pub use solver::{Lm, Settings, gauge_unobservable};
 

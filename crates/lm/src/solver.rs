@@ -110,16 +110,16 @@ impl Lm {
         };
         Ok(Lm { settings, lm, init })
     }
+}
 
+impl Solver for Lm {
     fn label(&self) -> String {
         self.settings
             .label
             .clone()
             .unwrap_or_else(|| NAME.to_string())
     }
-}
 
-impl Solver for Lm {
     fn name(&self) -> &str {
         NAME
     }

@@ -10,7 +10,10 @@
 //!   space of the column-scaled Jacobian, found cluster by cluster with faer's SVD) are held at
 //!   their initial value and reported by coordinate name; the covariance of the rest comes
 //!   with the report.
+//! - [`information`]: the same rank analysis and covariance at any point without solving (the
+//!   Cramér–Rao bound of a design at its true parameters).
 
+mod information;
 mod linear;
 mod lm;
 mod manifold;
@@ -19,6 +22,7 @@ mod normal;
 mod null_space;
 mod problem;
 
+pub use information::{Information, information};
 pub use lm::{
     Covariance, LevenbergMarquardt, LinearSolver, LmError, LmIteration, LmReport, LmSettings,
     LmStatus, SPARSE_THRESHOLD, STEP_IN_SIGMAS,

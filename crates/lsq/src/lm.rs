@@ -171,6 +171,10 @@ pub enum LmError {
     /// Settings out of range.
     #[error("setting `{0}`: {1}")]
     Settings(&'static str, String),
+    /// The rank analysis failed (an SVD that did not converge); only [`crate::information`]
+    /// reports it (a solve ends `numerically_singular` instead).
+    #[error("the null-space analysis failed: {0}")]
+    NullSpace(String),
 }
 
 /// Levenberg–Marquardt on manifolds.

@@ -4,6 +4,7 @@
 //! - [`simulate`] / [`simulate_blocks`]: a scenario's data collection, every block from a
 //!   random stream of its own ([`block_stream`]);
 //! - [`calibrate`]: a solver on a dataset, validated on another ([`Calibration`]);
+//! - [`solver_for`]: a solver the scenario lists, or a registered one with its defaults;
 //! - [`changes`]: each unknown's change from nominal in the paper's parameterisation (the
 //!   ω/Δz of Tables 3–4);
 //! - [`calibrate_json`] / [`run_json`]: the JSON report (`docs/cli.md`); [`without_timings`]
@@ -16,6 +17,7 @@ mod calibrate;
 mod change;
 mod report;
 mod simulate;
+mod solvers;
 
 use std::path::PathBuf;
 
@@ -23,6 +25,7 @@ pub use calibrate::{Calibration, calibrate};
 pub use change::{Change, UnknownChange, changes};
 pub use report::{calibrate_json, run_json, truth_errors_json, without_timings};
 pub use simulate::{Simulated, block_stream, simulate, simulate_blocks, simulate_plans};
+pub use solvers::{SolverRef, solver_for};
 
 /// Why a pipeline step failed. Messages name the scenario file, the block or the solver.
 #[derive(Debug, thiserror::Error)]
@@ -58,6 +61,20 @@ pub enum PipelineError {
         data: String,
         /// What went wrong.
         error: Box<armcal_problem::SolveError>,
+    },
+    /// No solver was named and the scenario lists none.
+    #[error("{}: the scenario lists no [[solvers]]", path.display())]
+    NoSolver {
+        /// The scenario file.
+        path: PathBuf,
+    },
+    /// A named solver is not registered or does not build with its defaults.
+    #[error("solver `{name}`: {reason}")]
+    Solver {
+        /// The name asked for.
+        name: String,
+        /// Why it is not available.
+        reason: String,
     },
     /// The validation set could not be evaluated.
     #[error("validation: {0}")]

@@ -16,6 +16,7 @@ mod consistency;
 mod constraint;
 mod data;
 pub mod measured_pose;
+pub mod noise;
 mod registry;
 mod report;
 pub mod structure;

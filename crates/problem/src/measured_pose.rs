@@ -217,6 +217,41 @@ impl<S> PoseSpec<S> {
     }
 }
 
+/// The weighting keys of a pose block scaled for
+/// [`ConstraintKind::scale_noise`](crate::ConstraintKind::scale_noise): `sigma_rotation` and
+/// `sigma_position` multiplied by `factor`, written in as `factor` times
+/// [`DEFAULT_SIGMA_ROTATION_RAD`] and [`DEFAULT_SIGMA_POSITION_M`] (in the file's `units`)
+/// where absent. The simulation's own noise keys are the plugin's (for a PnP camera,
+/// `armcal_sim::viewpoint::PnpKeys::scale_noise`).
+///
+/// ```
+/// use armcal_problem::measured_pose::scale_weighting;
+/// let units = armcal_problem::Units::default(); // mm, deg
+/// let mut block: toml::Table = toml::from_str("camera = \"c\"\nsigma_position = 0.3").unwrap();
+/// scale_weighting(&mut block, 2.0, &units).unwrap();
+/// assert_eq!(block["sigma_position"].as_float(), Some(0.6));
+/// assert!((block["sigma_rotation"].as_float().unwrap() - 0.1).abs() < 1e-15); // 2 × 0.05°
+/// ```
+pub fn scale_weighting(
+    block: &mut toml::Table,
+    factor: f64,
+    units: &Units,
+) -> Result<(), SpecError> {
+    use crate::noise::{file_angle, file_length, scale_key};
+    scale_key(
+        block,
+        "sigma_rotation",
+        factor,
+        Some(file_angle(units, DEFAULT_SIGMA_ROTATION_RAD)),
+    )?;
+    scale_key(
+        block,
+        "sigma_position",
+        factor,
+        Some(file_length(units, DEFAULT_SIGMA_POSITION_M)),
+    )
+}
+
 /// How a camera-measured pose is weighed, in SI units.
 ///
 /// ```

@@ -78,6 +78,27 @@ pub trait ConstraintKind: Send + Sync {
         spec: &toml::Table,
         ctx: &BuildContext<'_>,
     ) -> Result<Box<dyn Constraint>, SpecError>;
+
+    /// The block's spec (the `[[constraints]]` table without `type` and `name`, in the
+    /// scenario's `units`) with every measurement noise it states multiplied by `factor`
+    /// (finite, > 0): the weighting σ its solvers use and the noise its simulation draws. An
+    /// absent key whose default is a noise gets the scaled default written in, in the file's
+    /// units ([`noise::scale_key`](crate::noise::scale_key), [`noise::file_length`](crate::noise::file_length)).
+    /// At factor 1 the returned spec builds the same constraint as `spec`.
+    ///
+    /// `Ok(None)` if the kind cannot scale its noise (the default: a kind says nothing about
+    /// noise it does not know); `Err` for a noise key of the wrong type, named relative to the
+    /// block as [`ConstraintKind::build`] names it. Keys other than noise are left as they
+    /// are; values are not otherwise checked (that is [`ConstraintKind::build`]'s job).
+    fn scale_noise(
+        &self,
+        spec: &toml::Table,
+        factor: f64,
+        units: &Units,
+    ) -> Result<Option<toml::Table>, SpecError> {
+        let _ = (spec, factor, units);
+        Ok(None)
+    }
 }
 
 /// Builds solvers from scenario blocks `[[solvers]] name = "<name>"`.

@@ -472,6 +472,12 @@ pub trait Solver: Send + Sync + fmt::Debug {
     /// The registry name.
     fn name(&self) -> &str;
 
+    /// The name its reports carry ([`SolveReport::solver`]): the registry name, or a label
+    /// that tells several entries of one solver apart (`lm (kinematics free)`).
+    fn label(&self) -> String {
+        self.name().to_string()
+    }
+
     /// Whether the solver can handle this problem (specialised methods refuse others).
     fn supports(&self, problem: &Problem) -> Result<(), Unsupported>;
 

@@ -24,7 +24,9 @@ use crate::raw::{
     RawModel, RawPose, RawRobot, RawScenario, RawSimulation, RawTruth, Selection,
 };
 use crate::span::{SpanIndex, quote_key};
-use crate::{BlockPlans, DataFiles, KinematicError, Scenario, Simulation, SolverEntry};
+use crate::{
+    BlockPlans, DataFiles, KinematicError, RandomTruth, Scenario, Simulation, SolverEntry,
+};
 
 /// The only schema this version reads.
 const SCHEMA_VERSION: i64 = 1;
@@ -39,6 +41,19 @@ type Result<T> = std::result::Result<T, ScenarioError>;
 
 /// Parses, validates and builds a scenario.
 pub(crate) fn scenario(text: &str, path: &Path, registry: &Registry) -> Result<Scenario> {
+    let cx = context(text, path)?;
+    // Before anything else: a newer schema may have keys this version does not know.
+    cx.check_schema_version(cx.index.root().get_ref())?;
+    let raw: RawScenario =
+        serde_path_to_error::deserialize(toml::Deserializer::from(cx.index.root().clone()))
+            .map_err(|e| cx.serde_error(e))?;
+    let mut scenario = cx.build(raw, registry)?;
+    scenario.text = text.to_string();
+    Ok(scenario)
+}
+
+/// The parsed text with its key index, for building and for locating errors.
+fn context<'a>(text: &'a str, path: &'a Path) -> Result<Cx<'a>> {
     let root = DeTable::parse(text).map_err(|e| {
         let (line, column) = crate::span::line_col(text, e.span().map_or(0, |s| s.start));
         ScenarioError::Syntax {
@@ -50,15 +65,91 @@ pub(crate) fn scenario(text: &str, path: &Path, registry: &Registry) -> Result<S
             message: e.message().trim().to_string(),
         }
     })?;
-    let cx = Cx {
+    Ok(Cx {
         file: path,
-        index: SpanIndex::new(text, root.clone()),
-    };
-    // Before anything else: a newer schema may have keys this version does not know.
-    cx.check_schema_version(root.get_ref())?;
-    let raw: RawScenario = serde_path_to_error::deserialize(toml::Deserializer::from(root))
-        .map_err(|e| cx.serde_error(e))?;
-    cx.build(raw, registry)
+        index: SpanIndex::new(text, root),
+    })
+}
+
+/// [`Scenario::with_noise_factor`] without the reseed: every block's noise scaled by its kind,
+/// `[simulation].joint_noise` scaled, the edited text rebuilt.
+pub(crate) fn with_noise_factor(
+    scenario: &Scenario,
+    factor: f64,
+    registry: &Registry,
+) -> Result<Scenario> {
+    if !(factor.is_finite() && factor > 0.0) {
+        return Err(ScenarioError::NoiseFactor { factor });
+    }
+    let cx = context(&scenario.text, &scenario.path)?;
+    let mut root: toml::Table =
+        toml::from_str(&scenario.text).map_err(|e| ScenarioError::Syntax {
+            at: cx.whole_file(),
+            message: e.message().trim().to_string(),
+        })?;
+    if let Some(toml::Value::Array(blocks)) = root.get_mut("constraints") {
+        for (i, block) in blocks.iter_mut().enumerate() {
+            let key = format!("constraints[{i}]");
+            let toml::Value::Table(table) = block else {
+                return Err(cx.invalid(key, "expected a table"));
+            };
+            let mut spec = table.clone();
+            let kind_name = match spec.remove("type") {
+                Some(toml::Value::String(name)) => name,
+                _ => return Err(cx.invalid(format!("{key}.type"), "expected a string")),
+            };
+            let name = spec.remove("name");
+            let kind = registry.constraint(&kind_name).map_err(|error| {
+                let key = format!("{key}.type");
+                ScenarioError::Registry {
+                    at: cx.at(&key),
+                    key: Some(key),
+                    error: Box::new(error),
+                }
+            })?;
+            let mut scaled = kind
+                .scale_noise(&spec, factor, &scenario.units)
+                .map_err(|e| cx.spec_error(&key, e))?
+                .ok_or_else(|| {
+                    let key = format!("{key}.type");
+                    ScenarioError::NoiseNotScalable {
+                        at: cx.at(&key),
+                        key: Some(key),
+                        block: scenario
+                            .problem
+                            .constraints
+                            .get(i)
+                            .map_or_else(|| kind_name.clone(), |b| b.name.clone()),
+                        kind: kind.name(),
+                    }
+                })?;
+            scaled.insert("type".into(), toml::Value::String(kind_name));
+            if let Some(name) = name {
+                scaled.insert("name".into(), name);
+            }
+            *table = scaled;
+        }
+    }
+    if let Some(toml::Value::Table(simulation)) = root.get_mut("simulation") {
+        armcal_problem::noise::scale_key(simulation, "joint_noise", factor, None).map_err(|e| {
+            let key = format!("simulation.{}", e.key.as_deref().unwrap_or("joint_noise"));
+            cx.invalid(key, e.message)
+        })?;
+    }
+    let text = toml::to_string(&root).map_err(|e| ScenarioError::Invalid {
+        at: cx.whole_file(),
+        key: None,
+        message: format!("cannot write the scaled scenario: {e}"),
+    })?;
+    // An error of the rebuilt scenario is at a key of the edited text; the key is where it
+    // was in the original file.
+    self::scenario(&text, &scenario.path, registry).map_err(|mut e| {
+        let located = e.key().map(|k| cx.at(k));
+        if let Some(at) = e.location_mut() {
+            *at = located.unwrap_or_else(|| cx.whole_file());
+        }
+        e
+    })
 }
 
 /// What every step needs to report errors.
@@ -308,6 +399,7 @@ impl Cx<'_> {
             data,
             simulation,
             solvers,
+            text: String::new(), // set by `scenario`, which has the text
         })
     }
 
@@ -934,6 +1026,7 @@ impl Cx<'_> {
             .transpose()?;
 
         let mut truth = system.nominal.clone();
+        let mut random_truth = Vec::new();
         for (name, t) in &raw.truth {
             let key = format!("simulation.truth.{}", quote_key(name));
             let unknown = system.unknown_named(name).ok_or_else(|| {
@@ -955,10 +1048,34 @@ impl Cx<'_> {
                 .copied()
                 .unwrap_or_else(Iso3::identity);
             let perturbation = self.perturbation(&key, t, units, &nominal)?;
+            let fixed = perturbation.apply(&nominal);
             if let Some(slot) = truth.unknowns.get_mut(unknown.id.0) {
-                *slot = perturbation.apply(&nominal);
+                *slot = fixed;
+            }
+            if t.random_rotation.is_some() || t.random_translation.is_some() {
+                let angle = t.angle_unit.unwrap_or(units.angle);
+                let sigma = |name: &str, v: Option<f64>| -> Result<f64> {
+                    let k = format!("{key}.{name}");
+                    let v = self.finite(&k, v.unwrap_or(0.0))?;
+                    if v < 0.0 {
+                        return Err(
+                            self.invalid(k, format!("expected a standard deviation ≥ 0, got {v}"))
+                        );
+                    }
+                    Ok(v)
+                };
+                random_truth.push(RandomTruth {
+                    unknown: unknown.id,
+                    frame: name.clone(),
+                    fixed,
+                    rotation: sigma("random_rotation", t.random_rotation)?
+                        * Units { angle, ..*units }.radians_per_angle(),
+                    translation: units
+                        .length_to_si(sigma("random_translation", t.random_translation)?),
+                });
             }
         }
+        draw_random_truth(&random_truth, raw.seed, &mut truth.unknowns);
         let kinematic_error = raw
             .kinematic_error
             .as_ref()
@@ -1029,6 +1146,7 @@ impl Cx<'_> {
             validation,
             truth,
             kinematic_error,
+            random_truth,
             blocks,
         })
     }
@@ -1168,6 +1286,22 @@ pub(crate) fn true_chains(nominal: &[Chain], k: Option<&KinematicError>, seed: u
         apply_kinematic_error(k, seed, &mut chains);
     }
     chains
+}
+
+/// Sets the true value of each unknown with a random truth: its fixed value perturbed by the
+/// draws of its own stream from `seed` (see [`RandomTruth`]).
+pub(crate) fn draw_random_truth(random: &[RandomTruth], seed: u64, unknowns: &mut [Iso3]) {
+    for r in random {
+        let mut rng = armcal_sim::stream(seed, &format!("truth:{}", r.frame));
+        let w = armcal_sim::normal3(&mut rng) * r.rotation;
+        let n = armcal_sim::normal3(&mut rng) * r.translation;
+        if let Some(slot) = unknowns.get_mut(r.unknown.0) {
+            *slot = Iso3::from_parts(
+                (r.fixed.translation.vector + n).into(),
+                r.fixed.rotation * nalgebra::UnitQuaternion::from_scaled_axis(w),
+            );
+        }
+    }
 }
 
 /// Adds `sigma·N(0, 1)` to every kinematic parameter of the listed robots: one stream, robots

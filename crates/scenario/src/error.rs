@@ -106,14 +106,53 @@ pub enum ScenarioError {
         /// The plugin's error; its `key` is relative to the block.
         error: Box<SpecError>,
     },
+    /// A noise factor ([`crate::Scenario::with_noise_factor`]) that is not a finite number
+    /// above 0.
+    #[error("noise factor {factor}: expected a finite number > 0")]
+    NoiseFactor {
+        /// The factor given.
+        factor: f64,
+    },
+    /// A constraint block whose kind cannot scale its measurement noise
+    /// ([`ConstraintKind::scale_noise`](armcal_problem::ConstraintKind::scale_noise) returned
+    /// `None`), so [`crate::Scenario::with_noise_factor`] cannot apply a factor to it.
+    #[error(
+        "{at}: {}block `{block}` of type `{kind}` cannot scale its measurement noise (its plugin \
+         does not implement `ConstraintKind::scale_noise`)",
+        key_prefix(key)
+    )]
+    NoiseNotScalable {
+        /// Where the block's `type` is written.
+        at: Location,
+        /// Its key path (`constraints[2].type`).
+        key: Option<String>,
+        /// The block's name.
+        block: String,
+        /// Its constraint type.
+        kind: &'static str,
+    },
 }
 
 impl ScenarioError {
     /// Where the error is, unless the file could not be read at all.
     pub fn location(&self) -> Option<&Location> {
         match self {
-            ScenarioError::Read { .. } => None,
+            ScenarioError::Read { .. } | ScenarioError::NoiseFactor { .. } => None,
             ScenarioError::Syntax { at, .. }
+            | ScenarioError::NoiseNotScalable { at, .. }
+            | ScenarioError::Invalid { at, .. }
+            | ScenarioError::Graph { at, .. }
+            | ScenarioError::Registry { at, .. }
+            | ScenarioError::Spec { at, .. } => Some(at),
+        }
+    }
+
+    /// Where the error is, to move it.
+    pub(crate) fn location_mut(&mut self) -> Option<&mut Location> {
+        match self {
+            ScenarioError::Read { .. } | ScenarioError::NoiseFactor { .. } => None,
+            ScenarioError::Syntax { at, .. }
+            | ScenarioError::NoiseNotScalable { at, .. }
             | ScenarioError::Invalid { at, .. }
             | ScenarioError::Graph { at, .. }
             | ScenarioError::Registry { at, .. }
@@ -124,8 +163,11 @@ impl ScenarioError {
     /// The offending key path, if the error is about one key.
     pub fn key(&self) -> Option<&str> {
         match self {
-            ScenarioError::Read { .. } | ScenarioError::Syntax { .. } => None,
+            ScenarioError::Read { .. }
+            | ScenarioError::Syntax { .. }
+            | ScenarioError::NoiseFactor { .. } => None,
             ScenarioError::Invalid { key, .. }
+            | ScenarioError::NoiseNotScalable { key, .. }
             | ScenarioError::Graph { key, .. }
             | ScenarioError::Registry { key, .. }
             | ScenarioError::Spec { key, .. } => key.as_deref(),

@@ -31,8 +31,9 @@
 
 use std::path::{Path, PathBuf};
 
+use armcal_geometry::Iso3;
 use armcal_kinematics::Param;
-use armcal_problem::{Problem, Registry, RobotId, SimPlan, Solver, Units, Values};
+use armcal_problem::{Problem, Registry, RobotId, SimPlan, Solver, Units, UnknownId, Values};
 
 mod build;
 mod data;
@@ -69,6 +70,10 @@ pub struct Scenario {
     pub simulation: Option<Simulation>,
     /// The solvers in file order; the first is the default.
     pub solvers: Vec<SolverEntry>,
+    /// The TOML text it was built from (by [`from_str`] or [`load`]; for a scenario made by
+    /// [`Scenario::with_noise_factor`], the edited text). A seed set by [`Scenario::reseed`]
+    /// is not written into it.
+    pub text: String,
 }
 
 impl Scenario {
@@ -83,9 +88,9 @@ impl Scenario {
     }
 
     /// Simulates from another seed: every random stream (the measurements, the validation set,
-    /// the random kinematic error of the true robots) is then drawn from `seed`, exactly as if
-    /// the file said `seed = <seed>`. Returns whether the scenario has a `[simulation]` to
-    /// reseed.
+    /// the random kinematic error of the true robots, the random true errors of the unknowns)
+    /// is then drawn from `seed`, exactly as if the file said `seed = <seed>`. Returns whether
+    /// the scenario has a `[simulation]` to reseed.
     ///
     /// ```no_run
     /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -107,7 +112,46 @@ impl Scenario {
             sim.kinematic_error.as_ref(),
             seed,
         );
+        build::draw_random_truth(&sim.random_truth, seed, &mut sim.truth.unknowns);
         true
+    }
+
+    /// The same scenario with every measurement noise multiplied by `factor` (finite, > 0;
+    /// 1 is the scenario as written): each constraint block's noise, as its kind's
+    /// [`ConstraintKind::scale_noise`](armcal_problem::ConstraintKind::scale_noise) edits the
+    /// block (the weighting σ its solvers use and the noise its simulation draws), and
+    /// `[simulation].joint_noise`.
+    ///
+    /// The scenario is rebuilt from [`Scenario::text`] with the edited keys, through
+    /// [`from_str`] with the same path and `registry` (which must hold the kinds of its
+    /// blocks, as when it was loaded), and a seed set by [`Scenario::reseed`] is set again, so
+    /// the random streams and the random truth are those of the current seed. Errors:
+    /// [`ScenarioError::NoiseFactor`] for a factor that is not finite and positive,
+    /// [`ScenarioError::NoiseNotScalable`] naming the first block whose kind cannot scale its
+    /// noise; a scaled value the scenario then rejects (a `joint_noise` of 90° or more) is
+    /// reported at its key in the original file.
+    ///
+    /// ```no_run
+    /// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+    /// # let registry = armcal_problem::Registry::new(); // with the plugins the scenario uses
+    /// let mut scenario =
+    ///     armcal_scenario::load("scenarios/zhu2019_dual_reinovo.toml".as_ref(), &registry)?;
+    /// scenario.reseed(7);
+    /// let noisier = scenario.with_noise_factor(2.0, &registry)?;
+    /// assert_eq!(noisier.simulation.as_ref().unwrap().seed, 7);
+    /// # Ok(())
+    /// # }
+    /// ```
+    pub fn with_noise_factor(
+        &self,
+        factor: f64,
+        registry: &Registry,
+    ) -> Result<Scenario, ScenarioError> {
+        let mut scaled = build::with_noise_factor(self, factor, registry)?;
+        if let Some(sim) = &self.simulation {
+            scaled.reseed(sim.seed);
+        }
+        Ok(scaled)
     }
 }
 
@@ -131,15 +175,43 @@ pub struct Simulation {
     /// joint noise and attempt limit as the measurements).
     pub validation: Option<SimPlan>,
     /// The true system: the nominal values with each `[simulation.truth.<frame>]`
-    /// perturbation applied, and the nominal chains with [`Simulation::kinematic_error`]
-    /// applied (the nominal chains if there is none).
+    /// perturbation applied (its fixed parts, then the random part of
+    /// [`Simulation::random_truth`] drawn from [`Simulation::seed`]), and the nominal chains
+    /// with [`Simulation::kinematic_error`] applied (the nominal chains if there is none).
     pub truth: Values,
     /// The random kinematic error of `[simulation.kinematic_error]`, if given.
     pub kinematic_error: Option<KinematicError>,
+    /// The random true errors of the unknowns whose `[simulation.truth."<frame>"]` table has
+    /// `random_rotation` or `random_translation`, by frame name.
+    pub random_truth: Vec<RandomTruth>,
     /// Per block (by index in the problem's blocks): its measurement and validation plans,
     /// [`Simulation::plan`] and [`Simulation::validation`] with the sizes of
     /// `[simulation.blocks.<name>]` where given.
     pub blocks: Vec<BlockPlans>,
+}
+
+/// The random part of one `[simulation.truth."<frame>"]` table, in SI units: the true value
+/// of the unknown is `fixed` perturbed as
+///
+/// `R_pc(true) = R_pc(fixed)·Exp(σ_r·n_r)`, `t(true) = t(fixed) + σ_t·n_t`,
+///
+/// with `n_r`, then `n_t`, standard-normal 3-vectors drawn from the stream
+/// `armcal_sim::stream(seed, "truth:<frame>")` ([`armcal_sim::normal3`]; both are drawn even
+/// where a σ is 0), so every seed draws its own truth and one seed always the same, whatever
+/// the other frames, kinematic errors or streams do.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RandomTruth {
+    /// The unknown.
+    pub unknown: UnknownId,
+    /// Its child frame's name (the table's name).
+    pub frame: String,
+    /// The nominal value with the table's fixed parts (`rotation`,
+    /// `child_from_parent_rotation`, `z_axis`, `translation`) applied.
+    pub fixed: Iso3,
+    /// `random_rotation`: σ_r per axis (rad), in the child frame.
+    pub rotation: f64,
+    /// `random_translation`: σ_t per axis (m), in the parent frame.
+    pub translation: f64,
 }
 
 /// One block's simulation plans.

@@ -305,4 +305,8 @@ pub(crate) struct RawTruth {
     pub child_from_parent_rotation: Option<[f64; 3]>,
     pub z_axis: Option<[f64; 3]>,
     pub translation: Option<[f64; 3]>,
+    /// σ per axis of a random right perturbation, drawn per seed (angle unit of the table).
+    pub random_rotation: Option<f64>,
+    /// σ per axis of a random translation in the parent frame, drawn per seed (length unit).
+    pub random_translation: Option<f64>,
 }

@@ -101,6 +101,11 @@ impl<'i> SpanIndex<'i> {
         SpanIndex { text, root }
     }
 
+    /// The parsed document.
+    pub(crate) fn root(&self) -> &Spanned<DeTable<'i>> {
+        &self.root
+    }
+
     /// Resolves a key path as far as the document allows. Keys containing dots may appear
     /// unquoted (serde's paths do not quote them), so several splits are tried.
     pub(crate) fn resolve(&self, path: &str) -> Resolved {

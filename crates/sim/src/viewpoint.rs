@@ -211,6 +211,26 @@ impl PnpKeys<'_> {
     pub fn default_ik_restarts() -> usize {
         4
     }
+
+    /// The PnP noise keys of a constraint block (`simulation.rotation_noise` and
+    /// `simulation.position_noise`, in the file's units) multiplied by `factor`, for
+    /// [`ConstraintKind::scale_noise`](armcal_problem::ConstraintKind::scale_noise). Absent
+    /// keys are 0 and stay absent; a block without `[constraints.simulation]` is unchanged.
+    ///
+    /// ```
+    /// use armcal_sim::viewpoint::PnpKeys;
+    /// let mut block: toml::Table =
+    ///     toml::from_str("[simulation]\ndistance = [300, 600]\nrotation_noise = 0.05").unwrap();
+    /// PnpKeys::scale_noise(&mut block, 2.0).unwrap();
+    /// assert_eq!(block["simulation"]["rotation_noise"].as_float(), Some(0.1));
+    /// assert!(!block["simulation"].as_table().unwrap().contains_key("position_noise"));
+    /// ```
+    pub fn scale_noise(block: &mut toml::Table, factor: f64) -> Result<(), SpecError> {
+        for key in ["simulation.rotation_noise", "simulation.position_noise"] {
+            armcal_problem::noise::scale_key(block, key, factor, None)?;
+        }
+        Ok(())
+    }
 }
 
 /// How a simulated camera on a robot views a target and measures its pose, in SI units:

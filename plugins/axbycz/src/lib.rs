@@ -38,7 +38,7 @@ pub use spec::{
 
 use armcal_problem::{
     BuildContext, Constraint, ConstraintKind, Plugin, Registry, RegistryError, Solver, SolverKind,
-    SpecError,
+    SpecError, Units,
 };
 
 /// The registry name of the constraint type.
@@ -81,6 +81,19 @@ impl ConstraintKind for AxbyczKind {
         ctx: &BuildContext<'_>,
     ) -> Result<Box<dyn Constraint>, SpecError> {
         Ok(Box::new(Axbycz::from_spec(spec, ctx)?))
+    }
+    /// `sigma_rotation`, `sigma_position` and the simulated PnP noise (`rotation_noise`,
+    /// `position_noise`).
+    fn scale_noise(
+        &self,
+        spec: &toml::Table,
+        factor: f64,
+        units: &Units,
+    ) -> Result<Option<toml::Table>, SpecError> {
+        let mut spec = spec.clone();
+        armcal_problem::measured_pose::scale_weighting(&mut spec, factor, units)?;
+        armcal_sim::viewpoint::PnpKeys::scale_noise(&mut spec, factor)?;
+        Ok(Some(spec))
     }
 }
 

@@ -31,7 +31,7 @@ pub use spec::{
 };
 
 use armcal_problem::{
-    BuildContext, Constraint, ConstraintKind, Plugin, Registry, RegistryError, SpecError,
+    BuildContext, Constraint, ConstraintKind, Plugin, Registry, RegistryError, SpecError, Units,
 };
 
 /// The registry name of the laser-line constraint.
@@ -69,5 +69,15 @@ impl ConstraintKind for LaserLineKind {
         ctx: &BuildContext<'_>,
     ) -> Result<Box<dyn Constraint>, SpecError> {
         Ok(Box::new(LaserLine::from_spec(spec, ctx)?))
+    }
+
+    /// `sigma` and the simulation's `spot_noise` (see `docs/constraints/laser_line.md`).
+    fn scale_noise(
+        &self,
+        spec: &toml::Table,
+        factor: f64,
+        units: &Units,
+    ) -> Result<Option<toml::Table>, SpecError> {
+        spec::scale_noise(spec, factor, units).map(Some)
     }
 }

@@ -191,6 +191,26 @@ impl RawSimulation {
     }
 }
 
+/// [`ConstraintKind::scale_noise`](armcal_problem::ConstraintKind::scale_noise) for a
+/// `laser_line` block: `sigma` (default [`DEFAULT_SIGMA_M`] written in) and
+/// `simulation.spot_noise` (when absent it is `sigma`, scaled with it).
+pub(crate) fn scale_noise(
+    spec: &toml::Table,
+    factor: f64,
+    units: &Units,
+) -> Result<toml::Table, SpecError> {
+    use armcal_problem::noise::{file_length, scale_key};
+    let mut spec = spec.clone();
+    scale_key(
+        &mut spec,
+        "sigma",
+        factor,
+        Some(file_length(units, DEFAULT_SIGMA_M)),
+    )?;
+    scale_key(&mut spec, "simulation.spot_noise", factor, None)?;
+    Ok(spec)
+}
+
 /// Parses and validates a block; frame names are resolved by the caller.
 pub(crate) fn parse(spec: &toml::Table, ctx: &BuildContext<'_>) -> Result<Parsed, SpecError> {
     let raw: RawSpec = armcal_problem::parse_spec(spec)?;

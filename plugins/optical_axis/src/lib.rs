@@ -20,10 +20,10 @@ mod spec;
 
 pub use constraint::{OpticalAxis, Structure};
 pub use line::{Line, fit_line};
-pub use spec::{AlignmentNoise, SimulationSettings};
+pub use spec::{AlignmentNoise, DEFAULT_SIGMA_M, SimulationSettings};
 
 use armcal_problem::{
-    BuildContext, Constraint, ConstraintKind, Plugin, Registry, RegistryError, SpecError,
+    BuildContext, Constraint, ConstraintKind, Plugin, Registry, RegistryError, SpecError, Units,
 };
 
 /// The registry name of the optical-axis constraint.
@@ -61,5 +61,15 @@ impl ConstraintKind for OpticalAxisKind {
         ctx: &BuildContext<'_>,
     ) -> Result<Box<dyn Constraint>, SpecError> {
         Ok(Box::new(OpticalAxis::from_spec(spec, ctx)?))
+    }
+
+    /// `sigma` and the alignment error of the simulation (see `docs/constraints/optical_axis.md`).
+    fn scale_noise(
+        &self,
+        spec: &toml::Table,
+        factor: f64,
+        units: &Units,
+    ) -> Result<Option<toml::Table>, SpecError> {
+        spec::scale_noise(spec, factor, units).map(Some)
     }
 }

@@ -193,6 +193,63 @@ impl RawSimulation {
     }
 }
 
+/// [`ConstraintKind::scale_noise`](armcal_problem::ConstraintKind::scale_noise) for an
+/// `optical_axis` block: `sigma` (default [`DEFAULT_SIGMA_M`] written in) and the alignment
+/// error of `[constraints.simulation]`: `du_max` and `dv_max` of the `pixel` model (the
+/// error's bounds and σ = bound/3 scale with them; `kx`, `ky` are the camera's), `sigma` and
+/// `max` of the `gaussian` model; `none` stays exact.
+pub(crate) fn scale_noise(
+    spec: &toml::Table,
+    factor: f64,
+    units: &Units,
+) -> Result<toml::Table, SpecError> {
+    use armcal_problem::noise::{file_length, scale_key};
+    let mut spec = spec.clone();
+    scale_key(
+        &mut spec,
+        "sigma",
+        factor,
+        Some(file_length(units, DEFAULT_SIGMA_M)),
+    )?;
+    let model = spec
+        .get("simulation")
+        .and_then(|s| s.as_table())
+        .and_then(|s| s.get("alignment"))
+        .map(|a| {
+            a.as_table()
+                .and_then(|a| a.get("model"))
+                .and_then(|m| m.as_str())
+                .map(str::to_string)
+                .ok_or_else(|| {
+                    SpecError::at(
+                        "simulation.alignment",
+                        "expected a table with `model` = \"none\", \"gaussian\" or \"pixel\"",
+                    )
+                })
+        })
+        .transpose()?;
+    let keys: &[&str] = match model.as_deref() {
+        None | Some("none") => &[],
+        Some("gaussian") => &["sigma", "max"],
+        Some("pixel") => &["du_max", "dv_max"],
+        Some(other) => {
+            return Err(SpecError::at(
+                "simulation.alignment.model",
+                format!("unknown variant `{other}`, expected one of `none`, `gaussian`, `pixel`"),
+            ));
+        }
+    };
+    for key in keys {
+        scale_key(
+            &mut spec,
+            &format!("simulation.alignment.{key}"),
+            factor,
+            None,
+        )?;
+    }
+    Ok(spec)
+}
+
 pub(crate) fn parse(
     spec: &toml::Table,
     ctx: &BuildContext<'_>,

@@ -16,7 +16,7 @@ mod solver;
 mod spec;
 
 use armcal_problem::{
-    BuildContext, Constraint, ConstraintKind, Plugin, Registry, RegistryError, SpecError,
+    BuildContext, Constraint, ConstraintKind, Plugin, Registry, RegistryError, SpecError, Units,
 };
 
 use constraint::{Formulation, PoseLoop};
@@ -81,5 +81,18 @@ impl ConstraintKind for PoseLoopKind {
         ctx: &BuildContext<'_>,
     ) -> Result<Box<dyn Constraint>, SpecError> {
         Ok(Box::new(PoseLoop::from_spec(self.0, spec, ctx)?))
+    }
+    /// `sigma_rotation`, `sigma_position` and the simulated PnP noise (`rotation_noise`,
+    /// `position_noise`).
+    fn scale_noise(
+        &self,
+        spec: &toml::Table,
+        factor: f64,
+        units: &Units,
+    ) -> Result<Option<toml::Table>, SpecError> {
+        let mut spec = spec.clone();
+        armcal_problem::measured_pose::scale_weighting(&mut spec, factor, units)?;
+        armcal_sim::viewpoint::PnpKeys::scale_noise(&mut spec, factor)?;
+        Ok(Some(spec))
     }
 }

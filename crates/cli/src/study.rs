@@ -1,0 +1,141 @@
+//! `armcal study` and `armcal study-merge`: flags, the thread pool and the progress display
+//! over `armcal-study`.
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use armcal_problem::Registry;
+use armcal_study::{Progress, Shard, StudySpec};
+
+/// The settings of `armcal study`, as parsed.
+pub struct StudyArgs {
+    pub scenario: PathBuf,
+    pub trials: usize,
+    pub noise: Vec<f64>,
+    pub solvers: Vec<String>,
+    pub seed: Option<u64>,
+    pub threads: Option<usize>,
+    pub shard: Shard,
+    pub out: PathBuf,
+}
+
+/// The command line as run, for the report.
+pub fn command_line() -> String {
+    std::env::args()
+        .map(|a| {
+            if a.contains(char::is_whitespace) {
+                format!("'{a}'")
+            } else {
+                a
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+/// A progress bar on a terminal, a plain line every few seconds otherwise (logs, batch jobs).
+fn reporter(total_hint: &str) -> impl Fn(Progress) + Sync {
+    let terminal = std::io::stderr().is_terminal();
+    let bar = terminal.then(|| {
+        let bar = indicatif::ProgressBar::new(0);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{prefix} [{bar:40}] {pos}/{len} trials, {elapsed} elapsed, ETA {eta}",
+            )
+            .expect("a valid template")
+            .progress_chars("=> "),
+        );
+        bar.set_prefix(total_hint.to_string());
+        bar
+    });
+    let started = Instant::now();
+    let last = Mutex::new(Instant::now());
+    move |p: Progress| match &bar {
+        Some(bar) => {
+            bar.set_length(p.total as u64);
+            bar.set_position(p.done as u64);
+            if p.done == p.total {
+                bar.finish_and_clear();
+            }
+        }
+        None => {
+            let mut last = last.lock().expect("progress lock");
+            if p.done == p.total || last.elapsed() >= Duration::from_secs(5) {
+                *last = Instant::now();
+                eprintln!(
+                    "study: {}/{} trials, {:.1} s",
+                    p.done,
+                    p.total,
+                    started.elapsed().as_secs_f64()
+                );
+            }
+        }
+    }
+}
+
+/// `armcal study`.
+pub fn study(args: StudyArgs, registry: &Registry) -> Result<()> {
+    let scenario = armcal_scenario::load(&args.scenario, registry)?;
+    let seed = match args.seed {
+        Some(s) => s,
+        None => scenario
+            .simulation
+            .as_ref()
+            .map(|s| s.seed)
+            .with_context(|| {
+                format!(
+                    "{}: a study needs a [simulation] table",
+                    args.scenario.display()
+                )
+            })?,
+    };
+    let solvers = if args.solvers.is_empty() {
+        scenario.solvers.iter().map(|s| s.solver.label()).collect()
+    } else {
+        args.solvers
+    };
+    let spec = StudySpec {
+        trials: args.trials,
+        noise: args.noise,
+        solvers,
+        seed,
+        shard: args.shard,
+    };
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = args.threads {
+        anyhow::ensure!(t > 0, "--threads must be at least 1");
+        pool = pool.num_threads(t);
+    }
+    let pool = pool.build().context("starting the worker threads")?;
+    let started = Instant::now();
+    let progress = reporter(&scenario.name);
+    let run =
+        pool.install(|| armcal_study::run(&scenario, registry, &spec, &command_line(), &progress))?;
+    let elapsed = started.elapsed().as_secs_f64();
+    armcal_study::write_outputs(&args.out, &run)?;
+    println!(
+        "{} trials × {} noise levels × {} solvers in {elapsed:.1} s ({} threads); wrote {}",
+        spec.my_trials().len(),
+        spec.noise.len(),
+        spec.solvers.len(),
+        pool.current_num_threads(),
+        args.out.join("report.html").display()
+    );
+    Ok(())
+}
+
+/// `armcal study-merge`.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<()> {
+    let study = armcal_study::merge(dirs, &command_line())?;
+    armcal_study::write_outputs(out, &study)?;
+    println!(
+        "merged {} shards ({} rows); wrote {}",
+        dirs.len(),
+        study.rows.len(),
+        out.join("report.html").display()
+    );
+    Ok(())
+}
