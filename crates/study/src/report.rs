@@ -41,7 +41,9 @@ fn markdown(study: &StudyRun, summary: &Value, figures: &[Drawn]) -> String {
     );
     let levels = summary["levels"].as_array().cloned().unwrap_or_default();
     for level in &levels {
-        let noise = number(&level["noise"]);
+        let noise = level["noise"]
+            .as_f64()
+            .map_or("—".into(), |f| f.to_string());
         let _ = writeln!(md, "## Noise factor {noise}\n");
         let quantities: Vec<String> = level["bound"]
             .as_object()
@@ -86,7 +88,9 @@ fn markdown(study: &StudyRun, summary: &Value, figures: &[Drawn]) -> String {
         let _ = writeln!(
             md,
             "\nEfficiency: the bound's mean square over the solver's (1 is the best any \
-             unbiased estimator can do). Status over the trials:\n"
+             unbiased estimator can do). A bound of — : the data do not determine that quantity \
+             on its own (it moves along a direction the analysis finds unobservable, e.g. with \
+             the kinematics free), so it has no bound and no efficiency. Status over the trials:\n"
         );
         for s in &spec.solvers {
             let status = level["solvers"][s]["status"]
