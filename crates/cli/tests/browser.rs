@@ -100,6 +100,24 @@ fn the_study_report_renders_in_a_browser() {
             .unwrap_or("no title")
     );
 
+    // The probe can fail: an image whose data does not decode is counted.
+    let broken = dir.path().join("broken.html");
+    let damaged = std::fs::read_to_string(&probe)
+        .unwrap()
+        .replacen("base64,", "base64,AAAA", 1);
+    std::fs::write(&broken, damaged).unwrap();
+    let dom = headless(
+        &browser,
+        &profile,
+        &["--dump-dom", "--virtual-time-budget=5000"],
+        &broken,
+    );
+    let dom = String::from_utf8_lossy(&dom.stdout);
+    assert!(
+        dom.contains(&format!("<title>images {images} broken 1</title>")),
+        "the damaged copy"
+    );
+
     // The report itself: a screenshot that is not blank, and no console message.
     let shot = dir.path().join("shot.png");
     let o = headless(
