@@ -59,7 +59,8 @@ enum Command {
         /// Noise factors, each multiplying every measurement noise the scenario states.
         #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "1")]
         noise: Vec<f64>,
-        /// Solvers (registered names, comma-separated); by default the scenario's.
+        /// Solvers, comma-separated: labels of the scenario's [[solvers]] entries or registered
+        /// names; by default every entry the scenario lists.
         #[arg(long, value_name = "LIST", value_delimiter = ',')]
         solvers: Vec<String>,
         /// Trial t simulates from seed S + t; by default the scenario's seed.

@@ -116,6 +116,11 @@ pub fn study(args: StudyArgs, registry: &Registry) -> Result<()> {
         pool.install(|| armcal_study::run(&scenario, registry, &spec, &command_line(), &progress))?;
     let elapsed = started.elapsed().as_secs_f64();
     armcal_study::write_outputs(&args.out, &run)?;
+    print_statuses(&armcal_study::summarise(
+        &run.spec,
+        &run.scenario_name,
+        &run.rows,
+    ));
     println!(
         "{} trials × {} noise levels × {} solvers in {elapsed:.1} s ({} threads); wrote {}",
         spec.my_trials().len(),
@@ -125,6 +130,28 @@ pub fn study(args: StudyArgs, registry: &Registry) -> Result<()> {
         args.out.join("report.html").display()
     );
     Ok(())
+}
+
+/// Each solver's verdicts per noise level, so that a study of failures does not pass unseen.
+fn print_statuses(summary: &serde_json::Value) {
+    for level in summary["levels"].as_array().into_iter().flatten() {
+        let Some(solvers) = level["solvers"].as_object() else {
+            continue;
+        };
+        for (name, solver) in solvers {
+            let counts: Vec<String> = solver["status"]
+                .as_object()
+                .into_iter()
+                .flatten()
+                .map(|(status, n)| format!("{status} {n}"))
+                .collect();
+            println!(
+                "noise factor {}: {name}: {}",
+                level["noise"],
+                counts.join(", ")
+            );
+        }
+    }
 }
 
 /// `armcal study-merge`.

@@ -553,10 +553,9 @@ fn a_seed_on_the_command_line_and_runs_that_compare_byte_for_byte() {
 fn a_study_is_the_same_on_any_thread_count_and_in_shards() {
     let dir = tempfile::tempdir().unwrap();
     let out = |name: &str| dir.path().join(name).display().to_string();
+    let reference = reference();
     let study = |extra: &[&str], to: &str| {
-        let mut args = vec![
-            "study",
-            &reference_owned(),
+        let common = [
             "--trials",
             "5",
             "--noise",
@@ -565,14 +564,14 @@ fn a_study_is_the_same_on_any_thread_count_and_in_shards() {
             "zhu2019,lm",
             "--seed",
             "11",
-        ]
-        .into_iter()
-        .map(str::to_string)
-        .collect::<Vec<_>>();
-        args.extend(extra.iter().map(|s| s.to_string()));
-        args.extend(["--out".to_string(), to.to_string()]);
-        let refs: Vec<&str> = args.iter().map(String::as_str).collect();
-        let o = armcal(&refs);
+        ];
+        let args: Vec<&str> = ["study", reference.as_str()]
+            .into_iter()
+            .chain(common)
+            .chain(extra.iter().copied())
+            .chain(["--out", to])
+            .collect();
+        let o = armcal(&args);
         assert!(o.status.success(), "{}", stderr(&o));
         o
     };
@@ -618,14 +617,13 @@ fn bad_study_flags_say_what_was_expected() {
         (vec!["--trials", "0"], "--trials"),
         (vec!["--trials", "2", "--solvers", "nope"], "nope"),
     ] {
-        let mut all = vec!["study", &reference_owned()]
+        let reference = reference();
+        let all: Vec<&str> = ["study", reference.as_str()]
             .into_iter()
-            .map(str::to_string)
-            .collect::<Vec<_>>();
-        all.extend(args.iter().map(|s| s.to_string()));
-        all.extend(["--out".to_string(), out.clone()]);
-        let refs: Vec<&str> = all.iter().map(String::as_str).collect();
-        let o = armcal(&refs);
+            .chain(args.iter().copied())
+            .chain(["--out", out.as_str()])
+            .collect();
+        let o = armcal(&all);
         assert!(!o.status.success(), "{args:?}");
         assert!(stderr(&o).contains(expected), "{args:?}: {}", stderr(&o));
     }
@@ -651,8 +649,4 @@ fn run_writes_the_figures_of_one_run() {
         svg.contains("zhu2019") && svg.contains("Fig. 7"),
         "the legend and title"
     );
-}
-
-fn reference_owned() -> String {
-    reference()
 }

@@ -549,6 +549,26 @@ mod tests {
     }
 
     #[test]
+    fn an_attempt_that_stalls_against_a_limit_stops() {
+        // The pose of q2 = 3.05 rad, beyond its 170° limit: from the zero seed the iteration
+        // creeps along the limit; without the stall exit it goes on until the damping blows up
+        // (94 iterations), with it it stops at the end of the window that stalled.
+        let robot = reinovo_table1();
+        let mut free = robot.clone();
+        free.links.iter_mut().for_each(|l| l.limits = None);
+        let target = free.forward(&[0.3, 3.05, 1.0, 1.1, 0.6, -0.9]).unwrap();
+        match robot.inverse(&target, &[0.0; 6], &IkOptions::default()) {
+            Err(IkError::NotConverged { iterations, .. }) => {
+                assert!(
+                    iterations % STALL_WINDOW == 0 && iterations < 94,
+                    "{iterations}"
+                );
+            }
+            other => panic!("unexpected {other:?}"),
+        }
+    }
+
+    #[test]
     fn target_beyond_a_limit_is_not_reached() {
         // One revolute joint limited to [-0.5, 0.5]; the target needs q = 1.
         let chain = Chain::new(vec![Link::dh(0.3, 0.4, 0.1, 0.0).with_limits(-0.5, 0.5)]);
@@ -582,13 +602,10 @@ mod tests {
         match err {
             IkError::NotConverged {
                 attempts,
-                iterations,
                 position_error,
                 ..
             } => {
                 assert_eq!(attempts, 4);
-                // Each attempt stops once it stalls, long before max_iterations (300).
-                assert!(iterations <= 4 * 2 * STALL_WINDOW, "{iterations}");
                 // The arm reaches about 1 m, so at least 9 m remain.
                 assert!(position_error > 8.0, "{position_error}");
             }

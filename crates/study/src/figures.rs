@@ -31,12 +31,15 @@ fn file_stem(prefix: &str, quantity: &str) -> String {
     format!("{prefix}_{}", quantity.replace(['.', '/', ' '], "_"))
 }
 
-/// Every figure of a study.
-pub(crate) fn draw(study: &StudyRun, summary: &Value) -> Result<Vec<Drawn>, StudyError> {
-    let failed = |stem: &str, e: armcal_plots::PlotError| StudyError::Figure {
+fn failed(stem: &str, e: armcal_plots::PlotError) -> StudyError {
+    StudyError::Figure {
         name: stem.to_string(),
         message: e.to_string(),
-    };
+    }
+}
+
+/// Every figure of a study.
+pub(crate) fn draw(study: &StudyRun, summary: &Value) -> Result<Vec<Drawn>, StudyError> {
     let levels = summary["levels"].as_array().cloned().unwrap_or_default();
     let spec = &study.spec;
     let mut quantities: Vec<String> = Vec::new();
@@ -125,46 +128,54 @@ pub(crate) fn draw(study: &StudyRun, summary: &Value) -> Result<Vec<Drawn>, Stud
     }
 
     if let Some(example) = &study.example {
-        let series: Vec<Series> = example
-            .convergence
-            .iter()
-            .map(|(s, steps)| Series::new(s.clone(), steps.clone()))
-            .collect();
-        let figure = armcal_plots::convergence(
-            "Convergence of the example trial (cf. the paper's Fig. 7)",
-            "step (‖R(t+1) − R(t)‖ for zhu2019)",
-            &series,
+        out.extend(example_figures(example)?);
+    }
+    Ok(out)
+}
+
+/// The example trial's figures: each solver's convergence (Fig. 7) and, with a validation
+/// set, the first solver's mismatch per validation point (Fig. 8).
+fn example_figures(example: &crate::Example) -> Result<Vec<Drawn>, StudyError> {
+    let mut out = Vec::new();
+    let series: Vec<Series> = example
+        .convergence
+        .iter()
+        .map(|(s, steps)| Series::new(s.clone(), steps.clone()))
+        .collect();
+    let figure = armcal_plots::convergence(
+        "Convergence of the example trial (cf. the paper's Fig. 7)",
+        "step (‖R(t+1) − R(t)‖ for zhu2019)",
+        &series,
+    )
+    .map_err(|e| failed("convergence", e))?;
+    out.push(Drawn {
+        stem: "convergence".into(),
+        caption: format!(
+            "The step each solver's termination test looks at, per iteration, in trial 0 \
+             (seed {}) at noise factor {}.",
+            example.seed, example.noise
+        ),
+        figure,
+    });
+    if let Some((solver, before, after)) = example.validation.first() {
+        let labels: Vec<String> = (1..=before.len()).map(|i| i.to_string()).collect();
+        let figure = armcal_plots::before_after(
+            &format!("Validation mismatch per point, {solver} (cf. the paper's Fig. 8)"),
+            "mismatch (mm)",
+            &labels,
+            before,
+            after,
         )
-        .map_err(|e| failed("convergence", e))?;
+        .map_err(|e| failed("validation", e))?;
         out.push(Drawn {
-            stem: "convergence".into(),
+            stem: "validation".into(),
             caption: format!(
-                "The step each solver's termination test looks at, per iteration, in trial 0 \
-                 (seed {}) at noise factor {}.",
+                "Mismatch of each validation point before (nominal values) and after \
+                 calibration by {solver}, trial 0 (seed {}) at noise factor {}.",
                 example.seed, example.noise
             ),
             figure,
         });
-        if let Some((solver, before, after)) = example.validation.first() {
-            let labels: Vec<String> = (1..=before.len()).map(|i| i.to_string()).collect();
-            let figure = armcal_plots::before_after(
-                &format!("Validation mismatch per point, {solver} (cf. the paper's Fig. 8)"),
-                "mismatch (mm)",
-                &labels,
-                before,
-                after,
-            )
-            .map_err(|e| failed("validation", e))?;
-            out.push(Drawn {
-                stem: "validation".into(),
-                caption: format!(
-                    "Mismatch of each validation point before (nominal values) and after \
-                     calibration by {solver}, trial 0 (seed {}) at noise factor {}.",
-                    example.seed, example.noise
-                ),
-                figure,
-            });
-        }
     }
     Ok(out)
 }
@@ -172,21 +183,8 @@ pub(crate) fn draw(study: &StudyRun, summary: &Value) -> Result<Vec<Drawn>, Stud
 /// The figures of a single run (`armcal run --out DIR`): the convergence and validation of
 /// each solver.
 pub fn run_figures(example: &crate::Example) -> Result<Vec<(String, Figure)>, StudyError> {
-    let study = StudyRun {
-        spec: crate::StudySpec {
-            trials: 1,
-            noise: vec![example.noise],
-            solvers: example.convergence.iter().map(|(s, _)| s.clone()).collect(),
-            seed: example.seed,
-            shard: crate::Shard::ALL,
-        },
-        scenario_name: String::new(),
-        scenario_path: String::new(),
-        scenario_text: String::new(),
-        command: String::new(),
-        rows: Vec::new(),
-        example: Some(example.clone()),
-    };
-    let drawn = draw(&study, &serde_json::json!({ "levels": [] }))?;
-    Ok(drawn.into_iter().map(|d| (d.stem, d.figure)).collect())
+    Ok(example_figures(example)?
+        .into_iter()
+        .map(|d| (d.stem, d.figure))
+        .collect())
 }

@@ -72,9 +72,14 @@ pub fn run(
             path: scenario.path.clone(),
         });
     }
+    // A solver that cannot take this problem would give a study of `failed` rows.
     for name in &spec.solvers {
-        armcal_pipeline::solver_for(scenario, registry, Some(name))
+        let solver = armcal_pipeline::solver_for(scenario, registry, Some(name))
             .map_err(|e| StudyError::Spec(e.to_string()))?;
+        solver
+            .as_solver()
+            .supports(&scenario.problem)
+            .map_err(|e| StudyError::Spec(format!("--solvers: {e}")))?;
     }
     // Each level's scenario is built once up front (to fail early), then once per worker.
     for &factor in &spec.noise {

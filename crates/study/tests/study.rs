@@ -200,4 +200,7 @@ fn bad_settings_are_refused() {
     assert!(err(&bad).contains("nope"), "{}", err(&bad));
     bad.solvers = vec!["lm".into(), "lm".into()];
     assert!(err(&bad).contains("twice"));
+    // A pose-pair method on optical-axis data is refused, not run into `failed` rows.
+    bad.solvers = vec!["tsai".into()];
+    assert!(err(&bad).contains("tsai"), "{}", err(&bad));
 }
