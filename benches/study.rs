@@ -16,6 +16,7 @@ fn study(c: &mut Criterion) {
         solvers: vec!["zhu2019".into(), "lm".into()],
         seed: 1,
         shard: Shard::ALL,
+        design: None,
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(1)

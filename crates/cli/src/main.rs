@@ -1,7 +1,8 @@
 //! `armcal`: calibrate multi-arm robot systems from logged joint angles.
 //!
 //! Subcommands: `run` (simulate if needed, calibrate, validate, report), `simulate` (write
-//! simulated data), `calibrate` (from logged data), `list` (registered constraint types and
+//! simulated data), `calibrate` (from logged data), `study` (Monte Carlo), `observe` and
+//! `design` (observability and pose selection), `list` (registered constraint types and
 //! solvers). See `docs/cli.md`.
 
 use std::path::{Path, PathBuf};
@@ -13,6 +14,7 @@ use armcal_problem::{Dataset, Registry, Solver};
 use armcal_scenario::Scenario;
 use clap::{Parser, Subcommand};
 
+mod design;
 mod handeye;
 mod output;
 mod study;
@@ -50,32 +52,13 @@ enum Command {
     },
     /// Monte Carlo study: many trials at several noise levels, every solver on the same data,
     /// the Cramér–Rao bound beside them; writes results.csv, summary.json, figures and reports.
-    Study {
-        /// The scenario file (TOML); it must have a [simulation] table.
-        scenario: PathBuf,
-        /// Trials per noise level.
-        #[arg(long, value_name = "N")]
-        trials: usize,
-        /// Noise factors, each multiplying every measurement noise the scenario states.
-        #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "1")]
-        noise: Vec<f64>,
-        /// Solvers, comma-separated: labels of the scenario's [[solvers]] entries or registered
-        /// names; by default every entry the scenario lists.
-        #[arg(long, value_name = "LIST", value_delimiter = ',')]
-        solvers: Vec<String>,
-        /// Trial t simulates from seed S + t; by default the scenario's seed.
-        #[arg(long, value_name = "S")]
-        seed: Option<u64>,
-        /// Worker threads (default: one per core); the results do not depend on it.
-        #[arg(long, value_name = "T")]
-        threads: Option<usize>,
-        /// Run only shard i of n (trials t with t mod n = i − 1); merge with study-merge.
-        #[arg(long, value_name = "i/n", default_value = "1/1")]
-        shard: armcal_study::Shard,
-        /// The directory to write into (created if missing).
-        #[arg(long, value_name = "DIR")]
-        out: PathBuf,
-    },
+    Study(study::StudyArgs),
+    /// The observability of a scenario's poses (simulated, or logged with --data): indices
+    /// O1–O5, criteria, predicted standard deviations and unobservable directions.
+    Observe(design::ObserveArgs),
+    /// Choose the best K of N candidate poses by a design criterion; writes them in the
+    /// measurement CSV's layout and compares them with a random choice of the same size.
+    Design(design::DesignArgs),
     /// Combine the outputs of `armcal study --shard i/n` runs into what one unsharded run
     /// writes.
     StudyMerge {
@@ -160,28 +143,9 @@ fn main() -> ExitCode {
 fn run(cli: Cli) -> Result<()> {
     let registry = registry()?;
     match cli.command {
-        Command::Study {
-            scenario,
-            trials,
-            noise,
-            solvers,
-            seed,
-            threads,
-            shard,
-            out,
-        } => study::study(
-            study::StudyArgs {
-                scenario,
-                trials,
-                noise,
-                solvers,
-                seed,
-                threads,
-                shard,
-                out,
-            },
-            &registry,
-        ),
+        Command::Study(args) => study::study(args, &registry),
+        Command::Observe(args) => design::observe(&args, &registry),
+        Command::Design(args) => design::design(&args, &registry),
         Command::StudyMerge { dirs, out } => study::merge(&dirs, &out),
         Command::Handeye {
             file,

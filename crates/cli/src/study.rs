@@ -10,15 +10,48 @@ use anyhow::{Context, Result};
 use armcal_problem::Registry;
 use armcal_study::{Progress, Shard, StudySpec};
 
-/// The settings of `armcal study`, as parsed.
+/// The settings of `armcal study`.
+#[derive(Debug, clap::Args)]
 pub struct StudyArgs {
+    /// The scenario file (TOML); it must have a [simulation] table.
     pub scenario: PathBuf,
+    /// Trials per noise level.
+    #[arg(long, value_name = "N")]
     pub trials: usize,
+    /// Noise factors, each multiplying every measurement noise the scenario states.
+    #[arg(long, value_name = "LIST", value_delimiter = ',', default_value = "1")]
     pub noise: Vec<f64>,
+    /// Solvers, comma-separated: labels of the scenario's [[solvers]] entries or registered
+    /// names; by default every entry the scenario lists.
+    #[arg(long, value_name = "LIST", value_delimiter = ',')]
     pub solvers: Vec<String>,
+    /// Trial t simulates from seed S + t; by default the scenario's seed.
+    #[arg(long, value_name = "S")]
     pub seed: Option<u64>,
+    /// Worker threads (default: one per core); the results do not depend on it.
+    #[arg(long, value_name = "T")]
     pub threads: Option<usize>,
+    /// Run only shard i of n (trials t with t mod n = i − 1); merge with study-merge.
+    #[arg(long, value_name = "i/n", default_value = "1/1")]
     pub shard: Shard,
+    /// Replace the scenario's random poses by a design: a criterion (D, A, E,
+    /// c:<frame>.translation, c:<frame>.rotation) designed once from the candidates and
+    /// replayed in every trial; `random`, a random choice of the same size from the same
+    /// candidates in each trial; or a design CSV written by `armcal design`.
+    #[arg(long, value_name = "D")]
+    pub design: Option<String>,
+    /// With --design: candidate lines per block, generated on the nominal system from the
+    /// scenario's seed.
+    #[arg(long, value_name = "N", default_value_t = 500, requires = "design")]
+    pub candidates: usize,
+    /// With --design: lines per block (default: the scenario's `constraints`).
+    #[arg(long, value_name = "K", requires = "design")]
+    pub select: Option<usize>,
+    /// With --design: keep eq. 15's evenly spaced depths instead of letting the design choose.
+    #[arg(long, requires = "design")]
+    pub fixed_depths: bool,
+    /// The directory to write into (created if missing).
+    #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
 }
 
@@ -103,6 +136,12 @@ pub fn study(args: StudyArgs, registry: &Registry) -> Result<()> {
         solvers,
         seed,
         shard: args.shard,
+        design: args.design.map(|poses| armcal_study::StudyDesign {
+            poses,
+            candidates: args.candidates,
+            select: args.select,
+            choose_stops: !args.fixed_depths,
+        }),
     };
     let mut pool = rayon::ThreadPoolBuilder::new();
     if let Some(t) = args.threads {

@@ -1,31 +1,11 @@
 //! The `armcal` program end to end: the commands, flags, files and JSON keys users rely on.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use serde_json::Value;
 
-fn armcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_armcal"))
-        .args(args)
-        .output()
-        .expect("armcal runs")
-}
-
-fn reference() -> String {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("../../scenarios/zhu2019_dual_reinovo.toml")
-        .display()
-        .to_string()
-}
-
-fn stdout(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stdout).into_owned()
-}
-
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
+mod common;
+use common::{armcal, reference, stderr, stdout};
 
 fn json(path: &Path) -> Value {
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
@@ -215,6 +195,8 @@ fn every_subcommand_has_help() {
         &["list", "--help"],
         &["study", "--help"],
         &["study-merge", "--help"],
+        &["observe", "--help"],
+        &["design", "--help"],
     ] {
         let o = armcal(sub);
         assert!(o.status.success(), "{sub:?}");

@@ -34,6 +34,18 @@ pub fn identification(
     kinematics: bool,
 ) -> Result<Information, SolveError> {
     problem.check(data)?;
+    identification_unchecked(problem, data, values, kinematics)
+}
+
+/// [`identification`] without the data-sufficiency check ([`Problem::check`]): for pose sets
+/// too small to calibrate from (two optical-axis lines), whose analysis then names the
+/// directions they leave free. The rows must still fit the scenario (blocks, joints).
+pub fn identification_unchecked(
+    problem: &Problem,
+    data: &Dataset,
+    values: &Values,
+    kinematics: bool,
+) -> Result<Information, SolveError> {
     let gauges = Coverage::of(problem)?.gauges;
     let held: Vec<UnknownId> = gauges.iter().map(|g| g.held).collect();
     let degenerate = |reason: String| SolveError::Degenerate {

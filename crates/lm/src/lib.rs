@@ -13,7 +13,7 @@ mod identification;
 mod model;
 mod solver;
 
-pub use identification::identification;
+pub use identification::{identification, identification_unchecked};
 pub use model::structural_unobservables;
 pub use solver::{Lm, Settings, gauge_unobservable};
 

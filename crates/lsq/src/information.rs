@@ -23,6 +23,9 @@ pub struct Information {
     /// The whitened data Jacobian (rows of every group, robust weights applied; priors
     /// excluded), `rows × names.len()`.
     pub jacobian: DMatrix<f64>,
+    /// The priors' information per free coordinate, `1/σ²` (0 without a prior): the
+    /// diagonal that `JᵀJ` gains from the priors (a design adds it to every pose set's).
+    pub prior_precision: Vec<f64>,
     /// Directions the data do not determine (held, as a solve holds them).
     pub null_space: Vec<NullDirection>,
     /// Covariance of the free coordinates with the null directions held; `None` when the
@@ -125,9 +128,17 @@ pub fn information(
         }
         row0 += group.rows;
     }
+    let mut prior_precision = vec![0.0; model.layout.n];
+    for (b, block) in blocks.iter().enumerate() {
+        let Some(prior) = &block.prior else { continue };
+        for (c, col) in model.layout.free(b) {
+            prior_precision[col] = prior.sigma[c].powi(-2);
+        }
+    }
     Ok(Information {
         names: model.layout.names.clone(),
         jacobian,
+        prior_precision,
         null_space: null.directions,
         covariance,
     })

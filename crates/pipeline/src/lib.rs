@@ -24,7 +24,10 @@ use std::path::PathBuf;
 pub use calibrate::{Calibration, calibrate};
 pub use change::{Change, UnknownChange, changes};
 pub use report::{calibrate_json, run_json, truth_errors_json, without_timings};
-pub use simulate::{Simulated, block_stream, simulate, simulate_blocks, simulate_plans};
+pub use simulate::{
+    Simulated, block_stream, candidates, replay, simulate, simulate_blocks, simulate_design,
+    simulate_plans,
+};
 pub use solvers::{SolverRef, solver_for};
 
 /// Why a pipeline step failed. Messages name the scenario file, the block or the solver.

@@ -1,7 +1,9 @@
 //! Simulating a whole scenario: every block, each from a random stream of its own.
 
 use armcal_kinematics::Chain;
-use armcal_problem::{BlockReach, Dataset, Problem, RobotId, SimError, SimOutput, SimPlan, Values};
+use armcal_problem::{
+    BlockReach, Constraint, Dataset, Problem, RobotId, SimError, SimOutput, SimPlan, Values,
+};
 use armcal_scenario::Scenario;
 
 use crate::PipelineError;
@@ -26,6 +28,42 @@ pub struct Simulated {
 ///
 /// An error if the scenario has no `[simulation]` table.
 pub fn simulate(scenario: &Scenario) -> Result<Simulated, PipelineError> {
+    with_measurements(scenario, |problem, sim, plans| {
+        simulate_plans(problem, &sim.truth, plans, sim.seed, "measurements")
+    })
+}
+
+/// [`simulate`] with the measurements a designed pose set gives ([`replay`] of `design`, rows
+/// of [`candidates`] on `designed_on`) in place of the scenario's random draws; the
+/// validation set as [`simulate`] draws it.
+pub fn simulate_design(
+    scenario: &Scenario,
+    designed_on: &Values,
+    design: &Dataset,
+) -> Result<Simulated, PipelineError> {
+    with_measurements(scenario, |problem, sim, plans| {
+        replay(
+            problem,
+            designed_on,
+            &sim.truth,
+            design,
+            plans,
+            sim.seed,
+            "measurements",
+        )
+    })
+}
+
+/// The scenario's simulation with the measurements `measure` collects (given the problem, the
+/// `[simulation]` table and the per-block measurement plans) and the validation set drawn.
+fn with_measurements(
+    scenario: &Scenario,
+    measure: impl FnOnce(
+        &Problem,
+        &armcal_scenario::Simulation,
+        &[SimPlan],
+    ) -> Result<SimOutput, PipelineError>,
+) -> Result<Simulated, PipelineError> {
     let Some(sim) = &scenario.simulation else {
         return Err(PipelineError::NoSimulation {
             path: scenario.path.clone(),
@@ -33,7 +71,7 @@ pub fn simulate(scenario: &Scenario) -> Result<Simulated, PipelineError> {
     };
     let problem = &scenario.problem;
     let plans: Vec<SimPlan> = sim.blocks.iter().map(|b| b.measurements.clone()).collect();
-    let measurements = simulate_plans(problem, &sim.truth, &plans, sim.seed, "measurements")?;
+    let measurements = measure(problem, sim, &plans)?;
     let validation = sim
         .blocks
         .iter()
@@ -98,47 +136,95 @@ pub fn simulate_plans(
     seed: u64,
     purpose: &str,
 ) -> Result<SimOutput, PipelineError> {
+    collect(problem, truth, plans, seed, purpose, |block, plan, rng| {
+        block.simulate(&problem.system, truth, plan, rng)
+    })
+}
+
+/// The candidate stops of a pose design ([`armcal_problem::Constraint::candidates`]) of every
+/// block on `nominal`: `plans[b]` for block `b`, each block from its [`block_stream`] for
+/// `purpose` `candidates`; rows as [`simulate_plans`] gives them.
+pub fn candidates(
+    problem: &Problem,
+    nominal: &Values,
+    plans: &[SimPlan],
+    seed: u64,
+) -> Result<SimOutput, PipelineError> {
+    collect(
+        problem,
+        nominal,
+        plans,
+        seed,
+        "candidates",
+        |block, plan, rng| block.candidates(&problem.system, nominal, plan, rng),
+    )
+}
+
+/// A designed pose set `design` (rows of [`candidates`] on `designed_on`) collected on the
+/// true system ([`armcal_problem::Constraint::replay`]): each block replays its own rows,
+/// from its [`block_stream`] for `purpose`, with `plans[b]`'s joint noise.
+pub fn replay(
+    problem: &Problem,
+    designed_on: &Values,
+    truth: &Values,
+    design: &Dataset,
+    plans: &[SimPlan],
+    seed: u64,
+    purpose: &str,
+) -> Result<SimOutput, PipelineError> {
+    collect(problem, truth, plans, seed, purpose, |block, plan, rng| {
+        let rows: Vec<_> = design
+            .rows
+            .iter()
+            .filter(|r| r.block == plan.block)
+            .cloned()
+            .collect();
+        block.replay(&problem.system, designed_on, truth, &rows, plan, rng)
+    })
+}
+
+/// Runs `each` on every block with its plan and stream, and joins the outputs: rows block by
+/// block, off-path robots' joints cleared, every joint within its limits.
+fn collect(
+    problem: &Problem,
+    values: &Values,
+    plans: &[SimPlan],
+    seed: u64,
+    purpose: &str,
+    each: impl Fn(&dyn Constraint, &SimPlan, &mut dyn rand::RngCore) -> Result<SimOutput, SimError>,
+) -> Result<SimOutput, PipelineError> {
     let system = &problem.system;
-    let mut rows = Vec::new();
-    let mut rejected = 0;
+    let mut all = SimOutput::with_capacity(0);
     for ((b, block), plan) in problem.constraints.iter().enumerate().zip(plans) {
         let mut rng = block_stream(problem, b, seed, purpose);
         let block_plan = SimPlan {
             block: b,
             ..plan.clone()
         };
-        let out = block
-            .simulate(system, truth, &block_plan, &mut rng)
-            .map_err(|error| PipelineError::Simulation {
-                block: block.name.clone(),
-                label: block.label(),
-                purpose: purpose.to_string(),
-                error: Box::new(error),
-            })?;
+        let failed = |error: SimError| PipelineError::Simulation {
+            block: block.name.clone(),
+            label: block.label(),
+            purpose: purpose.to_string(),
+            error: Box::new(error),
+        };
+        let mut out = each(block.as_ref(), &block_plan, &mut rng).map_err(failed)?;
         let reach =
-            BlockReach::of(system, block.as_ref()).map_err(|e| PipelineError::Simulation {
-                block: block.name.clone(),
-                label: block.label(),
-                purpose: purpose.to_string(),
-                error: Box::new(SimError::Graph(e)),
-            })?;
-        rejected += out.rejected;
-        for mut row in out.dataset.rows {
+            BlockReach::of(system, block.as_ref()).map_err(|e| failed(SimError::Graph(e)))?;
+        let rows = std::mem::take(&mut out.dataset.rows);
+        all.extend(out);
+        for mut row in rows {
             row.block = b;
             for (r, q) in row.sample.joints.iter_mut().enumerate() {
                 if reach.declared && !reach.robots.contains(&RobotId(r)) {
                     q.clear();
-                } else if let Some(chain) = truth.chains.get(r) {
+                } else if let Some(chain) = values.chains.get(r) {
                     clamp_to_limits(chain, q);
                 }
             }
-            rows.push(row);
+            all.dataset.rows.push(row);
         }
     }
-    Ok(SimOutput {
-        dataset: Dataset { rows, source: None },
-        rejected,
-    })
+    Ok(all)
 }
 
 /// Each joint value clipped to its joint's limits.

@@ -29,6 +29,16 @@ pub struct SimPlan {
     pub max_attempts: usize,
 }
 
+impl SimPlan {
+    /// The same plan without joint noise (candidate stops satisfy their constraint exactly).
+    pub fn without_joint_noise(&self) -> SimPlan {
+        SimPlan {
+            joint_noise_rad: 0.0,
+            ..self.clone()
+        }
+    }
+}
+
 /// The result of a simulation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimOutput {
@@ -36,6 +46,37 @@ pub struct SimOutput {
     pub dataset: Dataset,
     /// Candidate poses rejected as unreachable or violating the pose constraints.
     pub rejected: usize,
+    /// The rejected candidates by reason (the counts sum to `rejected`).
+    pub rejections: std::collections::BTreeMap<String, usize>,
+}
+
+impl SimOutput {
+    /// No rows yet (room for `rows`), nothing rejected.
+    pub fn with_capacity(rows: usize) -> Self {
+        SimOutput {
+            dataset: Dataset {
+                rows: Vec::with_capacity(rows),
+                source: None,
+            },
+            rejected: 0,
+            rejections: Default::default(),
+        }
+    }
+
+    /// Counts one rejected candidate under `reason`.
+    pub fn reject(&mut self, reason: &str) {
+        self.rejected += 1;
+        *self.rejections.entry(reason.to_string()).or_default() += 1;
+    }
+
+    /// Adds another output's rows and rejections to this one.
+    pub fn extend(&mut self, other: SimOutput) {
+        self.dataset.rows.extend(other.dataset.rows);
+        self.rejected += other.rejected;
+        for (reason, n) in other.rejections {
+            *self.rejections.entry(reason).or_default() += n;
+        }
+    }
 }
 
 /// Why a simulation failed.
@@ -259,6 +300,45 @@ pub trait Constraint: Send + Sync + Debug + Any {
         plan: &SimPlan,
         rng: &mut dyn rand::RngCore,
     ) -> Result<SimOutput, SimError>;
+
+    /// The candidate stops a pose design chooses from: data collected on `nominal` (the system
+    /// as known before calibration) that satisfy the constraint exactly — no measurement noise,
+    /// no joint noise — under the kind's feasibility rules, each virtual constraint (`line`)
+    /// one candidate, with the rejected candidates counted by reason. The default simulates on
+    /// `nominal` without joint noise (a kind whose simulation adds measurement noise should
+    /// override it to leave the noise out).
+    fn candidates(
+        &self,
+        system: &System,
+        nominal: &Values,
+        plan: &SimPlan,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<SimOutput, SimError> {
+        let plan = plan.without_joint_noise();
+        self.simulate(system, nominal, &plan, rng)
+    }
+
+    /// Collects a designed pose set on the true system `truth`: the robots driven to the
+    /// design's stops (`design`, rows of [`Constraint::candidates`] on `designed_on`, the
+    /// system the design was made for: the nominal one, for a user) and the constraint
+    /// re-established there as a user would (for the optical axis: the
+    /// feature point re-aligned on the true axis at the designed depth), with the noise of the
+    /// simulation settings and the plan's joint noise. The default refuses: a kind must say
+    /// how its stops are re-established.
+    fn replay(
+        &self,
+        _system: &System,
+        _designed_on: &Values,
+        _truth: &Values,
+        _design: &[Row],
+        _plan: &SimPlan,
+        _rng: &mut dyn rand::RngCore,
+    ) -> Result<SimOutput, SimError> {
+        Err(SimError::Structure(format!(
+            "constraint {} cannot replay a designed pose set (its kind does not implement Constraint::replay)",
+            self.label()
+        )))
+    }
 
     /// For solvers that handle one concrete constraint type.
     fn as_any(&self) -> &dyn Any;

@@ -14,6 +14,7 @@
 mod example;
 mod figures;
 mod merge;
+mod poses;
 mod report;
 mod results;
 mod run;
@@ -28,7 +29,7 @@ pub use figures::run_figures;
 pub use merge::merge;
 pub use results::{COLUMNS, ResultRow};
 pub use run::{Progress, StudyRun, run, write_outputs};
-pub use spec::{Shard, StudySpec};
+pub use spec::{Shard, StudyDesign, StudySpec};
 pub use summary::summarise;
 
 /// The `solver` of the bound's rows in `results.csv`.

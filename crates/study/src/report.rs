@@ -39,6 +39,35 @@ fn markdown(study: &StudyRun, summary: &Value, figures: &[Drawn]) -> String {
         env!("CARGO_PKG_VERSION"),
         study.command
     );
+    if let Some(d) = &spec.design {
+        let select = d
+            .select
+            .map_or("the scenario's number of".to_string(), |k| k.to_string());
+        let depths = if d.choose_stops {
+            "the design choosing the depths"
+        } else {
+            "at eq. 15's depths"
+        };
+        let _ = match d.poses.as_str() {
+            "random" => writeln!(
+                md,
+                "**Poses:** in each trial a random choice of {select} lines per block from {}                  candidates generated on the true system from the scenario's seed, at eq. 15's                  depths (the baseline of a designed study).
+",
+                d.candidates
+            ),
+            poses if poses.parse::<armcal_design::Criterion>().is_ok() => writeln!(
+                md,
+                "**Poses:** {select} lines per block designed by {poses} from {} candidates                  generated on the true system from the scenario's seed, {depths}, replayed in                  every trial (only the noise changes).
+",
+                d.candidates
+            ),
+            path => writeln!(
+                md,
+                "**Poses:** the design `{path}` (made for the nominal system), re-aligned on                  the true system in every trial.
+"
+            ),
+        };
+    }
     let levels = summary["levels"].as_array().cloned().unwrap_or_default();
     for level in &levels {
         let noise = level["noise"]

@@ -81,6 +81,7 @@ pub fn run(
             .supports(&scenario.problem)
             .map_err(|e| StudyError::Spec(format!("--solvers: {e}")))?;
     }
+    let poses = crate::poses::Poses::prepare(scenario, spec.design.as_ref())?;
     // Each level's scenario is built once up front (to fail early), then once per worker.
     for &factor in &spec.noise {
         scaled(scenario, registry, factor)?;
@@ -104,7 +105,7 @@ pub fn run(
             }
             let scenario = cache[level].as_mut().expect("just built");
             let keep = trial == 0 && factor == example_at;
-            let out = run_trial(scenario, registry, spec, factor, trial, keep);
+            let out = run_trial(scenario, registry, spec, &poses, factor, trial, keep);
             let n = done.fetch_add(1, Ordering::Relaxed) + 1;
             progress(Progress { done: n, total });
             out

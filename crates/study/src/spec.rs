@@ -20,6 +20,26 @@ pub struct StudySpec {
     pub seed: u64,
     /// The slice of the trials this run computes.
     pub shard: Shard,
+    /// A designed pose set in place of the scenario's random draws (`--design`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub design: Option<StudyDesign>,
+}
+
+/// The pose sets of a study with `--design`: chosen from candidates generated on the nominal
+/// system from the scenario's own seed, so that studies with different `--design` values
+/// choose from the same candidates.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StudyDesign {
+    /// A criterion (`D`, `A`, `E`, `c:<frame>.translation`, …): one design, replayed in every
+    /// trial; `random`: in each trial a random choice of the same size from the same
+    /// candidates; anything else: the path of a design CSV (`armcal design --out`), replayed.
+    pub poses: String,
+    /// Candidate lines per block (`--candidates`).
+    pub candidates: usize,
+    /// Lines per block (`--select`); the scenario's `constraints` by default.
+    pub select: Option<usize>,
+    /// Whether the design chooses the stops (depths) of each line too (not `--fixed-depths`).
+    pub choose_stops: bool,
 }
 
 impl StudySpec {
@@ -53,6 +73,14 @@ impl StudySpec {
                 return bad(format!(
                     "--solvers: `{s}` names the bound's rows, not a solver"
                 ));
+            }
+        }
+        if let Some(d) = &self.design {
+            if d.candidates == 0 {
+                return bad("--candidates must be at least 1".into());
+            }
+            if d.select == Some(0) {
+                return bad("--select must be at least 1".into());
             }
         }
         Ok(())

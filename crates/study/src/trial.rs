@@ -25,6 +25,7 @@ pub(crate) fn run_trial(
     scenario: &mut Scenario,
     registry: &Registry,
     spec: &StudySpec,
+    poses: &crate::poses::Poses,
     noise: f64,
     trial: usize,
     keep_example: bool,
@@ -35,7 +36,13 @@ pub(crate) fn run_trial(
             path: scenario.path.clone(),
         });
     }
-    let simulated = armcal_pipeline::simulate(scenario).map_err(|e| StudyError::Trial {
+    let simulated = match poses.rows(seed) {
+        None => armcal_pipeline::simulate(scenario),
+        Some((design, designed_on)) => {
+            armcal_pipeline::simulate_design(scenario, designed_on, &design)
+        }
+    }
+    .map_err(|e| StudyError::Trial {
         trial,
         noise,
         message: e.to_string(),

@@ -18,6 +18,7 @@ fn spec(trials: usize, noise: &[f64], shard: Shard) -> StudySpec {
         solvers: vec!["zhu2019".into(), "lm".into()],
         seed: 7,
         shard,
+        design: None,
     }
 }
 

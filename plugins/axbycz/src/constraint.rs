@@ -317,6 +317,23 @@ impl Constraint for Axbycz {
         crate::simulate::simulate(self, system, truth, plan, rng)
     }
 
+    /// The simulation on the nominal system without PnP or joint noise.
+    fn candidates(
+        &self,
+        system: &System,
+        nominal: &Values,
+        plan: &SimPlan,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<SimOutput, SimError> {
+        let mut exact = self.clone();
+        if let Some(s) = &mut exact.simulation {
+            s.views.rotation_noise = 0.0;
+            s.views.position_noise = 0.0;
+        }
+        let plan = plan.without_joint_noise();
+        crate::simulate::simulate(&exact, system, nominal, &plan, rng)
+    }
+
     fn as_any(&self) -> &dyn Any {
         self
     }

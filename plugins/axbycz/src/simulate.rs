@@ -75,7 +75,9 @@ pub fn simulate(
     let cos_facing = settings.max_facing_angle.cos();
 
     let mut rows = Vec::with_capacity(plan.constraints * m);
-    let (mut found, mut attempts, mut rejected) = (0usize, 0usize, 0usize);
+    let (mut found, mut attempts) = (0usize, 0usize);
+    let mut rejections = std::collections::BTreeMap::<String, usize>::new();
+    let mut reject = |reason: &str| *rejections.entry(reason.to_string()).or_default() += 1;
     while found < plan.constraints {
         if attempts >= plan.max_attempts {
             return Err(SimError::Infeasible {
@@ -105,7 +107,7 @@ pub fn simulate(
         let normal = base_from_target.rotation * Vector3::z();
         let distance = to_shoulder.norm();
         if distance > reach || normal.dot(&to_shoulder) < cos_facing * distance {
-            rejected += 1;
+            reject("target beyond the camera robot's reach or not facing it");
             continue;
         }
         // Step 2: the views.
@@ -125,12 +127,12 @@ pub fn simulate(
                 Some(q) => views.push(q),
                 None => {
                     failures += 1;
-                    rejected += 1;
+                    reject("a view of the target the camera robot cannot reach");
                 }
             }
         }
         if views.len() < m {
-            rejected += 1;
+            reject("a configuration with too few reachable views");
             continue;
         }
         // Step 3: the measurements and the logged joints.
@@ -164,6 +166,7 @@ pub fn simulate(
     }
     Ok(SimOutput {
         dataset: Dataset { rows, source: None },
-        rejected,
+        rejected: rejections.values().sum(),
+        rejections,
     })
 }

@@ -85,7 +85,8 @@ pub fn simulate(
     };
 
     let mut rows = Vec::with_capacity(plan.constraints * m);
-    let (mut found, mut attempts, mut rejected) = (0usize, 0usize, 0usize);
+    let (mut found, mut attempts) = (0usize, 0usize);
+    let mut rejections = std::collections::BTreeMap::<String, usize>::new();
     while found < plan.constraints {
         if attempts >= plan.max_attempts {
             return Err(SimError::Infeasible {
@@ -119,7 +120,9 @@ pub fn simulate(
             readings.push((q, reading));
         }
         if readings.len() < m {
-            rejected += 1;
+            *rejections
+                .entry("a reading point of the beam the detector robot cannot reach".into())
+                .or_default() += 1;
             continue;
         }
         let id = plan.first_id + found as u32;
@@ -144,7 +147,8 @@ pub fn simulate(
     }
     Ok(SimOutput {
         dataset: Dataset { rows, source: None },
-        rejected,
+        rejected: rejections.values().sum(),
+        rejections,
     })
 }
 

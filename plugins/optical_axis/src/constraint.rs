@@ -245,6 +245,28 @@ impl Constraint for OpticalAxis {
         crate::simulate::simulate(self, system, truth, plan, rng)
     }
 
+    fn candidates(
+        &self,
+        system: &System,
+        nominal: &Values,
+        plan: &SimPlan,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<SimOutput, SimError> {
+        crate::simulate::candidates(self, system, nominal, plan, rng)
+    }
+
+    fn replay(
+        &self,
+        system: &System,
+        designed_on: &Values,
+        truth: &Values,
+        design: &[Row],
+        plan: &SimPlan,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<SimOutput, SimError> {
+        crate::simulate::replay(self, system, designed_on, truth, design, plan, rng)
+    }
+
     fn as_any(&self) -> &dyn Any {
         self
     }

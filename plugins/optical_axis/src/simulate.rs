@@ -17,7 +17,7 @@
 use armcal_geometry::{Iso3, Unit, UnitQuaternion, Vector3, s2};
 use armcal_graph::{RobotId, Sample, Values};
 use armcal_kinematics::IkOptions;
-use armcal_problem::{Dataset, Row, SimError, SimOutput, SimPlan, System};
+use armcal_problem::{Row, SimError, SimOutput, SimPlan, System};
 use armcal_sim::viewpoint::{joint_box, middle, random_joints, with_joint_noise};
 use armcal_sim::{normal3, uniform};
 use nalgebra::Translation3;
@@ -26,12 +26,58 @@ use rand_distr::{Distribution, StandardNormal};
 
 use crate::{AlignmentNoise, OpticalAxis};
 
+/// Why a candidate line is rejected (the keys of [`SimOutput::rejections`]).
+pub const BEYOND_REACH: &str = "a point of the line beyond the point robot's reach";
+/// See [`BEYOND_REACH`].
+pub const NO_PLATE_ORIENTATION: &str =
+    "no plate orientation within C1 (eq. 13) that the point robot reaches within its joint limits";
+
 /// Runs the simulation; see the module documentation.
 pub fn simulate(
     constraint: &OpticalAxis,
     system: &System,
     truth: &Values,
     plan: &SimPlan,
+    rng: &mut dyn RngCore,
+) -> Result<SimOutput, SimError> {
+    let settings = constraint
+        .simulation
+        .as_ref()
+        .ok_or_else(|| SimError::no_simulation_block(constraint))?;
+    collect(constraint, system, truth, plan, &settings.alignment, rng)
+}
+
+/// The candidate lines of a design: the simulation on `nominal` with the feature point exactly
+/// on the axis (no alignment error) and no joint noise. C2 (eq. 14) holds by construction and
+/// the point, on the axis, is at the image centre: always in the camera's field of view.
+pub fn candidates(
+    constraint: &OpticalAxis,
+    system: &System,
+    nominal: &Values,
+    plan: &SimPlan,
+    rng: &mut dyn RngCore,
+) -> Result<SimOutput, SimError> {
+    if constraint.simulation.is_none() {
+        return Err(SimError::no_simulation_block(constraint));
+    }
+    let plan = plan.without_joint_noise();
+    collect(
+        constraint,
+        system,
+        nominal,
+        &plan,
+        &AlignmentNoise::None,
+        rng,
+    )
+}
+
+/// Steps 1–4 on `truth` with the alignment error `alignment`.
+fn collect(
+    constraint: &OpticalAxis,
+    system: &System,
+    truth: &Values,
+    plan: &SimPlan,
+    alignment: &AlignmentNoise,
     rng: &mut dyn RngCore,
 ) -> Result<SimOutput, SimError> {
     let settings = constraint
@@ -69,8 +115,8 @@ pub fn simulate(
         .norm();
     let ik = IkOptions::default();
 
-    let mut rows = Vec::with_capacity(plan.constraints * m);
-    let (mut found, mut attempts, mut rejected) = (0usize, 0usize, 0usize);
+    let mut out = SimOutput::with_capacity(plan.constraints * m);
+    let (mut found, mut attempts) = (0usize, 0usize);
     while found < plan.constraints {
         if attempts >= plan.max_attempts {
             return Err(SimError::Infeasible {
@@ -107,7 +153,7 @@ pub fn simulate(
         let points: Vec<Vector3<f64>> = (0..m)
             .map(|i| {
                 let depth = settings.distance[0] + step * i as f64;
-                let (ex, ey) = alignment_error(&settings.alignment, depth, rng);
+                let (ex, ey) = alignment_error(alignment, depth, rng);
                 origin + axis.into_inner() * depth + across[0] * ex + across[1] * ey
             })
             .collect();
@@ -115,7 +161,7 @@ pub fn simulate(
             .iter()
             .all(|p| reach.may_reach_point(p, point_to_wrist))
         {
-            rejected += 1;
+            out.reject(BEYOND_REACH);
             continue;
         }
         let mut line_rows = Vec::with_capacity(m);
@@ -140,7 +186,7 @@ pub fn simulate(
             line_rows.push(solution.q);
         }
         if line_rows.len() < m {
-            rejected += 1;
+            out.reject(NO_PLATE_ORIENTATION);
             continue;
         }
         let id = plan.first_id + found as u32;
@@ -148,7 +194,7 @@ pub fn simulate(
             let mut joints = zeros.clone();
             joints[active.0] = with_joint_noise(rng, &q_active, plan.joint_noise_rad);
             joints[passive.0] = with_joint_noise(rng, &q_passive, plan.joint_noise_rad);
-            rows.push(Row {
+            out.dataset.rows.push(Row {
                 block: plan.block,
                 line: id,
                 sample: Sample {
@@ -161,10 +207,112 @@ pub fn simulate(
         }
         found += 1;
     }
-    Ok(SimOutput {
-        dataset: Dataset { rows, source: None },
-        rejected,
-    })
+    Ok(out)
+}
+
+/// Replays a design (rows of [`candidates`] on `designed_on`, the nominal system for a user)
+/// on `truth`: the camera robot takes each designed stop's joints; the feature point is
+/// re-aligned on the TRUE axis at the designed depth (the designed point's distance along the
+/// designed axis), with the
+/// designed plate attitude relative to the camera (so C1 still holds; where the true axis puts
+/// that attitude out of reach, another orientation within C1) and the alignment error of the
+/// simulation settings; the point robot's joints by IK on the true system from the designed
+/// ones. The logged joints carry the plan's joint noise.
+pub fn replay(
+    constraint: &OpticalAxis,
+    system: &System,
+    designed_on: &Values,
+    truth: &Values,
+    design: &[Row],
+    plan: &SimPlan,
+    rng: &mut dyn RngCore,
+) -> Result<SimOutput, SimError> {
+    let settings = constraint
+        .simulation
+        .as_ref()
+        .ok_or_else(|| SimError::no_simulation_block(constraint))?;
+    let structure = constraint.structure(system).map_err(SimError::Structure)?;
+    let (active, passive) = (structure.camera_robot, structure.point_robot);
+    let passive_robot = &system.robots[passive.0];
+    let passive_chain = &truth.chains[passive.0];
+    let box_passive = joint_box(passive_chain, None).map_err(SimError::Structure)?;
+    let nominal = designed_on;
+    let ik = IkOptions::default();
+    let mut out = SimOutput::with_capacity(design.len());
+    for row in design {
+        let at = Sample {
+            joints: row.sample.joints.clone(),
+            measured: Vec::new(),
+        };
+        let base = passive_robot.base;
+        let camera_nominal = system
+            .graph
+            .transform(base, constraint.camera, nominal, &at)?;
+        let point_nominal = system
+            .graph
+            .transform(base, constraint.point, nominal, &at)?;
+        let axis_nominal = camera_nominal.rotation * Vector3::z();
+        let depth = (point_nominal.translation.vector - camera_nominal.translation.vector)
+            .dot(&axis_nominal);
+        let camera_from_point = camera_nominal.rotation.inverse() * point_nominal.rotation;
+
+        let camera_true = system
+            .graph
+            .transform(base, constraint.camera, truth, &at)?;
+        let (ex, ey) = alignment_error(&settings.alignment, depth, rng);
+        let point = camera_true * nalgebra::Point3::new(ex, ey, depth);
+        let point_from_flange =
+            system
+                .graph
+                .transform(constraint.point, passive_robot.flange, truth, &at)?;
+        let axis_true = Unit::new_unchecked(camera_true.rotation * Vector3::z());
+        // The designed attitude first; where the true axis puts it out of reach, another
+        // plate orientation within C1, as the operator would turn the plate.
+        let designed = camera_true.rotation * camera_from_point;
+        let mut last_error = String::new();
+        let solution = (0..=settings.orientation_tries).find_map(|k| {
+            let rotation = if k == 0 {
+                designed
+            } else {
+                plate_orientation(&axis_true, settings.plate_angle, rng)
+            };
+            let target =
+                Iso3::from_parts(Translation3::from(point.coords), rotation) * point_from_flange;
+            let mut restart = || random_joints(rng, &box_passive);
+            passive_chain
+                .inverse_with_restarts(
+                    &target,
+                    &row.sample.joints[passive.0],
+                    &ik,
+                    settings.ik_restarts,
+                    &mut restart,
+                )
+                .map_err(|e| last_error = e.to_string())
+                .ok()
+        });
+        let solution = solution.ok_or_else(|| {
+            SimError::Structure(format!(
+                "designed stop of line {} at depth {:.1} mm: the point robot cannot re-align the point on the true axis ({last_error})",
+                row.line,
+                depth * 1e3
+            ))
+        })?;
+        let mut joints = row.sample.joints.clone();
+        joints[active.0] =
+            with_joint_noise(rng, &row.sample.joints[active.0], plan.joint_noise_rad);
+        joints[passive.0] = with_joint_noise(rng, &solution.q, plan.joint_noise_rad);
+        out.dataset.rows.push(Row {
+            block: plan.block,
+            line: row.line,
+            sample: Sample {
+                joints,
+                measured: Vec::new(),
+            },
+            measurement: Vec::new(),
+            source_line: 0,
+        });
+    }
+    Ok(out)
 }
 
 /// The point frame's rotation in the point robot's base: its z axis (the plate normal) faces

@@ -392,7 +392,30 @@ impl Constraint for PoseLoop {
         plan: &SimPlan,
         rng: &mut dyn rand::RngCore,
     ) -> Result<SimOutput, SimError> {
-        super::simulate::simulate(self, system, truth, plan, rng)
+        super::simulate::simulate(self, system, truth, plan, false, rng)
+    }
+
+    fn candidates(
+        &self,
+        system: &System,
+        nominal: &Values,
+        plan: &SimPlan,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<SimOutput, SimError> {
+        let plan = plan.without_joint_noise();
+        super::simulate::simulate(self, system, nominal, &plan, true, rng)
+    }
+
+    fn replay(
+        &self,
+        system: &System,
+        _designed_on: &Values,
+        truth: &Values,
+        design: &[Row],
+        plan: &SimPlan,
+        rng: &mut dyn rand::RngCore,
+    ) -> Result<SimOutput, SimError> {
+        super::simulate::replay(self, system, truth, design, plan, rng)
     }
 
     fn as_any(&self) -> &dyn Any {

@@ -25,12 +25,14 @@ fn mid_range(chain: &armcal_kinematics::Chain) -> Vec<f64> {
         .collect()
 }
 
-/// Runs the simulation; see the module documentation.
+/// Runs the simulation; see the module documentation. With `exact`, the measurements are the
+/// true poses (no PnP noise): the candidate stops of a pose design.
 pub(crate) fn simulate(
     c: &PoseLoop,
     system: &System,
     truth: &Values,
     plan: &SimPlan,
+    exact: bool,
     rng: &mut dyn RngCore,
 ) -> Result<SimOutput, SimError> {
     let settings = c
@@ -63,7 +65,8 @@ pub(crate) fn simulate(
 
     let stops = plan.constraints * plan.points_per_constraint;
     let mut rows = Vec::with_capacity(stops);
-    let (mut attempts, mut rejected) = (0usize, 0usize);
+    let mut attempts = 0usize;
+    let mut rejections = std::collections::BTreeMap::<String, usize>::new();
     while rows.len() < stops {
         if attempts >= plan.max_attempts {
             return Err(SimError::Infeasible {
@@ -84,13 +87,22 @@ pub(crate) fn simulate(
             rng, system, truth, &still, robot, c.camera, c.target, &search,
         )?
         else {
-            rejected += 1;
+            *rejections
+                .entry(
+                    "no view of the target the camera robot reaches (distance, tilt, joint limits)"
+                        .into(),
+                )
+                .or_default() += 1;
             continue;
         };
         let mut at = still.clone();
         at.joints[c.robot.0] = q;
         let camera_from_target = system.graph.transform(c.camera, c.target, truth, &at)?;
-        let measured = settings.views.measure(rng, &camera_from_target);
+        let measured = if exact {
+            camera_from_target
+        } else {
+            settings.views.measure(rng, &camera_from_target)
+        };
         let mut joints = logged_still.clone();
         joints[c.robot.0] = with_joint_noise(rng, &at.joints[c.robot.0], plan.joint_noise_rad);
         let group = rows.len() / plan.points_per_constraint.max(1);
@@ -107,6 +119,50 @@ pub(crate) fn simulate(
     }
     Ok(SimOutput {
         dataset: Dataset { rows, source: None },
-        rejected,
+        rejected: rejections.values().sum(),
+        rejections,
     })
+}
+
+/// Replays designed stops on `truth`: every robot at the stop's joints, the measurement the
+/// true `T_camera_target` with PnP noise, the logged joints with the plan's joint noise.
+pub(crate) fn replay(
+    c: &PoseLoop,
+    system: &System,
+    truth: &Values,
+    design: &[Row],
+    plan: &SimPlan,
+    rng: &mut dyn RngCore,
+) -> Result<SimOutput, SimError> {
+    let settings = c
+        .simulation
+        .as_ref()
+        .ok_or_else(|| SimError::no_simulation_block(c))?;
+    let mut rows = Vec::with_capacity(design.len());
+    for row in design {
+        let at = Sample {
+            joints: row.sample.joints.clone(),
+            measured: Vec::new(),
+        };
+        let camera_from_target = system.graph.transform(c.camera, c.target, truth, &at)?;
+        let measured = settings.views.measure(rng, &camera_from_target);
+        let joints = at
+            .joints
+            .iter()
+            .map(|q| with_joint_noise(rng, q, plan.joint_noise_rad))
+            .collect();
+        rows.push(Row {
+            block: plan.block,
+            line: row.line,
+            sample: Sample {
+                joints,
+                measured: Vec::new(),
+            },
+            measurement: measured_pose::encode(&measured).to_vec(),
+            source_line: 0,
+        });
+    }
+    let mut out = SimOutput::with_capacity(0);
+    out.dataset.rows = rows;
+    Ok(out)
 }

@@ -1,0 +1,58 @@
+//! Observability analysis and optimal pose selection.
+//!
+//! Before a day at the robots, two questions: how well will this pose set determine each
+//! parameter, and which few poses out of many would determine them best?
+//!
+//! - [`Observability`] answers the first for any scenario and pose set (simulated or logged,
+//!   every constraint kind, several blocks, kinematics included): the observability indices
+//!   O1–O5, the D, A and E criteria, the predicted standard deviation of every parameter (the
+//!   Cramér–Rao bound of that pose set for the scenario's stated noise) and the directions the
+//!   data cannot fix, by name. It is computed from the public identification Jacobian
+//!   ([`armcal_lm::identification`]), scaled as [`Scaling`] documents.
+//! - [`Pool`] generates candidate poses under each constraint kind's feasibility rules;
+//!   [`design`] chooses the best few by a [`Criterion`] (D, A, E, or c: one quantity's
+//!   variance): exchange (Fedorov, DETMAX) from a greedy start, random starts and the rounded
+//!   optimum of the convex relaxation ([`relaxation`]: second-order and power cones with
+//!   clarabel), optionally choosing the optical axis's depths too.
+//!
+//! See `docs/pose-selection.md` for the indices, the criteria and when to use which.
+
+mod criterion;
+mod exchange;
+mod observability;
+mod plan;
+mod pool;
+pub mod relaxation;
+mod scaling;
+mod select;
+
+pub use criterion::{Criterion, Objective, Part, Quantity, linear, log_det, smallest_eigenvalue};
+pub use observability::{Criteria, Indices, Observability, Predicted, Unobservable};
+pub use plan::{Planned, comparison_text, observability_text, observe, plan};
+pub use pool::{Line, Pool, PoolSpec};
+pub use scaling::{Scaling, is_angle};
+pub use select::{Choice, Design, DesignSpec, RelaxationReport, design};
+
+/// Random starts of the exchange besides the greedy one and the relaxation's.
+pub const DEFAULT_STARTS: usize = 4;
+
+/// Why an analysis or a design failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum DesignError {
+    /// Bad settings (a criterion, a count).
+    #[error("{0}")]
+    Input(String),
+    /// The scenario has no `[simulation]` table to generate poses from.
+    #[error("{0}: no [simulation] table: nothing says how to generate candidate poses")]
+    NoSimulation(String),
+    /// Generating the candidates failed.
+    #[error("generating candidates: {0}")]
+    Candidates(String),
+    /// The identification analysis failed.
+    #[error("observability analysis: {0}")]
+    Analysis(String),
+    /// The convex relaxation failed.
+    #[error("convex relaxation: {0}")]
+    Relaxation(String),
+}
