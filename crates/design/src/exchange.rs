@@ -197,12 +197,16 @@ fn swap_line(pool: &Pool, lines: &Lines, objective: &Objective, state: &mut Stat
     true
 }
 
-/// The best swap of one stop of a chosen line for another stop of that line; whether it helped.
+/// One sweep over the chosen lines, making in each the best swap of one of its stops for
+/// another stop of the same line (a line at a time: a swap changes only that line's share);
+/// whether any swap helped.
 fn swap_stop(pool: &Pool, objective: &Objective, state: &mut State) -> bool {
-    let mut best: Option<(usize, usize, usize, f64)> = None;
-    let mut bound = state.loss;
-    for (a, (l, stops)) in state.choice.lines.iter().enumerate() {
+    let mut moved = false;
+    for a in 0..state.choice.lines.len() {
+        let (l, stops) = &state.choice.lines[a];
         let rows = &pool.lines[*l].rows;
+        let mut best: Option<(usize, usize, f64)> = None;
+        let mut bound = state.loss;
         for (i, &s) in stops.iter().enumerate() {
             let without = &state.total - pool.stop_information(rows[s]);
             for (t, &row) in rows.iter().enumerate() {
@@ -212,22 +216,19 @@ fn swap_stop(pool: &Pool, objective: &Objective, state: &mut State) -> bool {
                 let loss = objective.loss(&(&without + pool.stop_information(row)));
                 if better(loss, bound) {
                     bound = loss;
-                    best = Some((a, i, t, loss));
+                    best = Some((i, t, loss));
                 }
             }
         }
+        let Some((i, t, loss)) = best else { continue };
+        let s = stops[i];
+        let delta = pool.stop_information(rows[t]) - pool.stop_information(rows[s]);
+        state.total += &delta;
+        state.infos[a] += &delta;
+        state.choice.lines[a].1[i] = t;
+        state.choice.lines[a].1.sort_unstable();
+        state.loss = loss;
+        moved = true;
     }
-    let Some((a, i, t, loss)) = best else {
-        return false;
-    };
-    let l = state.choice.lines[a].0;
-    let rows = &pool.lines[l].rows;
-    let s = state.choice.lines[a].1[i];
-    let delta = pool.stop_information(rows[t]) - pool.stop_information(rows[s]);
-    state.total += &delta;
-    state.infos[a] += &delta;
-    state.choice.lines[a].1[i] = t;
-    state.choice.lines[a].1.sort_unstable();
-    state.loss = loss;
-    true
+    moved
 }

@@ -16,6 +16,31 @@
 //!   clarabel), optionally choosing the optical axis's depths too.
 //!
 //! See `docs/pose-selection.md` for the indices, the criteria and when to use which.
+//!
+//! ```no_run
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let registry = armcal_problem::Registry::new(); // with the plugins the scenario uses
+//! let scenario =
+//!     armcal_scenario::load("scenarios/zhu2019_dual_reinovo.toml".as_ref(), &registry)?;
+//! // How well do the scenario's own (simulated) poses determine each parameter?
+//! let o = armcal_design::observe(&scenario, None)?;
+//! print!("{}", armcal_design::observability_text(&o));
+//! // The best 7 lines of 500 candidates by D, the depths chosen too.
+//! let pool = armcal_design::Pool::generate(
+//!     &scenario,
+//!     &armcal_design::PoolSpec { candidates: 500, stops: None, seed: 2019 },
+//! )?;
+//! let spec = armcal_design::DesignSpec {
+//!     criterion: "D".parse()?,
+//!     select: Some(7),
+//!     choose_stops: true,
+//!     starts: armcal_design::DEFAULT_STARTS,
+//!     seed: 2019,
+//! };
+//! let design = armcal_design::design(&pool, &spec)?;
+//! armcal_scenario::write_dataset("poses.csv".as_ref(), &scenario.problem, &pool.dataset(&design.choice))?;
+//! # Ok(()) }
+//! ```
 
 mod criterion;
 mod exchange;
@@ -31,7 +56,7 @@ pub use observability::{Criteria, Indices, Observability, Predicted, Unobservabl
 pub use plan::{Planned, comparison_text, observability_text, observe, plan};
 pub use pool::{Line, Pool, PoolSpec};
 pub use scaling::{Scaling, is_angle};
-pub use select::{Choice, Design, DesignSpec, RelaxationReport, design};
+pub use select::{Choice, Design, DesignSpec, MAX_RELAXATION_DIM, RelaxationReport, design};
 
 /// Random starts of the exchange besides the greedy one and the relaxation's.
 pub const DEFAULT_STARTS: usize = 4;
@@ -52,7 +77,4 @@ pub enum DesignError {
     /// The identification analysis failed.
     #[error("observability analysis: {0}")]
     Analysis(String),
-    /// The convex relaxation failed.
-    #[error("convex relaxation: {0}")]
-    Relaxation(String),
 }

@@ -156,8 +156,10 @@ impl Observability {
             .map(|a| a.loss(&m))
             .filter(|v| v.is_finite());
         // Directions the rank analysis finds free make the information singular, whatever
-        // rounding leaves in its smallest eigenvalue.
-        let determined = info.null_space.is_empty();
+        // rounding leaves in its smallest eigenvalue, unless priors fix them (the Bayesian
+        // information of a scenario with priors on every free direction stays regular).
+        let priors = info.prior_precision.iter().any(|&p| p > 0.0);
+        let determined = info.null_space.is_empty() || priors;
         let criteria = Criteria {
             log_det: log_det(&m).filter(|_| determined),
             trace_inverse: trace.filter(|_| determined),

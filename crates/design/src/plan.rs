@@ -159,12 +159,21 @@ pub fn comparison_text(planned: &Planned, criterion: &str) -> String {
             x.bound, x.rounded, x.exact, x.iterations, planned.design.loss
         );
     }
+    if let Some(note) = &planned.design.relaxation_note {
+        s += &format!("relaxation: none ({note}); exchange from greedy and random starts\n");
+    }
     s += &format!(
         "{:<32} {:>14} {:>14} {:>7}\n",
         "", "designed", "random", "ratio"
     );
-    let row =
-        |name: &str, a: f64, b: f64| format!("{name:<32} {a:>14.6e} {b:>14.6e} {:>7.3}\n", a / b);
+    let row = |name: &str, a: f64, b: f64| {
+        let ratio = if b != 0.0 {
+            format!("{:.3}", a / b)
+        } else {
+            "—".to_string()
+        };
+        format!("{name:<32} {a:>14.6e} {b:>14.6e} {ratio:>7}\n")
+    };
     for (name, a, b) in [
         ("O1", d.indices.o1, r.indices.o1),
         ("O2", d.indices.o2, r.indices.o2),

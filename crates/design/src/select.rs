@@ -58,9 +58,11 @@ pub struct Design {
     pub loss: f64,
     /// Which start it came from (`greedy`, `relaxation`, `random 2`).
     pub start: String,
-    /// The relaxation, when the criterion has a cone formulation (D, A, c) and the pool one
-    /// block.
+    /// The relaxation, when the criterion has a cone formulation (D, A, c), the pool one
+    /// block, and the conic program is small enough to solve.
     pub relaxation: Option<RelaxationReport>,
+    /// Why there is no relaxation, when there is none.
+    pub relaxation_note: Option<String>,
     /// A random choice of the same size (default stops), for comparison.
     pub baseline: Choice,
     /// The baseline's loss.
@@ -80,8 +82,7 @@ impl DesignSpec {
 /// Designs from `pool` (see the [module documentation](self)).
 ///
 /// # Errors
-/// A c criterion naming no free coordinate, a block with fewer candidates than it needs, or a
-/// relaxation the conic solver fails on.
+/// A c criterion naming no free coordinate, or a block with fewer candidates than it needs.
 pub fn design(pool: &Pool, spec: &DesignSpec) -> Result<Design, DesignError> {
     let objective = Objective::new(&spec.criterion, &pool.names, &pool.scaling.scale)
         .map_err(DesignError::Input)?;
@@ -101,7 +102,12 @@ pub fn design(pool: &Pool, spec: &DesignSpec) -> Result<Design, DesignError> {
 
     let mut starts: Vec<(String, Choice)> =
         vec![("greedy".into(), greedy(pool, &lines, &objective, &select))];
-    let relaxed = relax(pool, &objective, &select)?;
+    // The relaxation is one start among several: where it cannot help, the design goes on
+    // without it and says why.
+    let (relaxed, relaxation_note) = match relax(pool, &objective, &select) {
+        Ok(r) => (Some(r), None),
+        Err(note) => (None, Some(note)),
+    };
     if let Some((_, rounded, _)) = &relaxed {
         starts.push(("relaxation".into(), rounded.clone()));
     }
@@ -137,33 +143,49 @@ pub fn design(pool: &Pool, spec: &DesignSpec) -> Result<Design, DesignError> {
         loss: state.loss,
         start,
         relaxation,
+        relaxation_note,
         baseline,
         baseline_loss,
     })
 }
 
-/// The relaxation's bound, its rounding and its iterations; `None` for E (no cone
-/// formulation without a PSD cone) and for pools of several blocks (one budget per block).
+/// Free coordinates beyond which the relaxation is not tried: its cone program couples every
+/// candidate to `n²` rows, which clarabel factors densely (`n⁶` per iteration: 15 s for
+/// `n = 40`, against 0.1 s for the reference's `n = 10`).
+pub const MAX_RELAXATION_DIM: usize = 24;
+
+/// The relaxation's bound, its rounding and its iterations, or why there is none: E (no cone
+/// formulation without a PSD cone), several blocks (one budget per block), too many free
+/// coordinates, or a conic solve that failed.
 fn relax(
     pool: &Pool,
     objective: &Objective,
     select: &[usize],
-) -> Result<Option<(f64, Choice, u32)>, DesignError> {
+) -> Result<(f64, Choice, u32), String> {
     if select.len() != 1 {
-        return Ok(None);
+        return Err(format!(
+            "{} blocks: one budget per block, which the relaxation does not model",
+            select.len()
+        ));
     }
     let relaxed = match &objective.criterion {
-        Criterion::E => return Ok(None),
+        Criterion::E => {
+            return Err("E has no cone formulation without the PSD cone".into());
+        }
         Criterion::D => Relaxed::D,
         Criterion::A | Criterion::C(_) => Relaxed::Linear(objective.k.clone()),
     };
-    let factors: Vec<DMatrix<f64>> = (0..pool.lines.len()).map(|l| pool.line_factor(l)).collect();
     let n = pool.dim();
+    if n > MAX_RELAXATION_DIM {
+        return Err(format!(
+            "{n} free coordinates (more than {MAX_RELAXATION_DIM}): the cone program would take minutes"
+        ));
+    }
+    let factors: Vec<DMatrix<f64>> = (0..pool.lines.len()).map(|l| pool.line_factor(l)).collect();
     let fixed = (pool.prior.diagonal().iter().any(|&p| p > 0.0))
         .then(|| DMatrix::from_diagonal(&pool.prior.diagonal().map(f64::sqrt)));
     let solution = relaxation::relax(&factors, fixed.as_ref(), select[0] as f64, &relaxed)
-        .map_err(|e| DesignError::Relaxation(e.to_string()))?;
-    debug_assert_eq!(pool.prior.nrows(), n);
+        .map_err(|e| format!("the conic solve failed: {e}"))?;
     let bound = match relaxed {
         Relaxed::D => -solution.value,
         Relaxed::Linear(_) => solution.value,
@@ -175,5 +197,5 @@ fn relax(
             .map(|l| (l, pool.default_stops(l)))
             .collect(),
     };
-    Ok(Some((bound, choice, solution.iterations)))
+    Ok((bound, choice, solution.iterations))
 }

@@ -163,12 +163,9 @@ fn the_relaxation_bounds_the_exact_designs() {
         assert!(gap < 0.1, "{criterion}: gap {gap}");
     }
     // E has no cone formulation without the PSD cone: exchange only.
-    assert!(
-        design(pool, &spec("E", false))
-            .unwrap()
-            .relaxation
-            .is_none()
-    );
+    let e = design(pool, &spec("E", false)).unwrap();
+    assert!(e.relaxation.is_none());
+    assert!(e.relaxation_note.unwrap().contains("PSD cone"));
 }
 
 #[test]

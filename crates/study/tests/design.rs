@@ -199,6 +199,17 @@ fn exact_nominal() -> armcal_scenario::Scenario {
     .unwrap()
 }
 
+/// The reference scenario with its true base 1 m further along the nominal's x.
+fn far_truth() -> armcal_scenario::Scenario {
+    let path =
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/zhu2019_dual_reinovo.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let old = "translation = [18.2, 113.0, 11.5]";
+    assert!(text.contains(old));
+    let text = text.replace(old, "translation = [1000, 113.0, 11.5]");
+    armcal_scenario::from_str(&text, &path, &armcal::default_registry().unwrap()).unwrap()
+}
+
 fn design_csv(scenario: &armcal_scenario::Scenario, dir: &Path) -> std::path::PathBuf {
     let planned = armcal_design::plan(
         scenario,
@@ -252,11 +263,11 @@ fn a_design_file_is_re_aligned_on_the_truth_or_refused_by_line() {
         errors.iter().zip(&bounds).all(|(e, b)| *e < 5.0 * b),
         "{errors:?} {bounds:?}"
     );
-    // The reference's nominal base is 113 mm and 10° off: some designed stops cannot be
-    // re-established on the true system, and the study says which.
-    let reference = reference();
-    let csv = design_csv(&reference, dir.path());
-    let err = armcal_study::run(&reference, &registry, &file_spec(&csv, 2), "test", &|_| {})
+    // Where the true base is far from the nominal (here 1 m further along x), a designed stop
+    // cannot be re-established on the true system, and the study says which.
+    let far = far_truth();
+    let csv = design_csv(&far, dir.path());
+    let err = armcal_study::run(&far, &registry, &file_spec(&csv, 2), "test", &|_| {})
         .unwrap_err()
         .to_string();
     assert!(
