@@ -1,6 +1,7 @@
 //! The `armcal` program end to end: the commands, flags, files and JSON keys users rely on.
 
 use std::path::{Path, PathBuf};
+use std::process::Command;
 
 use serde_json::Value;
 
@@ -631,4 +632,39 @@ fn run_writes_the_figures_of_one_run() {
         svg.contains("zhu2019") && svg.contains("Fig. 7"),
         "the legend and title"
     );
+}
+
+/// The same scenario gives byte-identical JSON (timings left out) whatever the worker-thread
+/// count: rows (`lm`) and blocks (`posegraph`, `pairwise`) are evaluated in parallel, each into
+/// its own slot, and combined in order.
+#[test]
+fn run_json_is_the_same_on_any_thread_count() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, solver) in [
+        ("zhu2019_dual_reinovo", "lm"),
+        ("three_arm_mixed", "lm"),
+        ("three_arm_mixed", "posegraph"),
+        ("four_arm_star", "pairwise"),
+    ] {
+        let scenario = scenario(name);
+        let json = |threads: &str| {
+            let out = dir.path().join(format!("{name}_{solver}_{threads}.json"));
+            let o = Command::new(env!("CARGO_BIN_EXE_armcal"))
+                .env("RAYON_NUM_THREADS", threads)
+                .args([
+                    "run",
+                    &scenario,
+                    "--solver",
+                    solver,
+                    "--no-timings",
+                    "--json",
+                ])
+                .arg(&out)
+                .output()
+                .unwrap();
+            assert!(o.status.success(), "{name} {solver}: {}", stderr(&o));
+            std::fs::read(&out).unwrap()
+        };
+        assert_eq!(json("1"), json("7"), "{name} with {solver}");
+    }
 }
