@@ -9,5 +9,6 @@ mod jacobians;
 mod lm;
 mod multi_arm;
 mod noise_scaling;
+mod pose_noise_scaling;
 mod reference;
 mod simulation;

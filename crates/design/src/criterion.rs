@@ -134,17 +134,34 @@ impl fmt::Display for Criterion {
     }
 }
 
-/// `log det M`, or `None` when `M` is not positive definite.
-pub fn log_det(m: &DMatrix<f64>) -> Option<f64> {
+/// A pivot² of the Cholesky factor below this fraction of `M`'s largest diagonal entry is a
+/// direction the information does not determine: rounding lets the factorisation of a
+/// singular `M` succeed (two optical-axis lines give pivots² of ~1e-17 of the largest), while
+/// the weakest direction of a usable design is ~1e-3 of it.
+const SINGULAR: f64 = 1e-12;
+
+/// The Cholesky factor of `M`, or `None` when `M` is singular to rounding ([`SINGULAR`]).
+fn regular_cholesky(m: &DMatrix<f64>) -> Option<nalgebra::Cholesky<f64, nalgebra::Dyn>> {
     let chol = m.clone().cholesky()?;
+    let largest = m.diagonal().iter().copied().fold(0.0, f64::max);
+    let l = chol.l_dirty();
+    let smallest = (0..m.nrows())
+        .map(|i| l[(i, i)].powi(2))
+        .fold(f64::INFINITY, f64::min);
+    (smallest > SINGULAR * largest).then_some(chol)
+}
+
+/// `log det M`, or `None` when `M` is singular (to rounding).
+pub fn log_det(m: &DMatrix<f64>) -> Option<f64> {
+    let chol = regular_cholesky(m)?;
     let l = chol.l_dirty();
     let s: f64 = (0..m.nrows()).map(|i| l[(i, i)].ln()).sum();
     Some(2.0 * s)
 }
 
-/// `trace(Kᵀ M⁻¹ K)`, or `None` when `M` is not positive definite.
+/// `trace(Kᵀ M⁻¹ K)`, or `None` when `M` is singular (to rounding).
 pub fn linear(m: &DMatrix<f64>, k: &DMatrix<f64>) -> Option<f64> {
-    let chol = m.clone().cholesky()?;
+    let chol = regular_cholesky(m)?;
     let x = chol.solve(k);
     Some(k.component_mul(&x).sum())
 }

@@ -8,8 +8,6 @@
 //! until no swap lowers the loss.
 
 use nalgebra::DMatrix;
-use rand::Rng;
-use rand::seq::index::sample;
 
 use crate::Choice;
 use crate::criterion::Objective;
@@ -36,16 +34,6 @@ pub(crate) struct Lines {
 }
 
 impl Lines {
-    /// The default stops without the information (for random choices).
-    pub fn default_stops_only(pool: &Pool) -> Self {
-        Lines {
-            info: Vec::new(),
-            stops: (0..pool.lines.len())
-                .map(|l| pool.default_stops(l))
-                .collect(),
-        }
-    }
-
     pub fn of(pool: &Pool) -> Self {
         let stops: Vec<Vec<usize>> = (0..pool.lines.len())
             .map(|l| pool.default_stops(l))
@@ -114,24 +102,6 @@ pub(crate) fn greedy(
             .map(|l| (l, lines.stops[l].clone()))
             .collect(),
     }
-}
-
-/// A uniformly random design: per block, `select[b]` of its lines at their default stops.
-pub(crate) fn random(pool: &Pool, lines: &Lines, select: &[usize], rng: &mut impl Rng) -> Choice {
-    let mut out = Vec::new();
-    for (b, &k) in select.iter().enumerate() {
-        let of_block: Vec<usize> = (0..pool.lines.len())
-            .filter(|&l| pool.lines[l].block == b)
-            .collect();
-        let k = k.min(of_block.len());
-        let mut picked: Vec<usize> = sample(rng, of_block.len(), k)
-            .into_iter()
-            .map(|i| of_block[i])
-            .collect();
-        picked.sort_unstable();
-        out.extend(picked.into_iter().map(|l| (l, lines.stops[l].clone())));
-    }
-    Choice { lines: out }
 }
 
 /// Improves `state` by exchange until no swap helps (see the [module documentation](self)).

@@ -74,6 +74,18 @@ pub enum DesignError {
     /// Generating the candidates failed.
     #[error("generating candidates: {0}")]
     Candidates(String),
+    /// No choice of the asked size determines every free coordinate.
+    #[error(
+        "no choice of {select:?} lines per block from these candidates determines every parameter: \
+         the best leaves free a combination of {}; select more lines or widen the candidates",
+        free.join(", ")
+    )]
+    Undetermined {
+        /// Lines per block asked for.
+        select: Vec<usize>,
+        /// The coordinates of the best choice's free direction.
+        free: Vec<String>,
+    },
     /// The identification analysis failed.
     #[error("observability analysis: {0}")]
     Analysis(String),

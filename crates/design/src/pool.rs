@@ -183,12 +183,20 @@ impl Pool {
     /// A uniformly random choice of `select[b]` lines of each block `b`, at their default
     /// stops.
     pub fn random(&self, select: &[usize], rng: &mut impl rand::Rng) -> crate::Choice {
-        crate::exchange::random(
-            self,
-            &crate::exchange::Lines::default_stops_only(self),
-            select,
-            rng,
-        )
+        let mut lines = Vec::new();
+        for (b, &k) in select.iter().enumerate() {
+            let of_block: Vec<usize> = (0..self.lines.len())
+                .filter(|&l| self.lines[l].block == b)
+                .collect();
+            let mut picked: Vec<usize> =
+                rand::seq::index::sample(rng, of_block.len(), k.min(of_block.len()))
+                    .into_iter()
+                    .map(|i| of_block[i])
+                    .collect();
+            picked.sort_unstable();
+            lines.extend(picked.into_iter().map(|l| (l, self.default_stops(l))));
+        }
+        crate::Choice { lines }
     }
 
     /// The information of one stop (row `r` of [`Pool::data`]), scaled.

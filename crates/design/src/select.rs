@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::DesignError;
 use crate::criterion::{Criterion, Objective};
-use crate::exchange::{Lines, State, exchange, greedy, random};
+use crate::exchange::{Lines, State, exchange, greedy};
 use crate::pool::Pool;
 use crate::relaxation::{self, Objective as Relaxed};
 
@@ -97,7 +97,7 @@ pub fn design(pool: &Pool, spec: &DesignSpec) -> Result<Design, DesignError> {
     }
     let lines = Lines::of(pool);
     let mut rng = ChaCha8Rng::seed_from_u64(spec.seed);
-    let baseline = random(pool, &lines, &select, &mut rng);
+    let baseline = pool.random(&select, &mut rng);
     let baseline_loss = State::new(pool, &objective, baseline.clone()).loss;
 
     let mut starts: Vec<(String, Choice)> =
@@ -112,10 +112,7 @@ pub fn design(pool: &Pool, spec: &DesignSpec) -> Result<Design, DesignError> {
         starts.push(("relaxation".into(), rounded.clone()));
     }
     for s in 0..spec.starts {
-        starts.push((
-            format!("random {}", s + 1),
-            random(pool, &lines, &select, &mut rng),
-        ));
+        starts.push((format!("random {}", s + 1), pool.random(&select, &mut rng)));
     }
 
     let mut best: Option<(String, State)> = None;
@@ -132,6 +129,14 @@ pub fn design(pool: &Pool, spec: &DesignSpec) -> Result<Design, DesignError> {
         }
     }
     let (start, state) = best.expect("at least the greedy start");
+    // Every start ended singular: no choice of this size determines every coordinate. Name
+    // what the best one leaves free rather than hand back an arbitrary choice.
+    if !state.loss.is_finite() {
+        return Err(DesignError::Undetermined {
+            select: select.clone(),
+            free: free_coordinates(pool, &state.total),
+        });
+    }
     let relaxation = relaxed.map(|(bound, rounded, iterations)| RelaxationReport {
         bound,
         rounded: State::new(pool, &objective, rounded).loss,
@@ -149,9 +154,29 @@ pub fn design(pool: &Pool, spec: &DesignSpec) -> Result<Design, DesignError> {
     })
 }
 
+/// The coordinates the (near-)null eigenvector of `m` moves, largest first (weights ≥ 0.05).
+fn free_coordinates(pool: &Pool, m: &DMatrix<f64>) -> Vec<String> {
+    let eig = nalgebra::SymmetricEigen::new(m.clone());
+    let Some(i) = (0..eig.eigenvalues.len())
+        .min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]))
+    else {
+        return Vec::new();
+    };
+    let v = eig.eigenvectors.column(i);
+    let mut weights: Vec<(usize, f64)> = (0..v.len())
+        .map(|j| (j, v[j].abs()))
+        .filter(|(_, w)| *w >= 0.05)
+        .collect();
+    weights.sort_by(|a, b| b.1.total_cmp(&a.1));
+    weights
+        .into_iter()
+        .map(|(j, _)| pool.names[j].clone())
+        .collect()
+}
+
 /// Free coordinates beyond which the relaxation is not tried: its cone program couples every
-/// candidate to `n²` rows, which clarabel factors densely (`n⁶` per iteration: 15 s for
-/// `n = 40`, against 0.1 s for the reference's `n = 10`).
+/// candidate to `n²` rows, which clarabel factors densely (0.12 s for the reference's `n = 10`,
+/// seconds and more for tens of coordinates).
 pub const MAX_RELAXATION_DIM: usize = 24;
 
 /// The relaxation's bound, its rounding and its iterations, or why there is none: E (no cone

@@ -335,3 +335,15 @@ fn pose_blocks_and_several_blocks_are_designed_too() {
         }
     }
 }
+
+#[test]
+fn a_design_that_cannot_determine_every_parameter_says_so() {
+    // Two lines leave the base-base rotation free, whichever two are chosen.
+    let (_, pool) = pool();
+    let mut s = spec("D", false);
+    s.select = Some(2);
+    let err = design(pool, &s).unwrap_err();
+    let text = err.to_string();
+    assert!(text.contains("no choice of [2] lines"), "{text}");
+    assert!(text.contains("active.base.rot_"), "{text}");
+}

@@ -66,7 +66,13 @@ impl SimOutput {
     /// Counts one rejected candidate under `reason`.
     pub fn reject(&mut self, reason: &str) {
         self.rejected += 1;
-        *self.rejections.entry(reason.to_string()).or_default() += 1;
+        // A reason is counted many times and inserted once.
+        match self.rejections.get_mut(reason) {
+            Some(n) => *n += 1,
+            None => {
+                self.rejections.insert(reason.to_string(), 1);
+            }
+        }
     }
 
     /// Adds another output's rows and rejections to this one.

@@ -47,14 +47,11 @@ impl Poses {
         };
         if design.poses == "random" {
             let pool = Pool::generate_on(scenario, &pool_spec, &sim.truth).map_err(fail)?;
-            let spec = DesignSpec {
-                criterion: Criterion::D,
-                select: design.select,
-                choose_stops: false,
-                starts: 0,
-                seed,
-            };
-            let select = spec.select(&pool);
+            let select = pool
+                .lines_per_block
+                .iter()
+                .map(|&k| design.select.unwrap_or(k))
+                .collect();
             return Ok(Poses::Random {
                 pool: Box::new(pool),
                 select,

@@ -1,27 +1,21 @@
-//! Noise scaling of the `axbycz` block (`ConstraintKind::scale_noise`, through
-//! `Scenario::with_noise_factor`) on the reference scenario.
+//! Noise scaling of the pose blocks — `axxb`, `axyb` and `axbycz`, which share the pose
+//! residual's weighting and the PnP noise (`ConstraintKind::scale_noise`, through
+//! `Scenario::with_noise_factor`) — on their reference scenarios.
 
 use std::path::PathBuf;
 
-use armcal_axbycz::AxbyczPlugin;
-use armcal_problem::Registry;
-use armcal_problem::measured_pose::{DEFAULT_SIGMA_POSITION_M, DEFAULT_SIGMA_ROTATION_RAD};
-use armcal_scenario::Scenario;
+use armcal::problem::Registry;
+use armcal::problem::measured_pose::{DEFAULT_SIGMA_POSITION_M, DEFAULT_SIGMA_ROTATION_RAD};
+use armcal::scenario::Scenario;
 
-const KINDS: [&str; 1] = ["axbycz"];
+const KINDS: [&str; 3] = ["axxb", "axyb", "axbycz"];
 
 fn registry() -> Registry {
-    let mut r = Registry::new();
-    r.add_plugin(&AxbyczPlugin)
-        .unwrap()
-        .add_plugin(&armcal_lm::LmPlugin)
-        .unwrap();
-    r
+    armcal::default_registry().unwrap()
 }
 
 fn path(kind: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-        .join(format!("../../scenarios/{kind}_dual_reinovo.toml"))
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("scenarios/{kind}_dual_reinovo.toml"))
 }
 
 /// The reference scenario, without the lines starting with any of `drop`.
@@ -32,7 +26,7 @@ fn load(kind: &str, drop: &[&str]) -> Scenario {
         .filter(|l| !drop.iter().any(|d| l.starts_with(d)))
         .map(|l| format!("{l}\n"))
         .collect();
-    armcal_scenario::from_str(&text, &path(kind), &registry()).unwrap_or_else(|e| panic!("{e}"))
+    armcal::scenario::from_str(&text, &path(kind), &registry()).unwrap_or_else(|e| panic!("{e}"))
 }
 
 /// The reference scenario, and the same with the weighting keys at their defaults.
@@ -58,7 +52,7 @@ fn residuals_at_truth(s: &Scenario) -> Vec<(Vec<Vec<f64>>, Vec<f64>)> {
     let sim = s.simulation.as_ref().unwrap();
     let system = &s.problem.system;
     let block = &s.problem.constraints[0];
-    let mut rng = armcal_sim::stream(sim.seed, "measurements");
+    let mut rng = armcal::sim::stream(sim.seed, "measurements");
     let out = block
         .simulate(system, &sim.truth, &sim.blocks[0].measurements, &mut rng)
         .unwrap();
