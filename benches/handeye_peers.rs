@@ -13,7 +13,8 @@
 //! `benches/peers/compare.py`, which runs this beside OpenCV and SciPy on the same files and
 //! prints the tables of `docs/performance.md`. `--accuracy-only`: one untimed call per method.
 //!
-//! Methods: TSAI, PARK, DANIILIDIS (AX = XB, on `hand_eye`); SHAH, LI (AX = YB, on
+//! Methods: TSAI, PARK, DANIILIDIS (AX = XB, on `hand_eye`, all motion pairs as OpenCV but
+//! O(N) memory: `armcal_handeye::axxb`); SHAH, LI (AX = YB, on
 //! `robot_world_hand_eye`, OpenCV's convention `A·X = Z·B`); LI_MM (`li_scaled` with
 //! millimetre rows, which is OpenCV's LI on these files); LM (maximum likelihood over both
 //! streams, noise levels estimated, started from SHAH, reported as AX = YB), LM_AXXB (the same

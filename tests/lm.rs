@@ -157,29 +157,38 @@ fn with_unmodelled_kinematic_error_lm_over_everything_wins_tenfold() {
         zhu * 1e3
     );
 
-    // The directions these data cannot determine are named.
-    let text: Vec<String> = report
-        .unobservable
-        .iter()
-        .map(|u| format!("{} {}", u.parameter, u.description))
-        .collect();
+    // Only what no optical-axis data can see is held; the combinations these data leave free
+    // are fixed by the parameters' priors, so they move with them and are named as such
+    // (issue 11: they were held at nominal, the priors unable to act).
     let names: Vec<&str> = report
         .unobservable
         .iter()
         .map(|u| u.parameter.as_str())
         .collect();
-    for structural in [
-        "camera.rot_z",
-        "camera.pos_z",
-        "target.rot_x",
-        "target.rot_y",
-        "target.rot_z",
-    ] {
-        assert!(
-            names.contains(&structural),
-            "{structural} missing from {names:?}"
-        );
-    }
+    assert_eq!(
+        names,
+        [
+            "camera.rot_z",
+            "camera.pos_z",
+            "target.rot_x",
+            "target.rot_y",
+            "target.rot_z"
+        ],
+        "held: {names:?}"
+    );
+    let info = armcal::lm::identification(&s.problem, &data, &report.values, true).unwrap();
+    assert!(info.null_space.is_empty(), "{:?}", info.null_space);
+    let text: Vec<String> = info
+        .data_null_space
+        .iter()
+        .map(|d| {
+            d.weights
+                .iter()
+                .map(|(n, _)| n.as_str())
+                .collect::<Vec<_>>()
+                .join(" ")
+        })
+        .collect();
     let trades = |a: &str, b: &str| text.iter().any(|t| t.contains(a) && t.contains(b));
     assert!(
         trades("active.link1.theta", "active.base.rot_z"),
@@ -192,6 +201,15 @@ fn with_unmodelled_kinematic_error_lm_over_everything_wins_tenfold() {
     assert!(
         trades("active.link7", "camera."),
         "the last links against the hand-eye line: {text:#?}"
+    );
+    let verdict = armcal::pipeline::verdict(&s.problem, &data, &report);
+    assert!(
+        verdict
+            .weak
+            .iter()
+            .any(|w| w.reason == "fixed by its prior alone"),
+        "{}",
+        verdict.summary
     );
     // One standard deviation per estimated coordinate, kinematics included.
     assert!(

@@ -7,6 +7,8 @@ armcal (benches/handeye_peers.rs, release build) beside OpenCV and SciPy
       of the same method (TSAI, PARK, DANIILIDIS, SHAH, LI) over several seeds, N = 28;
   (b) accuracy: mean rotation / translation error over 100 seeds at N = 28, 1°/1 mm per axis
       on both pose streams, for every OpenCV method, SciPy's least_squares and armcal's;
+  (b′) the same on the hard sets (--max-roll-deg 180: hand-eye rotations and motions near
+      180°), mean and largest error of the AX = XB methods;
   (c) time per solve (median) at N = 28, 1000 and 10,000 for both, in the same run.
 
 Needs a Python with opencv-python-headless, numpy and scipy (see shared/peers/README.md):
@@ -36,6 +38,7 @@ ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDe
 ap.add_argument("--peers", default=os.path.join(root, "..", "shared", "peers"))
 ap.add_argument("--seeds", type=int, default=100, help="seeds of the accuracy table")
 ap.add_argument("--agreement-seeds", type=int, default=5)
+ap.add_argument("--hard-seeds", type=int, default=20, help="seeds of the near-180° table")
 ap.add_argument("--ns", type=int, nargs="+", default=[28, 1000, 10000], help="sizes of the timing table")
 ap.add_argument("--out", default=None, help="keep the datasets and raw results here")
 a = ap.parse_args()
@@ -53,12 +56,13 @@ out = a.out or tempfile.mkdtemp(prefix="armcal-compare-")
 os.makedirs(out, exist_ok=True)
 
 
-def dataset(n, seed, noisy):
-    tag = "1deg1mm" if noisy else "exact"
+def dataset(n, seed, noisy, max_roll_deg=90.0):
+    tag = ("1deg1mm" if noisy else "exact") + ("" if max_roll_deg == 90.0 else f"_roll{max_roll_deg:g}")
     path = os.path.join(out, f"axyb_n{n}_s{seed}_{tag}.json")
     if not os.path.exists(path):
         rot, trans = (np.radians(1.0), 1.0) if noisy else (0.0, 0.0)
-        gen_axyb.write_dataset(path, gen_axyb.generate(n, seed=seed, rot_sigma=rot, trans_sigma=trans))
+        gen_axyb.write_dataset(path, gen_axyb.generate(n, seed=seed, rot_sigma=rot, trans_sigma=trans,
+                                                       max_roll_deg=max_roll_deg))
     return path
 
 
@@ -189,6 +193,26 @@ for key in sorted(acc, key=lambda k: (order[k[0]], k[1] != "OpenCV", k[1], k[2])
     print(f"| {key[0]} | {key[1]} | {key[2]} | {v[:, 0].mean():.3f} | {v[:, 1].mean():.2f} |")
 print(f"\nLI_MM (armcal's `li_scaled` with mm rows) vs OpenCV's LI on the first 10 noisy files: largest "
       f"matrix-entry difference {li_gap:.1e} (mm for translations).")
+
+# ---------------------------------------------------------------------------------- (b′)
+# The hard sets: the camera rolled up to ±180° about its axis (gen_axyb.py --max-roll-deg 180),
+# so that the hand-eye rotation or many relative motions come near 180° (one of the first 20
+# made consecutive-motion Tsai return X 114° from the truth).
+files = [dataset(28, s, True, 180.0) for s in range(a.hard_seeds)]
+ours = armcal(files, "hard", True)
+theirs = peer(files, "hard", ["--accuracy-only"])
+hard = {}
+for who, records in (("OpenCV", theirs), ("armcal", ours)):
+    for r in records:
+        if r.get("target") == "cam2gripper" and r.get("rot_err_deg") is not None \
+                and r["method"] in ("TSAI", "PARK", "DANIILIDIS"):
+            hard.setdefault((r["method"], who), []).append((r["rot_err_deg"], r["trans_err_mm"]))
+print(f"\n### (b′) Near 180°: {a.hard_seeds} seeds with `--max-roll-deg 180`, N = 28, 1°/1 mm (cam2gripper)\n")
+print("| method | library | mean rotation (deg) | largest rotation (deg) | mean translation (mm) | largest translation (mm) |")
+print("|---|---|---:|---:|---:|---:|")
+for key in sorted(hard):
+    v = np.asarray(hard[key])
+    print(f"| {key[0]} | {key[1]} | {v[:, 0].mean():.3f} | {v[:, 0].max():.2f} | {v[:, 1].mean():.2f} | {v[:, 1].max():.1f} |")
 
 # ---------------------------------------------------------------------------------- (c)
 files = [dataset(n, 0, True) for n in a.ns]

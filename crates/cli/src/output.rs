@@ -20,6 +20,7 @@ pub fn print_run(
     let system = &scenario.problem.system;
     let report = &result.report;
     println!("scenario: {} ({})", scenario.name, scenario.path.display());
+    println!("verdict ({}): {}", report.solver, result.verdict.summary);
     if let Some(sim) = simulated {
         let blocks = scenario.problem.constraints.len();
         println!(
@@ -228,8 +229,8 @@ pub fn print_comparison(
     println!();
     println!("Comparison of solvers on the same data:");
     let mut header = format!(
-        "  {:<16} {:<10} {:>5} {:>10}",
-        "solver", "status", "iter", "time (ms)"
+        "  {:<16} {:<18} {:<10} {:>5} {:>10}",
+        "solver", "verdict", "status", "iter", "time (ms)"
     );
     if results.iter().any(|r| r.mismatch.is_some()) {
         header += &format!(
@@ -248,8 +249,9 @@ pub fn print_comparison(
     for r in results {
         let report = &r.report;
         let mut line = format!(
-            "  {:<16} {:<10} {:>5} {:>10.3}",
+            "  {:<16} {:<18} {:<10} {:>5} {:>10.3}",
             report.solver,
+            r.verdict.kind.words(),
             status_key(report.status),
             report.iterations,
             report.elapsed_secs * 1e3

@@ -159,7 +159,7 @@ impl Observability {
         // rounding leaves in its smallest eigenvalue, unless priors fix them (the Bayesian
         // information of a scenario with priors on every free direction stays regular).
         let priors = info.prior_precision.iter().any(|&p| p > 0.0);
-        let determined = info.null_space.is_empty() || priors;
+        let determined = info.data_null_space.is_empty() || priors;
         let criteria = Criteria {
             log_det: log_det(&m).filter(|_| determined),
             trace_inverse: trace.filter(|_| determined),
@@ -174,7 +174,7 @@ impl Observability {
             }
         };
         let sigma_of = |name: &str| {
-            (!info.in_null_space(name))
+            (!info.in_data_null_space(name))
                 .then(|| info.sigma(name))
                 .flatten()
         };
@@ -211,7 +211,7 @@ impl Observability {
             }
         }
         let unobservable = info
-            .null_space
+            .data_null_space
             .iter()
             .map(|d| Unobservable {
                 relative_singular_value: d.relative_singular_value,

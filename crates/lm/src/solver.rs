@@ -218,12 +218,25 @@ impl Solver for Lm {
             .as_ref()
             .map(|c| c.names.iter().cloned().zip(c.sigma()).collect())
             .unwrap_or_default();
-        // χ² over the data and prior rows, with the estimated (free, observable) coordinates.
-        let consistency = Consistency::chi_square(
-            2.0 * report.final_cost,
-            report.residual_count,
-            free.saturating_sub(report.null_space.len()),
-        );
+        // χ² over the data and prior rows, with the estimated (free, observable) coordinates;
+        // with a robust loss, over the rows it does not treat as outliers.
+        let parameters = free.saturating_sub(report.null_space.len());
+        let robust = problem
+            .constraints
+            .iter()
+            .any(|c| c.weighting().loss != armcal_problem::Loss::Trivial);
+        let consistency = if robust {
+            let fits = armcal_problem::row_fits(problem, data, &values);
+            let data_cost: f64 = fits.iter().map(|f| f.loss.evaluate(f.squared).0).sum();
+            let data_rows: usize = fits.iter().map(|f| f.dim).sum();
+            let priors = (
+                (2.0 * report.final_cost - data_cost).max(0.0),
+                report.residual_count.saturating_sub(data_rows),
+            );
+            Consistency::of_inliers(&fits, priors, parameters)
+        } else {
+            Consistency::chi_square(2.0 * report.final_cost, report.residual_count, parameters)
+        };
         let solved = SolveReport {
             solver: self.label(),
             status,

@@ -12,7 +12,7 @@ use nalgebra::DMatrix;
 use crate::lm::{Covariance, LmError, SPARSE_THRESHOLD};
 use crate::model::{Layout, Model};
 use crate::normal::Reduction;
-use crate::null_space::null_space;
+use crate::null_space::{Priors, null_space};
 use crate::{NullDirection, ParameterBlock, Residuals};
 
 /// See the [module documentation](self).
@@ -26,8 +26,11 @@ pub struct Information {
     /// The priors' information per free coordinate, `1/σ²` (0 without a prior): the
     /// diagonal that `JᵀJ` gains from the priors (a design adds it to every pose set's).
     pub prior_precision: Vec<f64>,
-    /// Directions the data do not determine (held, as a solve holds them).
+    /// Directions neither the data nor the priors determine (held, as a solve holds them).
     pub null_space: Vec<NullDirection>,
+    /// Directions the data alone do not determine; those not in [`Information::null_space`]
+    /// only the priors fix. Equal to it without priors.
+    pub data_null_space: Vec<NullDirection>,
     /// Covariance of the free coordinates with the null directions held; `None` when the
     /// reduced normal matrix is singular.
     pub covariance: Option<Covariance>,
@@ -41,13 +44,23 @@ impl Information {
         Some(c.matrix[(i, i)].max(0.0).sqrt())
     }
 
-    /// Whether some null direction moves the named coordinate (weight ≥ 0.05): such a
-    /// coordinate is not determined by the data on its own, whatever its variance says.
+    /// Whether some null direction (of the data and the priors) moves the named coordinate
+    /// (weight ≥ 0.05): such a coordinate is held, whatever its variance says.
     pub fn in_null_space(&self, name: &str) -> bool {
-        self.null_space
-            .iter()
-            .any(|d| d.weights.iter().any(|(n, _)| n == name))
+        moves(&self.null_space, name)
     }
+
+    /// Whether some direction the data alone do not determine moves the named coordinate:
+    /// without the priors it would be held.
+    pub fn in_data_null_space(&self, name: &str) -> bool {
+        moves(&self.data_null_space, name)
+    }
+}
+
+fn moves(directions: &[NullDirection], name: &str) -> bool {
+    directions
+        .iter()
+        .any(|d| d.weights.iter().any(|(n, _)| n == name))
 }
 
 /// The [`Information`] of `residuals` at `blocks`; `null_space_tolerance` as in
@@ -104,8 +117,15 @@ pub fn information(
     let sparse = layout.n >= SPARSE_THRESHOLD;
     let model = Model::new(residuals, blocks, layout, sparse)?;
     let lin = model.linearize(blocks)?;
-    let null = null_space(&model, &lin, null_space_tolerance)
+    let null = null_space(&model, &lin, null_space_tolerance, Priors::Included)
         .map_err(|e| LmError::NullSpace(e.to_string()))?;
+    let data_null_space = if model.prior_held.iter().any(|p| *p) {
+        null_space(&model, &lin, null_space_tolerance, Priors::Excluded)
+            .map_err(|e| LmError::NullSpace(e.to_string()))?
+            .directions
+    } else {
+        null.directions.clone()
+    };
     let reduction = Reduction::new(&model.pattern, null.basis, sparse);
     let covariance = reduction
         .covariance(&reduction.assemble(&lin.normal))
@@ -140,6 +160,7 @@ pub fn information(
         jacobian,
         prior_precision,
         null_space: null.directions,
+        data_null_space,
         covariance,
     })
 }

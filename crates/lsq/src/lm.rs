@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::{Layout, Linearization, Model};
 use crate::normal::{Normal, Reduction};
-use crate::null_space::{NullSpace, null_space};
+use crate::null_space::{NullSpace, Priors, null_space};
 use crate::{NullDirection, ParameterBlock, Residuals};
 
 /// Settings of [`LevenbergMarquardt`]. Each tolerance is disabled by setting it to 0.
@@ -61,6 +61,9 @@ pub enum LinearSolver {
 /// [`LmSettings::step_tolerance`] for whitened residuals: a step shorter than this many
 /// standard deviations of the estimate could not change any answer.
 pub const STEP_IN_SIGMAS: f64 = 1e-6;
+
+/// How often a solve restarts because the rank at its solution differs from the rank it held.
+const MAX_RANK_CHANGES: usize = 3;
 
 /// Free coordinates from which [`LinearSolver::Auto`] goes sparse.
 pub const SPARSE_THRESHOLD: usize = 300;
@@ -146,8 +149,13 @@ pub struct LmReport {
     pub history: Vec<LmIteration>,
     /// The solution.
     pub blocks: Vec<ParameterBlock>,
-    /// Unobservable directions (held at their initial values).
+    /// Unobservable directions (held at their initial values): the null space of the data
+    /// and the priors together, exactly what the solve held fixed.
     pub null_space: Vec<NullDirection>,
+    /// The directions the data alone do not determine, at the solution: those not in
+    /// [`LmReport::null_space`] only the priors fix (their σ is the priors'). Equal to it
+    /// without priors.
+    pub data_null_space: Vec<NullDirection>,
     /// Covariance of the observable coordinates.
     pub covariance: Option<Covariance>,
     /// Number of residual rows (including priors).
@@ -267,7 +275,7 @@ impl LevenbergMarquardt {
         let first = model.linearize(&blocks)?;
         let tolerance = self.settings.null_space_tolerance;
         let initial_cost = first.cost;
-        let null = match null_space(&model, &first, tolerance) {
+        let null = match null_space(&model, &first, tolerance, Priors::Included) {
             Ok(null) => null,
             Err(_) => {
                 return Ok(LmReport {
@@ -279,6 +287,7 @@ impl LevenbergMarquardt {
                     history: Vec::new(),
                     blocks,
                     null_space: Vec::new(),
+                    data_null_space: Vec::new(),
                     covariance: None,
                     residual_count: first.rows,
                     residual_rms: first.data_rms,
@@ -287,27 +296,45 @@ impl LevenbergMarquardt {
             }
         };
         let (mut core, mut reason) = self.run(&model, null, first, blocks.clone());
-        // Some directions are unobservable only at the solution (a residual that scales with a
-        // parameter "sees" it while it is large): look again there, and if more appear, solve
-        // again from the start with those held too.
-        let recheck = null_space(&model, &core.current, tolerance);
-        let recheck_failed = recheck.is_err();
-        if let Ok(at_solution) = recheck {
-            if at_solution.directions.len() > core.directions.len() {
-                let history = std::mem::take(&mut core.history);
-                let first = model.linearize(&blocks)?;
-                let (again, again_reason) = self.run(&model, at_solution, first, blocks);
-                core = again;
-                reason = again_reason;
-                let mut all = history;
-                let offset = all.len();
-                all.extend(core.history.iter().cloned().map(|mut h| {
-                    h.iteration += offset;
-                    h
-                }));
-                core.history = all;
-            }
+        // The rank can differ at the solution. A residual that scales with a parameter sees
+        // it while it is large: more directions are free there, and the solve starts again
+        // with those held too. Or a direction invisible at the start (a lever arm of zero
+        // length) is determined at the solution: the solve goes on from there with it free.
+        let mut recheck_failed = false;
+        for _ in 0..MAX_RANK_CHANGES {
+            let Ok(at_solution) = null_space(&model, &core.current, tolerance, Priors::Included)
+            else {
+                recheck_failed = true;
+                break;
+            };
+            let (start, first) = match at_solution.directions.len().cmp(&core.directions.len()) {
+                std::cmp::Ordering::Equal => break,
+                std::cmp::Ordering::Greater => (blocks.clone(), model.linearize(&blocks)?),
+                std::cmp::Ordering::Less => (core.blocks.clone(), core.current.clone()),
+            };
+            let history = std::mem::take(&mut core.history);
+            let (again, again_reason) = self.run(&model, at_solution, first, start);
+            core = again;
+            reason = again_reason;
+            let mut all = history;
+            let offset = all.len();
+            all.extend(core.history.iter().cloned().map(|mut h| {
+                h.iteration += offset;
+                h
+            }));
+            core.history = all;
         }
+        let data_null_space = if model.prior_held.iter().any(|p| *p) {
+            match null_space(&model, &core.current, tolerance, Priors::Excluded) {
+                Ok(data) => data.directions,
+                Err(_) => {
+                    recheck_failed = true;
+                    Vec::new()
+                }
+            }
+        } else {
+            core.directions.clone()
+        };
         let (mut status, mut termination) = core.outcome(reason.as_ref());
         if recheck_failed {
             status = LmStatus::NumericallySingular;
@@ -330,6 +357,7 @@ impl LevenbergMarquardt {
             history: core.history.clone(),
             blocks: core.blocks.clone(),
             null_space: core.directions.clone(),
+            data_null_space,
             covariance,
             residual_count: final_lin.rows,
             residual_rms: final_lin.data_rms,

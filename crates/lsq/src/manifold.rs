@@ -6,7 +6,7 @@
 
 use std::fmt::Debug;
 
-use armcal_geometry::{Iso3, Vector3, s2, se3};
+use armcal_geometry::{Iso3, Vector3, s2, se3, so3};
 use nalgebra::{DMatrix, Quaternion, Translation3, Unit, UnitQuaternion, Vector2, Vector6};
 
 /// A manifold with a local parameterisation.
@@ -47,6 +47,28 @@ pub trait Manifold: Send + Sync + Debug {
         }
         out
     }
+    /// `∂((y ⊞ δ) ⊟ x)/∂δ` at δ = 0 (tangent × tangent): the Jacobian of a prior residual
+    /// `y ⊟ x` with respect to a perturbation of `y`, by default by central differences.
+    fn minus_jacobian(&self, y: &[f64], x: &[f64]) -> DMatrix<f64> {
+        let (n, k) = (self.ambient_dim(), self.tangent_dim());
+        let h = 1e-7;
+        let mut out = DMatrix::zeros(k, k);
+        let mut moved = vec![0.0; n];
+        let (mut a, mut b) = (vec![0.0; k], vec![0.0; k]);
+        for j in 0..k {
+            let mut d = vec![0.0; k];
+            d[j] = h;
+            self.plus(y, &d, &mut moved);
+            self.minus(&moved, x, &mut a);
+            d[j] = -h;
+            self.plus(y, &d, &mut moved);
+            self.minus(&moved, x, &mut b);
+            for i in 0..k {
+                out[(i, j)] = (a[i] - b[i]) / (2.0 * h);
+            }
+        }
+        out
+    }
 }
 
 /// Rⁿ with `x ⊞ δ = x + δ`.
@@ -74,6 +96,9 @@ impl Manifold for Euclidean {
         }
     }
     fn plus_jacobian(&self, _x: &[f64]) -> DMatrix<f64> {
+        DMatrix::identity(self.0, self.0)
+    }
+    fn minus_jacobian(&self, _y: &[f64], _x: &[f64]) -> DMatrix<f64> {
         DMatrix::identity(self.0, self.0)
     }
 }
@@ -114,6 +139,13 @@ impl Manifold for So3 {
     }
     fn plus_jacobian(&self, x: &[f64]) -> DMatrix<f64> {
         quaternion_plus_jacobian(x)
+    }
+    /// `J_r⁻¹(y ⊟ x)`.
+    fn minus_jacobian(&self, y: &[f64], x: &[f64]) -> DMatrix<f64> {
+        let mut d = [0.0; 3];
+        self.minus(y, x, &mut d);
+        let j = so3::right_jacobian_inverse(&Vector3::from_column_slice(&d));
+        DMatrix::from_column_slice(3, 3, j.as_slice())
     }
 }
 
@@ -166,6 +198,12 @@ impl Manifold for Se3 {
         j.view_mut((3, 0), (4, 3))
             .copy_from(&quaternion_plus_jacobian(&x[3..7]));
         j
+    }
+    /// `J_r⁻¹(y ⊟ x)` of SE(3).
+    fn minus_jacobian(&self, y: &[f64], x: &[f64]) -> DMatrix<f64> {
+        let xi = se3::minus(&Se3::load(y), &Se3::load(x));
+        let j = se3::right_jacobian_inverse(&xi);
+        DMatrix::from_column_slice(6, 6, j.as_slice())
     }
 }
 

@@ -79,6 +79,8 @@ pub(crate) struct Model<'a> {
     pub clusters: Clusters,
     /// Solve the normal equations by sparse Cholesky.
     pub sparse: bool,
+    /// Per free column, whether a prior with a finite σ holds it.
+    pub prior_held: Vec<bool>,
 }
 
 impl<'a> Model<'a> {
@@ -104,7 +106,15 @@ impl<'a> Model<'a> {
         }
         let clusters = Clusters::new(residuals.clusters(), groups, &layout)?;
         let pattern = Pattern::new(&layout, groups);
+        let mut prior_held = vec![false; layout.n];
+        for (b, block) in blocks.iter().enumerate() {
+            let Some(prior) = &block.prior else { continue };
+            for (c, col) in layout.free(b) {
+                prior_held[col] = prior.sigma.get(c).is_some_and(|s| s.is_finite());
+            }
+        }
         Ok(Model {
+            prior_held,
             residuals,
             layout,
             pattern,
@@ -165,13 +175,23 @@ impl<'a> Model<'a> {
             let Some(prior) = &block.prior else { continue };
             let mut d = vec![0.0; block.manifold.tangent_dim()];
             block.manifold.minus(&block.value, &prior.mean, &mut d);
-            for (c, col) in self.layout.free(b) {
-                // ∂(x ⊟ μ)/∂δ ≈ I near the prior mean.
+            // ∂((x ⊞ δ) ⊟ μ)/∂δ: the identity only at the prior mean (on SO(3) and SE(3) the
+            // right Jacobian inverse of x ⊟ μ), restricted to the free coordinates.
+            let m = block.manifold.minus_jacobian(&block.value, &prior.mean);
+            let free: Vec<(usize, usize)> = self.layout.free(b).collect();
+            let mut jacobian = DMatrix::zeros(free.len(), free.len());
+            let mut residual = vec![0.0; free.len()];
+            for (i, &(c, _)) in free.iter().enumerate() {
                 let r = d[c] / prior.sigma[c];
-                self.pattern
-                    .add_prior(col, 1.0 / prior.sigma[c], r, &mut normal);
+                residual[i] = r;
+                for (k, &(c2, _)) in free.iter().enumerate() {
+                    jacobian[(i, k)] = m[(c, c2)] / prior.sigma[c];
+                }
                 cost += 0.5 * r * r;
                 rows += 1;
+            }
+            if !free.is_empty() {
+                self.pattern.add_prior(b, &jacobian, &residual, &mut normal);
             }
         }
         let data_rms = if data_rows > 0 {

@@ -166,16 +166,25 @@ impl Pattern {
         }
     }
 
-    /// Adds a prior row `r` with Jacobian `1/σ` (`inverse_sigma`) on column `col`.
+    /// Adds the prior rows `r` of block `b` with Jacobian `j` (free × free coordinates of
+    /// the block): `jᵀj` into its diagonal block, `jᵀr` into the gradient.
     pub(crate) fn add_prior(
         &self,
-        col: usize,
-        inverse_sigma: f64,
-        r: f64,
+        b: usize,
+        j: &DMatrix<f64>,
+        r: &[f64],
         normal: &mut BlockNormal,
     ) {
-        normal.a[self.diagonal[col]] += inverse_sigma * inverse_sigma;
-        normal.g[col] += inverse_sigma * r;
+        let (first, free) = &self.blocks[b];
+        let d = free.len();
+        let offset = self.diagonal[*first];
+        let jtj = j.transpose() * j;
+        for col in 0..d {
+            for row in 0..d {
+                normal.a[offset + row + col * d] += jtj[(row, col)];
+            }
+            normal.g[first + col] += (0..d).map(|i| j[(i, col)] * r[i]).sum::<f64>();
+        }
     }
 
     /// Free columns.

@@ -223,11 +223,27 @@ pub(crate) struct NullSpace {
 
 const NONE: usize = usize::MAX;
 
-/// The null space of the data Jacobian of `lin` (see the module documentation).
+/// Whether the priors take part in the analysis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Priors {
+    /// The null space of the data and the priors together: the directions a solve must hold.
+    Included,
+    /// The null space of the data alone: what the data cannot determine without the priors.
+    Excluded,
+}
+
+/// The null space of the data Jacobian of `lin` (see the module documentation), with or
+/// without the priors' rows.
+///
+/// A prior row `(x ⊟ μ)_j/σ_j` has the Jacobian `J_r⁻¹(x ⊟ μ)_j/σ_j`, the unit row `e_j/σ_j` at
+/// the prior mean: so with [`Priors::Included`] a coordinate with a finite prior σ is
+/// determined (pinned before any cluster is examined), and a combination that only a prior
+/// fixes (a link offset against a camera position) is free to move, as the prior wants.
 pub(crate) fn null_space(
     model: &Model<'_>,
     lin: &Linearization,
     tolerance: f64,
+    priors: Priors,
 ) -> Result<NullSpace, SvdFailed> {
     let layout = &model.layout;
     let n = layout.n;
@@ -238,7 +254,10 @@ pub(crate) fn null_space(
         .map(|d| d.max(0.0).sqrt())
         .collect();
     let scale = floor_zero_norms(norms);
-    let mut pinned = vec![false; n];
+    let mut pinned = match priors {
+        Priors::Included => model.prior_held.clone(),
+        Priors::Excluded => vec![false; n],
+    };
     // With one cluster its SVD would be the one of J_Q below: go there directly.
     if model.clusters.groups.len() > 1 {
         pin(model, lin, tolerance, &mut pinned);

@@ -6,41 +6,8 @@ use armcal_geometry::{Iso3, Vector3, Vector6, se3, skew};
 use armcal_lsq::*;
 use nalgebra::{DMatrix, DVector};
 
-/// Residuals given by a closure over the blocks, with analytic Jacobians from another.
-struct Closure<F, J> {
-    groups: Vec<GroupSpec>,
-    residual: F,
-    jacobian: J,
-}
-
-impl<F, J> Residuals for Closure<F, J>
-where
-    F: Fn(&[ParameterBlock], &mut [f64]) + Send + Sync,
-    J: Fn(&[ParameterBlock], &mut [Vec<DMatrix<f64>>]) + Send + Sync,
-{
-    fn groups(&self) -> &[GroupSpec] {
-        &self.groups
-    }
-    fn evaluate(
-        &self,
-        b: &[ParameterBlock],
-        r: &mut [f64],
-        j: Option<&mut [Vec<DMatrix<f64>>]>,
-    ) -> Result<(), EvalError> {
-        (self.residual)(b, r);
-        if let Some(j) = j {
-            (self.jacobian)(b, j);
-        }
-        Ok(())
-    }
-}
-
-fn solve(r: &dyn Residuals, blocks: Vec<ParameterBlock>) -> LmReport {
-    LevenbergMarquardt::new(LmSettings::default())
-        .unwrap()
-        .solve(r, blocks)
-        .unwrap()
-}
+mod common;
+use common::{Closure, solve};
 
 fn block(name: &str, value: Vec<f64>) -> ParameterBlock {
     ParameterBlock::new(name, Arc::new(Euclidean(value.len())), value)

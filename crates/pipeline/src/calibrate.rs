@@ -4,6 +4,7 @@ use armcal_metrics::{MismatchComparison, TransformError, truth_errors};
 use armcal_problem::{Dataset, Problem, SolveReport, Solver, Values};
 
 use crate::PipelineError;
+use crate::verdict::{Verdict, verdict};
 
 /// A calibration with its validation.
 #[derive(Debug, Clone)]
@@ -12,6 +13,8 @@ pub struct Calibration {
     pub report: SolveReport,
     /// The validation mismatch before and after, when a validation set was given.
     pub mismatch: Option<MismatchComparison>,
+    /// Whether the answer can be trusted ([`crate::verdict`]).
+    pub verdict: Verdict,
 }
 
 impl Calibration {
@@ -52,5 +55,10 @@ pub fn calibrate(
     let mismatch = validation
         .map(|v| MismatchComparison::compute(problem, &report.values, v))
         .transpose()?;
-    Ok(Calibration { report, mismatch })
+    let verdict = verdict(problem, data, &report);
+    Ok(Calibration {
+        report,
+        mismatch,
+        verdict,
+    })
 }

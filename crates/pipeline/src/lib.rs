@@ -5,6 +5,8 @@
 //!   random stream of its own ([`block_stream`]);
 //! - [`calibrate`]: a solver on a dataset, validated on another ([`Calibration`]);
 //! - [`solver_for`]: a solver the scenario lists, or a registered one with its defaults;
+//! - [`verdict`]: whether an answer can be trusted (the χ² test, the conditioning, the
+//!   weakly determined parameters, the worst rows), first in every report;
 //! - [`changes`]: each unknown's change from nominal in the paper's parameterisation (the
 //!   ω/Δz of Tables 3–4);
 //! - [`calibrate_json`] / [`run_json`]: the JSON report (`docs/cli.md`); [`without_timings`]
@@ -18,6 +20,7 @@ mod change;
 mod report;
 mod simulate;
 mod solvers;
+mod verdict;
 
 use std::path::PathBuf;
 
@@ -29,6 +32,10 @@ pub use simulate::{
     simulate_plans,
 };
 pub use solvers::{SolverRef, solver_for};
+pub use verdict::{
+    DOWNWEIGHTED, Verdict, VerdictKind, WEAK_CONDITION, WORST_ROWS, WeakParameter, WorstRow,
+    verdict,
+};
 
 /// Why a pipeline step failed. Messages name the scenario file, the block or the solver.
 #[derive(Debug, thiserror::Error)]

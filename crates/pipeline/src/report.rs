@@ -28,6 +28,7 @@ pub fn calibrate_json(scenario: &Scenario, result: &Calibration) -> Value {
         })
         .collect();
     let mut out = json!({
+        "verdict": result.verdict,
         "solver": report.solver,
         "converged": report.status == Status::Converged,
         "status": report.status,

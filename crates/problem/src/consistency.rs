@@ -11,8 +11,10 @@
 //! [`Status::Inconsistent`](crate::Status::Inconsistent), whatever its step criteria said.
 //! The test is one-sided: a misfit below the noise (σ stated generously) is consistent.
 //!
-//! With a robust loss the statistic is `Σρ(‖r‖²)` (twice the robust cost), so that the rows a
-//! loss discounts as outliers do not by themselves make a solve inconsistent.
+//! With a robust loss the rows the loss down-weights below half ([`OUTLIER_WEIGHT`]) are the
+//! fit's outliers: the test is on the others ([`Consistency::of_inliers`]), and the outliers
+//! are counted. (`Σρ(‖r‖²)` would not do: Cauchy's ρ grows without bound, and four alignment
+//! failures 1,200σ off add 440 to a statistic whose bound is 137.)
 
 use serde::Serialize;
 use statrs::distribution::{ChiSquared, ContinuousCDF};
@@ -34,6 +36,29 @@ pub struct Consistency {
     pub level: f64,
     /// `statistic ≤ threshold` (true when there is no redundancy to test).
     pub consistent: bool,
+    /// Data rows a robust loss down-weighted below [`OUTLIER_WEIGHT`], left out of the test.
+    pub outliers: usize,
+}
+
+/// A row whose robust weight `ρ'(‖r/σ‖²)` falls below this is an outlier of the fit.
+pub const OUTLIER_WEIGHT: f64 = 0.5;
+
+/// One data row's contribution: `‖r/σ‖²`, its residual dimension and its block's loss.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RowFit {
+    /// The squared whitened residual norm.
+    pub squared: f64,
+    /// The residual dimension.
+    pub dim: usize,
+    /// The block's robust loss.
+    pub loss: crate::Loss,
+}
+
+impl RowFit {
+    /// Whether the row's loss down-weights it below [`OUTLIER_WEIGHT`].
+    pub fn is_outlier(&self) -> bool {
+        self.loss.evaluate(self.squared).1 < OUTLIER_WEIGHT
+    }
 }
 
 impl Consistency {
@@ -69,11 +94,70 @@ impl Consistency {
             threshold,
             level: CONSISTENCY_LEVEL,
             consistent,
+            outliers: 0,
         }
+    }
+
+    /// The test over the inliers of a robust fit: the data rows `rows` less those their loss
+    /// down-weights below [`OUTLIER_WEIGHT`], plus `extra` (statistic, rows: the priors'),
+    /// against `parameters` estimated coordinates. Without robust losses it is
+    /// [`Consistency::chi_square`] of all rows.
+    ///
+    /// ```
+    /// use armcal_problem::{Consistency, Loss, RowFit};
+    /// let cauchy = Loss::Cauchy { scale: 3.0 };
+    /// let mut rows: Vec<RowFit> = (0..50).map(|_| RowFit { squared: 2.0, dim: 2, loss: cauchy }).collect();
+    /// rows[7].squared = 1200.0f64.powi(2);
+    /// let fit = Consistency::of_inliers(&rows, (0.0, 0), 10);
+    /// assert!(fit.consistent && fit.outliers == 1 && fit.dof == 98 - 10);
+    /// ```
+    pub fn of_inliers(rows: &[RowFit], extra: (f64, usize), parameters: usize) -> Consistency {
+        let inliers = rows.iter().filter(|r| !r.is_outlier());
+        let statistic = extra.0 + inliers.clone().map(|r| r.squared).sum::<f64>();
+        let count = extra.1 + inliers.map(|r| r.dim).sum::<usize>();
+        let mut fit = Consistency::chi_square(statistic, count, parameters);
+        fit.outliers = rows.iter().filter(|r| r.is_outlier()).count();
+        fit
     }
 
     /// The statistic per degree of freedom (≈ 1 when the stated noise is the actual one).
     pub fn reduced(&self) -> f64 {
         self.statistic / self.dof.max(1) as f64
     }
+}
+
+/// Each data row's [`RowFit`] at `values`, in data order (a row whose residual cannot be
+/// evaluated counts as infinitely far).
+pub fn row_fits(
+    problem: &crate::Problem,
+    data: &crate::Dataset,
+    values: &crate::Values,
+) -> Vec<RowFit> {
+    data.rows
+        .iter()
+        .map(|row| match problem.constraints.get(row.block) {
+            Some(c) => {
+                let w = c.weighting();
+                let mut r = vec![0.0; c.residual_dim()];
+                let squared = match c.residual(&problem.system, values, row, &mut r) {
+                    Ok(()) => r.iter().map(|x| (x / w.sigma).powi(2)).sum::<f64>(),
+                    Err(_) => f64::INFINITY,
+                };
+                RowFit {
+                    squared: if squared.is_nan() {
+                        f64::INFINITY
+                    } else {
+                        squared
+                    },
+                    dim: c.residual_dim(),
+                    loss: w.loss,
+                }
+            }
+            None => RowFit {
+                squared: f64::INFINITY,
+                dim: 0,
+                loss: crate::Loss::Trivial,
+            },
+        })
+        .collect()
 }

@@ -29,7 +29,29 @@ pub struct SimPlan {
     pub max_attempts: usize,
 }
 
+/// A simulation that has found nothing after this many candidate poses gives up
+/// ([`SimPlan::hopeless`]): a scenario whose robots never reach a feasible pose would otherwise
+/// search for [`SimPlan::max_attempts`] (200,000 by default) candidates, minutes with no output.
+/// Feasible scenarios find their first pose within a few hundred candidates.
+pub const FIRST_FEASIBLE_WITHIN: usize = 2_000;
+
 impl SimPlan {
+    /// Whether a search that has found `found` feasible poses after `attempts` candidates
+    /// should stop: at [`SimPlan::max_attempts`], or with none found after
+    /// [`FIRST_FEASIBLE_WITHIN`]. Counted in attempts, not time, so that the answer is the same
+    /// on every machine.
+    ///
+    /// ```
+    /// # use armcal_problem::{SimPlan, FIRST_FEASIBLE_WITHIN};
+    /// let plan = SimPlan { constraints: 8, points_per_constraint: 7, joint_noise_rad: 0.0, first_id: 1, block: 0, max_attempts: 200_000 };
+    /// assert!(!plan.hopeless(0, FIRST_FEASIBLE_WITHIN - 1));
+    /// assert!(plan.hopeless(0, FIRST_FEASIBLE_WITHIN));
+    /// assert!(!plan.hopeless(1, 100_000) && plan.hopeless(1, 200_000));
+    /// ```
+    pub fn hopeless(&self, found: usize, attempts: usize) -> bool {
+        attempts >= self.max_attempts || (found == 0 && attempts >= FIRST_FEASIBLE_WITHIN)
+    }
+
     /// The same plan without joint noise (candidate stops satisfy their constraint exactly).
     pub fn without_joint_noise(&self) -> SimPlan {
         SimPlan {

@@ -24,9 +24,10 @@ mod system;
 mod units;
 
 pub use armcal_lsq::Loss;
-pub use consistency::{CONSISTENCY_LEVEL, Consistency};
+pub use consistency::{CONSISTENCY_LEVEL, Consistency, OUTLIER_WEIGHT, RowFit, row_fits};
 pub use constraint::{
-    Constraint, Linearization, SimError, SimOutput, SimPlan, Weighting, finite_differences,
+    Constraint, FIRST_FEASIBLE_WITHIN, Linearization, SimError, SimOutput, SimPlan, Weighting,
+    finite_differences,
 };
 pub use data::{Column, DataError, Dataset, Quantity, Row};
 pub use registry::{

@@ -169,6 +169,20 @@ impl Problem {
                 ),
             });
         }
+        if let Some((first, second)) = duplicate_stop(data) {
+            let row = &data.rows[second];
+            return Err(DataError::BadRow {
+                location: data.locate(second),
+                message: format!(
+                    "the same stop as {} (block `{}`, constraint {}: identical joint values and measurements): a stop logged twice would count twice; remove one",
+                    data.locate(first),
+                    self.constraints
+                        .get(row.block)
+                        .map_or("?", |b| b.name.as_str()),
+                    row.line
+                ),
+            });
+        }
         let several = self.constraints.len() > 1;
         let counts = data.rows_per_block(self.constraints.len());
         for (b, block) in self.constraints.iter().enumerate() {
@@ -192,4 +206,35 @@ impl Problem {
         }
         Ok(())
     }
+}
+
+/// The first pair of rows that are the same stop: the same block and constraint, and joint
+/// values and measurements equal to the last bit. Two readings of one stop always differ in
+/// some digit (encoder and measurement noise); equal ones are a row logged twice.
+fn duplicate_stop(data: &Dataset) -> Option<(usize, usize)> {
+    let key = |i: usize| {
+        let r = &data.rows[i];
+        let bits = |v: &f64| v.to_bits();
+        (
+            r.block,
+            r.line,
+            r.sample
+                .joints
+                .iter()
+                .map(|q| q.iter().map(bits).collect::<Vec<_>>())
+                .collect::<Vec<_>>(),
+            r.measurement.iter().map(bits).collect::<Vec<_>>(),
+        )
+    };
+    let mut seen = std::collections::HashMap::with_capacity(data.rows.len());
+    for i in 0..data.rows.len() {
+        if data.rows[i].sample.joints.iter().all(|q| q.is_empty()) {
+            continue;
+        }
+        if let Some(&first) = seen.get(&key(i)) {
+            return Some((first, i));
+        }
+        seen.insert(key(i), i);
+    }
+    None
 }

@@ -19,6 +19,10 @@ use rand_distr::{Distribution, StandardNormal};
 use toml::de::{DeTable, DeValue};
 
 use crate::error::{Location, ScenarioError};
+use crate::limits::{
+    MAX_ATTEMPTS, MAX_BLOCKS, MAX_FRAMES, MAX_LENGTH_M, MAX_LINKS, MAX_ROBOTS, MAX_SIMULATED_STOPS,
+    MAX_SOLVERS,
+};
 use crate::raw::{
     LinkIndex, RawCalibrate, RawFrame, RawFramePrior, RawJoint, RawKinematicError, RawLink,
     RawModel, RawPose, RawRobot, RawScenario, RawSimulation, RawTruth, Selection,
@@ -288,6 +292,7 @@ impl Cx<'_> {
         if raw.name.trim().is_empty() {
             return Err(self.invalid("name", "expected a non-empty name"));
         }
+        self.check_counts(&raw)?;
         let system = self.system(&raw.robots, &raw.frames, &units)?;
 
         let ctx = BuildContext {
@@ -401,6 +406,43 @@ impl Cx<'_> {
             solvers,
             text: String::new(), // set by `scenario`, which has the text
         })
+    }
+
+    /// The entry counts of [`crate::limits`], before anything is built from the entries: an
+    /// error at the first entry past a bound.
+    fn check_counts(&self, raw: &RawScenario) -> Result<()> {
+        let at_most = |key: &str, len: usize, max: usize, what: &str| {
+            if len > max {
+                Err(self.invalid(
+                    format!("{key}[{max}]"),
+                    format!("too many {what}: a scenario declares at most {max}"),
+                ))
+            } else {
+                Ok(())
+            }
+        };
+        at_most("robots", raw.robots.len(), MAX_ROBOTS, "robots")?;
+        for (i, robot) in raw.robots.iter().enumerate() {
+            if robot.links.len() > MAX_LINKS {
+                return Err(self.invalid(
+                    format!("robots[{i}].links[{MAX_LINKS}]"),
+                    format!(
+                        "too many links: a robot has at most {MAX_LINKS} (rows base → flange), \
+                         `{}` has {}",
+                        robot.name,
+                        robot.links.len()
+                    ),
+                ));
+            }
+        }
+        at_most("frames", raw.frames.len(), MAX_FRAMES, "frames")?;
+        at_most(
+            "constraints",
+            raw.constraints.len(),
+            MAX_BLOCKS,
+            "constraint blocks",
+        )?;
+        at_most("solvers", raw.solvers.len(), MAX_SOLVERS, "solvers")
     }
 
     /// A coverage error at the `[[frames]]` or `[[robots]]` entry it is about.
@@ -915,7 +957,32 @@ impl Cx<'_> {
         Ok(link)
     }
 
+    /// A pose, its translation within [`MAX_LENGTH_M`].
     fn pose(&self, key: &str, raw: Option<&RawPose>, units: &Units) -> Result<Iso3> {
+        let pose = self.parsed_pose(key, raw, units)?;
+        // The largest coordinate: the norm of a huge vector overflows.
+        let distance = pose.translation.vector.amax();
+        if distance > MAX_LENGTH_M {
+            let which = match raw {
+                Some(r) if r.matrix.is_some() => "matrix",
+                _ => "xyz",
+            };
+            return Err(self.invalid(
+                format!("{key}.{which}"),
+                format!(
+                    "a translation of {:e} {} is beyond any robot cell: at most {:e} {} ({} km)",
+                    units.length_from_si(distance),
+                    units.length_name(),
+                    units.length_from_si(MAX_LENGTH_M),
+                    units.length_name(),
+                    MAX_LENGTH_M / 1e3
+                ),
+            ));
+        }
+        Ok(pose)
+    }
+
+    fn parsed_pose(&self, key: &str, raw: Option<&RawPose>, units: &Units) -> Result<Iso3> {
         let Some(raw) = raw else {
             return Ok(Iso3::identity());
         };
@@ -971,11 +1038,33 @@ impl Cx<'_> {
         units: &Units,
         block_names: &[&str],
     ) -> Result<Simulation> {
-        let at_least_one = |key: &str, v: usize| {
+        let plan_size = |key: &str, v: usize| {
             if v == 0 {
                 Err(self.invalid(key, "expected at least 1"))
+            } else if v > MAX_SIMULATED_STOPS {
+                Err(self.invalid(
+                    key,
+                    format!("expected at most {MAX_SIMULATED_STOPS}, got {v}"),
+                ))
             } else {
                 Ok(v)
+            }
+        };
+        // Reported at `key`: the plan's `points_per_constraint`, or its `constraints` when the
+        // file gives only that.
+        let stops = |key: &str, plan: SimPlan| {
+            let n = plan.constraints.saturating_mul(plan.points_per_constraint);
+            if n > MAX_SIMULATED_STOPS {
+                Err(self.invalid(
+                    key,
+                    format!(
+                        "{} constraints × {} points_per_constraint = {n} stops: expected at most \
+                         {MAX_SIMULATED_STOPS} stops in one simulation",
+                        plan.constraints, plan.points_per_constraint
+                    ),
+                ))
+            } else {
+                Ok(plan)
             }
         };
         let joint_noise = self.finite("simulation.joint_noise", raw.joint_noise.unwrap_or(0.0))?;
@@ -992,36 +1081,45 @@ impl Cx<'_> {
                 ),
             ));
         }
-        let max_attempts = at_least_one(
-            "simulation.max_attempts",
-            raw.max_attempts.unwrap_or(DEFAULT_MAX_ATTEMPTS),
+        let max_attempts = raw.max_attempts.unwrap_or(DEFAULT_MAX_ATTEMPTS);
+        if !(1..=MAX_ATTEMPTS).contains(&max_attempts) {
+            return Err(self.invalid(
+                "simulation.max_attempts",
+                format!("expected at least 1 and at most {MAX_ATTEMPTS}, got {max_attempts}"),
+            ));
+        }
+        let plan = stops(
+            "simulation.points_per_constraint",
+            SimPlan {
+                constraints: plan_size("simulation.constraints", raw.constraints)?,
+                points_per_constraint: plan_size(
+                    "simulation.points_per_constraint",
+                    raw.points_per_constraint,
+                )?,
+                joint_noise_rad,
+                first_id: 1,
+                block: 0,
+                max_attempts,
+            },
         )?;
-        let plan = SimPlan {
-            constraints: at_least_one("simulation.constraints", raw.constraints)?,
-            points_per_constraint: at_least_one(
-                "simulation.points_per_constraint",
-                raw.points_per_constraint,
-            )?,
-            joint_noise_rad,
-            first_id: 1,
-            block: 0,
-            max_attempts,
-        };
         let validation = raw
             .validation
             .as_ref()
             .map(|v| {
-                Ok(SimPlan {
-                    constraints: at_least_one("simulation.validation.constraints", v.constraints)?,
-                    points_per_constraint: at_least_one(
-                        "simulation.validation.points_per_constraint",
-                        v.points_per_constraint,
-                    )?,
-                    joint_noise_rad,
-                    first_id: 1,
-                    block: 0,
-                    max_attempts,
-                })
+                stops(
+                    "simulation.validation.points_per_constraint",
+                    SimPlan {
+                        constraints: plan_size("simulation.validation.constraints", v.constraints)?,
+                        points_per_constraint: plan_size(
+                            "simulation.validation.points_per_constraint",
+                            v.points_per_constraint,
+                        )?,
+                        joint_noise_rad,
+                        first_id: 1,
+                        block: 0,
+                        max_attempts,
+                    },
+                )
             })
             .transpose()?;
 
@@ -1103,29 +1201,40 @@ impl Cx<'_> {
                     });
                 };
                 let key = format!("simulation.blocks.{}", quote_key(name));
-                let measurements = SimPlan {
-                    constraints: match sizes.constraints {
-                        Some(n) => at_least_one(&format!("{key}.constraints"), n)?,
-                        None => plan.constraints,
-                    },
-                    points_per_constraint: match sizes.points_per_constraint {
-                        Some(n) => at_least_one(&format!("{key}.points_per_constraint"), n)?,
-                        None => plan.points_per_constraint,
-                    },
-                    ..plan.clone()
+                let given = if sizes.points_per_constraint.is_some() {
+                    "points_per_constraint"
+                } else {
+                    "constraints"
                 };
+                let measurements = stops(
+                    &format!("{key}.{given}"),
+                    SimPlan {
+                        constraints: match sizes.constraints {
+                            Some(n) => plan_size(&format!("{key}.constraints"), n)?,
+                            None => plan.constraints,
+                        },
+                        points_per_constraint: match sizes.points_per_constraint {
+                            Some(n) => plan_size(&format!("{key}.points_per_constraint"), n)?,
+                            None => plan.points_per_constraint,
+                        },
+                        ..plan.clone()
+                    },
+                )?;
                 let block_validation = match (&sizes.validation, &validation) {
-                    (Some(v), Some(base)) => Some(SimPlan {
-                        constraints: at_least_one(
-                            &format!("{key}.validation.constraints"),
-                            v.constraints,
-                        )?,
-                        points_per_constraint: at_least_one(
-                            &format!("{key}.validation.points_per_constraint"),
-                            v.points_per_constraint,
-                        )?,
-                        ..base.clone()
-                    }),
+                    (Some(v), Some(base)) => Some(stops(
+                        &format!("{key}.validation.points_per_constraint"),
+                        SimPlan {
+                            constraints: plan_size(
+                                &format!("{key}.validation.constraints"),
+                                v.constraints,
+                            )?,
+                            points_per_constraint: plan_size(
+                                &format!("{key}.validation.points_per_constraint"),
+                                v.points_per_constraint,
+                            )?,
+                            ..base.clone()
+                        },
+                    )?),
                     (Some(_), None) => {
                         return Err(self.invalid(
                             format!("{key}.validation"),

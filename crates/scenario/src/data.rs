@@ -272,6 +272,18 @@ pub fn expected_columns(problem: &Problem) -> Vec<String> {
 /// paths whose cells are empty), its block's measurement values and `source_line` = its
 /// 1-based line in the file. A joint value outside its joint's limits is an error.
 pub fn read_dataset(path: &Path, problem: &Problem) -> Result<Dataset, DataFileError> {
+    let bytes = read_file(path)?;
+    dataset_from_bytes(&bytes, path, problem)
+}
+
+/// [`read_dataset`] of a file's contents: `bytes` are read as the file `path` would be, and
+/// `path` is named in errors and kept as the dataset's [`Dataset::source`]; the file itself
+/// is not read.
+pub fn dataset_from_bytes(
+    bytes: &[u8],
+    path: &Path,
+    problem: &Problem,
+) -> Result<Dataset, DataFileError> {
     let system = &problem.system;
     let joints = joint_columns(system);
     let measured = measurement_columns(problem);
@@ -289,7 +301,7 @@ pub fn read_dataset(path: &Path, problem: &Problem) -> Result<Dataset, DataFileE
     };
     let first_joint = expected.len() - joints.len() - measured.len();
     let mut rows = Vec::new();
-    for (line, cells, extra) in read_table(path, &expected, &optional)? {
+    for (line, cells, extra) in read_table(bytes, path, &expected, &optional)? {
         let bad = |column: &str, text: &str, expected: String| DataFileError::BadCell {
             path: path.into(),
             line,
@@ -415,26 +427,32 @@ pub(crate) fn parse_finite(text: &str) -> Result<f64, Option<String>> {
 /// optional columns (`None` where the file does not have the column).
 pub(crate) type TableRow = (usize, Vec<String>, Vec<Option<String>>);
 
-/// The cells of the `expected` columns of a CSV file (in that order), row by row, with each
-/// row's 1-based line, and the cells of the `optional` columns the file has. Columns may come in any order; other columns are ignored; blank lines
-/// are skipped. An empty file, missing or duplicated columns, short rows and a file without
-/// rows are errors naming the file (and line).
+/// The contents of a data file.
+pub(crate) fn read_file(path: &Path) -> Result<Vec<u8>, DataFileError> {
+    std::fs::read(path).map_err(|error| DataFileError::Read {
+        path: path.into(),
+        error,
+    })
+}
+
+/// The cells of the `expected` columns of a CSV file's contents `bytes` (in that order), row by
+/// row, with each row's 1-based line, and the cells of the `optional` columns the file has.
+/// Columns may come in any order; other columns are ignored; blank lines are skipped. An empty
+/// file, missing or duplicated columns, short rows and a file without rows are errors naming
+/// the file `path` (and line).
 pub(crate) fn read_table(
+    bytes: &[u8],
     path: &Path,
     expected: &[String],
     optional: &[String],
 ) -> Result<Vec<TableRow>, DataFileError> {
-    let bytes = std::fs::read(path).map_err(|error| DataFileError::Read {
-        path: path.into(),
-        error,
-    })?;
     // The csv crate's line counter skips blank lines; count them from byte offsets instead.
-    let lines = Lines::new(&bytes);
+    let lines = Lines::new(bytes);
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(true)
         .flexible(true) // short rows are reported below, with their line
         .trim(csv::Trim::All)
-        .from_reader(bytes.as_slice());
+        .from_reader(bytes);
     let csv_error = |e: csv::Error| csv_error(path, &lines, e);
 
     let header = reader.headers().map_err(csv_error)?.clone();

@@ -23,7 +23,8 @@
 //! ```
 //!
 //! Data files (`docs/data-format.md`): [`read_dataset`] and [`write_dataset`] for the
-//! measurement CSV, [`truth_json`], [`transform_json`] and [`chain_json`] for `truth.json` and
+//! measurement CSV ([`dataset_from_bytes`] and [`pose_pairs_from_bytes`] read contents already
+//! in memory), [`truth_json`], [`transform_json`] and [`chain_json`] for `truth.json` and
 //! the CLI's JSON.
 //!
 //! Layering: `raw` holds serde structs that reject unknown keys and wrong types (in the file's
@@ -39,17 +40,20 @@ mod build;
 mod data;
 mod error;
 mod json;
+pub mod limits;
 mod poses;
 mod raw;
 mod span;
 
 pub use data::{
-    BLOCK_COLUMN, CONSTRAINT_COLUMN, DataFileError, expected_columns, measurement_columns,
-    read_dataset, write_dataset,
+    BLOCK_COLUMN, CONSTRAINT_COLUMN, DataFileError, dataset_from_bytes, expected_columns,
+    measurement_columns, read_dataset, write_dataset,
 };
 pub use error::{Location, ScenarioError};
 pub use json::{chain_json, transform_json, truth_json};
-pub use poses::{POSE_COMPONENTS, POSE_PREFIXES, PosePair, pose_columns, read_pose_pairs};
+pub use poses::{
+    POSE_COMPONENTS, POSE_PREFIXES, PosePair, pose_columns, pose_pairs_from_bytes, read_pose_pairs,
+};
 
 /// A loaded, validated scenario.
 #[derive(Debug)]

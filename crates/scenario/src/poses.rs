@@ -6,7 +6,7 @@ use std::path::Path;
 use armcal_geometry::Iso3;
 use armcal_problem::measured_pose::{self, QUATERNION_NORM_TOLERANCE};
 
-use crate::data::{DataFileError, parse_finite, read_table};
+use crate::data::{DataFileError, parse_finite, read_file, read_table};
 
 /// The column prefixes: `robot.x … robot.qz`, `camera.x … camera.qz`.
 pub const POSE_PREFIXES: [&str; 2] = ["robot", "camera"];
@@ -49,9 +49,24 @@ pub fn pose_columns() -> Vec<String> {
 /// assert_eq!(pairs[0].camera.translation.vector.z, 0.5);
 /// ```
 pub fn read_pose_pairs(path: &Path) -> Result<Vec<PosePair>, DataFileError> {
+    let bytes = read_file(path)?;
+    pose_pairs_from_bytes(&bytes, path)
+}
+
+/// [`read_pose_pairs`] of a file's contents: `bytes` are read as the file `path` would be, and
+/// `path` is named in errors; the file itself is not read.
+///
+/// ```
+/// use std::path::Path;
+///
+/// let err = armcal_scenario::pose_pairs_from_bytes(b"robot.x\n1\n", Path::new("p.csv"))
+///     .unwrap_err();
+/// assert!(err.to_string().starts_with("p.csv:1: missing columns `robot.y`"));
+/// ```
+pub fn pose_pairs_from_bytes(bytes: &[u8], path: &Path) -> Result<Vec<PosePair>, DataFileError> {
     let columns = pose_columns();
     let mut out = Vec::new();
-    for (line, cells, _) in read_table(path, &columns, &[])? {
+    for (line, cells, _) in read_table(bytes, path, &columns, &[])? {
         let mut values = [0.0; 14];
         for (k, text) in cells.iter().enumerate() {
             values[k] = parse_finite(text).map_err(|e| DataFileError::BadCell {

@@ -79,7 +79,7 @@ pub fn simulate(
     let mut rejections = std::collections::BTreeMap::<String, usize>::new();
     let mut reject = |reason: &str| *rejections.entry(reason.to_string()).or_default() += 1;
     while found < plan.constraints {
-        if attempts >= plan.max_attempts {
+        if plan.hopeless(found, attempts) {
             return Err(SimError::Infeasible {
                 found,
                 wanted: plan.constraints,

@@ -1,14 +1,17 @@
 //! Hand-eye calibration from pose pairs.
 //!
 //! - [`axxb`]: `A·X = X·B` from relative motions (Tsai–Lenz 1989, Park–Martin 1994, Daniilidis
-//!   1999): `A` the gripper's motion, `B` the camera's, `X` the camera in the gripper.
+//!   1999), over all pairs of stops: `A` the gripper's motion, `B` the camera's, `X` the camera
+//!   in the gripper.
 //! - [`axyb`]: `A·X = Y·B` from absolute poses (Shah 2013, Kronecker product; Li, Wang & Wu
 //!   2010, Kronecker product with the translations in the same linear system).
 //! - [`ml`]: maximum likelihood over both noisy pose streams (robot and camera), for either
 //!   problem, started from a closed form.
 //!
-//! Every method holds O(N) memory at most (its input, and for AX = XB the N − 1 consecutive
-//! motions): the linear systems are accumulated as fixed-size normal equations.
+//! Every method holds O(N) memory at most (its input, and for AX = XB each stop's quaternions
+//! or dual quaternions): the linear systems are accumulated as fixed-size normal equations,
+//! for AX = XB pair by pair or, for Tsai and the translations, from O(1) sums over the stops
+//! that equal the sums over all pairs. No motion pair is stored.
 
 pub mod axxb;
 pub mod axyb;
@@ -36,8 +39,24 @@ pub enum HandEyeError {
     #[error("{a} robot poses but {b} camera poses")]
     LengthMismatch { a: usize, b: usize },
     /// A pose has a NaN or infinite entry.
-    #[error("pose {index} (0-based) is not finite")]
+    #[error(
+        "pose {index} (0-based) has a NaN or infinite entry: no estimate can use it (remove the \
+         pose or fix the value)"
+    )]
     NonFinite { index: usize },
+    /// A translation component beyond ±[`MAX_TRANSLATION`]: a wrong unit or a corrupt value.
+    /// (Such a value overflowed the squares of the normal equations: a loop misfit of `inf`.)
+    #[error(
+        "pose {index} (0-based): the {stream} translation component {value:e} is beyond \
+         ±{MAX_TRANSLATION:e} (in the poses' length unit; no robot cell is that large: a wrong \
+         unit or a corrupt value), and would swamp or overflow the translation estimates"
+    )]
+    TranslationOutOfRange {
+        index: usize,
+        /// `"robot"` or `"camera"`.
+        stream: &'static str,
+        value: f64,
+    },
     /// A pose's rotation is not a rotation: a quaternion far from unit norm (an `Iso3` built
     /// unchecked), or a matrix that is not orthonormal with determinant +1.
     #[error("pose {index} (0-based): {reason}")]
@@ -49,6 +68,12 @@ pub enum HandEyeError {
     #[error("invalid option: {0}")]
     InvalidOption(String),
 }
+
+/// Largest accepted translation component, in the poses' length unit (a million kilometres
+/// in metres, a thousand in millimetres): any robot cell is far smaller, and beyond it a value
+/// is a wrong unit or a corrupt file. Rounding is still far below a micrometre at this size,
+/// and the sums of squares of the normal equations cannot overflow.
+pub const MAX_TRANSLATION: f64 = 1e9;
 
 /// Largest accepted `|‖q‖ − 1|` of a pose's quaternion: nalgebra keeps unit quaternions
 /// normalised to rounding, so anything worse was built unchecked.
@@ -88,7 +113,8 @@ pub fn pose_from_parts(
     pose_from_matrix(&m, index)
 }
 
-/// Checks lengths, finiteness and unit quaternions.
+/// Checks lengths, finiteness, the translations' range ([`MAX_TRANSLATION`]) and unit
+/// quaternions.
 pub(crate) fn check(
     method: &'static str,
     a: &[Iso3],
@@ -117,6 +143,22 @@ pub(crate) fn check(
     };
     if let Some(index) = a.iter().zip(b).position(|(x, y)| !finite(x) || !finite(y)) {
         return Err(HandEyeError::NonFinite { index });
+    }
+    for (index, (x, y)) in a.iter().zip(b).enumerate() {
+        for (stream, t) in [("robot", x), ("camera", y)] {
+            if let Some(&value) = t
+                .translation
+                .vector
+                .iter()
+                .find(|v| v.abs() > MAX_TRANSLATION)
+            {
+                return Err(HandEyeError::TranslationOutOfRange {
+                    index,
+                    stream,
+                    value,
+                });
+            }
+        }
     }
     let off_unit = |t: &Iso3| (t.rotation.coords.norm() - 1.0).abs() > QUATERNION_NORM_TOLERANCE;
     if let Some(index) = a
@@ -164,16 +206,33 @@ pub(crate) fn check_axes(
     }
     if largest < MIN_ROTATION {
         return Err(HandEyeError::Degenerate(format!(
-            "the {what} do not rotate (largest rotation {:.2e}°): the rotations and the translations are not determined",
+            "the {what} do not rotate (largest rotation {:.2e}°): the hand-eye rotation and \
+             translation (X's, and Y's for AX = YB) are not determined; rotate the gripper about \
+             at least two different axes",
             largest.to_degrees()
         )));
     }
-    let mut l = SymmetricEigen::new(scatter).eigenvalues;
-    l.as_mut_slice().sort_by(|a, b| b.total_cmp(a));
-    let spread = (l[1].max(0.0) / l[0]).sqrt().atan().to_degrees();
+    let eig = SymmetricEigen::new(scatter);
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|i, j| eig.eigenvalues[*j].total_cmp(&eig.eigenvalues[*i]));
+    let (l0, l1) = (eig.eigenvalues[order[0]], eig.eigenvalues[order[1]]);
+    let spread = (l1.max(0.0) / l0).sqrt().atan().to_degrees();
     if spread < MIN_AXIS_SPREAD_DEG {
+        let mut n = eig.eigenvectors.column(order[0]).into_owned();
+        // A readable sign: the largest component positive.
+        if n.iter()
+            .fold(0.0f64, |m, v| if v.abs() > m.abs() { *v } else { m })
+            < 0.0
+        {
+            n = -n;
+        }
         return Err(HandEyeError::Degenerate(format!(
-            "all {what} rotate about one axis (within {spread:.3}°, need {MIN_AXIS_SPREAD_DEG}°): the rotation about it and the translation along it are not determined"
+            "all {what} rotate about one axis, [{:.3}, {:.3}, {:.3}] in the robot poses' moving \
+             frame (the gripper; the base for inverted, eye-to-hand poses), within {spread:.3}° \
+             (need {MIN_AXIS_SPREAD_DEG}°): the rotation about it and the translation along it \
+             are not determined, for X (the camera) and, in AX = YB, for Y about the same axis \
+             as the first pose carries it; rotate the gripper about a second axis",
+            n.x, n.y, n.z
         )));
     }
     Ok(())
@@ -212,6 +271,45 @@ mod tests {
         let none = [UnitQuaternion::identity(); 4];
         let err = check_axes("motions", none.into_iter()).unwrap_err();
         assert!(err.to_string().contains("do not rotate"), "{err}");
+    }
+
+    #[test]
+    fn one_axis_names_the_axis_and_what_it_leaves_free() {
+        let axis = Vector3::new(0.0, 0.6, 0.8);
+        let one: Vec<_> = (1..6).map(|i| about(-axis, 0.3 * i as f64)).collect();
+        let err = check_axes("robot motions", one.into_iter()).unwrap_err();
+        let text = err.to_string();
+        for needle in [
+            "all robot motions rotate about one axis, [0.000, 0.600, 0.800]",
+            "the rotation about it and the translation along it are not determined",
+            "for X (the camera)",
+        ] {
+            assert!(text.contains(needle), "{needle}: {text}");
+        }
+    }
+
+    #[test]
+    fn translations_beyond_the_range_are_rejected() {
+        let (robot, mut camera, _, _) = testing::scene(5);
+        camera[3].translation.vector.y = 1e297;
+        let err = check("test", &robot, &camera, 3).unwrap_err();
+        assert_eq!(
+            err,
+            HandEyeError::TranslationOutOfRange {
+                index: 3,
+                stream: "camera",
+                value: 1e297
+            }
+        );
+        let text = err.to_string();
+        assert!(
+            text.starts_with(
+                "pose 3 (0-based): the camera translation component 1e297 is beyond ±1e9"
+            ) && text.contains("a wrong unit or a corrupt value"),
+            "{text}"
+        );
+        camera[3].translation.vector.y = 0.9e9;
+        assert!(check("test", &robot, &camera, 3).is_ok());
     }
 
     #[test]

@@ -43,6 +43,18 @@ pub fn scene(n: usize) -> (Vec<Iso3>, Vec<Iso3>, Iso3, Iso3) {
 /// tilted up to 60° from its normal, rolled ±90° about the optical axis), each looking at a
 /// point within 50 mm of the target's origin. Returns `(robot, camera, X, Y)` as [`scene`].
 pub fn random_scene(n: usize, seed: u64) -> (Vec<Iso3>, Vec<Iso3>, Iso3, Iso3) {
+    random_scene_rolled(n, seed, std::f64::consts::FRAC_PI_2)
+}
+
+/// [`random_scene`] with the camera rolled about its optical axis by up to `±max_roll` (rad)
+/// instead of ±90° (`gen_axyb.py --max-roll-deg`; the same draws, so `π/2` gives
+/// [`random_scene`]). With `π` the relative rotations of many pose pairs come near 180°, where
+/// the quaternion sign of a motion is ambiguous within the noise.
+pub fn random_scene_rolled(
+    n: usize,
+    seed: u64,
+    max_roll: f64,
+) -> (Vec<Iso3>, Vec<Iso3>, Iso3, Iso3) {
     let mut rng = stream(seed, "handeye scene");
     let random_rotation = |rng: &mut _| {
         UnitQuaternion::from_scaled_axis(unit_vector(rng) * uniform(rng, 0.0, std::f64::consts::PI))
@@ -71,7 +83,7 @@ pub fn random_scene(n: usize, seed: u64) -> (Vec<Iso3>, Vec<Iso3>, Iso3, Iso3) {
             uniform(&mut rng, -0.05, 0.05),
             0.0,
         );
-        let roll = uniform(&mut rng, -1.0, 1.0) * std::f64::consts::FRAC_PI_2;
+        let roll = uniform(&mut rng, -1.0, 1.0) * max_roll;
         // The camera's z axis points from its centre to the aim point.
         let z = (aim - centre).normalize();
         let helper = if z.x.abs() < 0.9 {

@@ -355,9 +355,16 @@ fn too_few_stops_are_refused() {
             "{name}: {e}"
         );
     }
-    // Three rows, two of them the same stop: only two poses.
+    // Three rows, two of them the same row logged twice: refused by every solver.
     let mut repeated = data.clone();
     repeated.rows[2] = repeated.rows[0].clone();
+    let e = try_solve(&s, "tsai", &repeated).unwrap_err();
+    assert!(
+        e.to_string().contains("the same stop as simulated row 1"),
+        "{e}"
+    );
+    // Two readings of one pose (a joint a picoradian apart): only two poses.
+    repeated.rows[2].sample.joints[0][0] += 1e-12;
     let e = try_solve(&s, "tsai", &repeated).unwrap_err();
     assert!(
         e.to_string()

@@ -88,7 +88,7 @@ pub fn simulate(
     let (mut found, mut attempts) = (0usize, 0usize);
     let mut rejections = std::collections::BTreeMap::<String, usize>::new();
     while found < plan.constraints {
-        if attempts >= plan.max_attempts {
+        if plan.hopeless(found, attempts) {
             return Err(SimError::Infeasible {
                 found,
                 wanted: plan.constraints,

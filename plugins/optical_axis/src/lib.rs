@@ -20,7 +20,7 @@ mod spec;
 
 pub use constraint::{OpticalAxis, Structure};
 pub use line::{Line, fit_line};
-pub use spec::{AlignmentNoise, DEFAULT_SIGMA_M, SimulationSettings};
+pub use spec::{AlignmentNoise, DEFAULT_SIGMA_M, Outliers, SimulationSettings};
 
 use armcal_problem::{
     BuildContext, Constraint, ConstraintKind, Plugin, Registry, RegistryError, SpecError, Units,

@@ -24,7 +24,7 @@ use nalgebra::Translation3;
 use rand::RngCore;
 use rand_distr::{Distribution, StandardNormal};
 
-use crate::{AlignmentNoise, OpticalAxis};
+use crate::{AlignmentNoise, OpticalAxis, Outliers};
 
 /// Why a candidate line is rejected (the keys of [`SimOutput::rejections`]).
 pub const BEYOND_REACH: &str = "a point of the line beyond the point robot's reach";
@@ -44,7 +44,15 @@ pub fn simulate(
         .simulation
         .as_ref()
         .ok_or_else(|| SimError::no_simulation_block(constraint))?;
-    collect(constraint, system, truth, plan, &settings.alignment, rng)
+    collect(
+        constraint,
+        system,
+        truth,
+        plan,
+        &settings.alignment,
+        settings.outliers.as_ref(),
+        rng,
+    )
 }
 
 /// The candidate lines of a design: the simulation on `nominal` with the feature point exactly
@@ -67,6 +75,7 @@ pub fn candidates(
         nominal,
         &plan,
         &AlignmentNoise::None,
+        None,
         rng,
     )
 }
@@ -78,6 +87,7 @@ fn collect(
     truth: &Values,
     plan: &SimPlan,
     alignment: &AlignmentNoise,
+    outliers: Option<&Outliers>,
     rng: &mut dyn RngCore,
 ) -> Result<SimOutput, SimError> {
     let settings = constraint
@@ -85,6 +95,7 @@ fn collect(
         .as_ref()
         .ok_or_else(|| SimError::no_simulation_block(constraint))?;
     let structure = constraint.structure(system).map_err(SimError::Structure)?;
+    let mut gross = gross_stream(outliers, plan);
     let (active, passive) = (structure.camera_robot, structure.point_robot);
     let passive_robot = &system.robots[passive.0];
     let active_chain = &truth.chains[active.0];
@@ -118,7 +129,7 @@ fn collect(
     let mut out = SimOutput::with_capacity(plan.constraints * m);
     let (mut found, mut attempts) = (0usize, 0usize);
     while found < plan.constraints {
-        if attempts >= plan.max_attempts {
+        if plan.hopeless(found, attempts) {
             return Err(SimError::Infeasible {
                 found,
                 wanted: plan.constraints,
@@ -154,6 +165,7 @@ fn collect(
             .map(|i| {
                 let depth = settings.distance[0] + step * i as f64;
                 let (ex, ey) = alignment_error(alignment, depth, rng);
+                let (ex, ey) = gross_error(&mut gross).unwrap_or((ex, ey));
                 origin + axis.into_inner() * depth + across[0] * ex + across[1] * ey
             })
             .collect();
@@ -355,6 +367,27 @@ fn alignment_error(noise: &AlignmentNoise, z1: f64, rng: &mut dyn RngCore) -> (f
             (truncated_normal(x_max, rng), truncated_normal(y_max, rng))
         }
     }
+}
+
+/// The outliers' own random stream (see [`Outliers`]).
+type GrossStream = Option<(Outliers, rand_chacha::ChaCha8Rng)>;
+
+fn gross_stream(outliers: Option<&Outliers>, plan: &SimPlan) -> GrossStream {
+    use rand::SeedableRng;
+    outliers.map(|o| {
+        let seed = o.seed ^ ((plan.block as u64) << 32) ^ u64::from(plan.first_id);
+        (*o, rand_chacha::ChaCha8Rng::seed_from_u64(seed))
+    })
+}
+
+/// An alignment failure in place of the alignment error, with the outliers' probability,
+/// drawn from their own stream: a scenario with outliers shares every draw of the main stream
+/// with the same scenario without them, and differs only at the outlying stops.
+fn gross_error(gross: &mut GrossStream) -> Option<(f64, f64)> {
+    let (o, rng) = gross.as_mut()?;
+    let u = uniform(rng, 0.0, 1.0);
+    let phi = uniform(rng, -std::f64::consts::PI, std::f64::consts::PI);
+    (u < o.fraction).then(|| (o.offset_m * phi.cos(), o.offset_m * phi.sin()))
 }
 
 /// A Gaussian with σ = bound/3, truncated to ±bound.

@@ -45,6 +45,21 @@ pub(crate) struct RawSimulation {
     /// Random plate orientations tried per feature point before the pose is rejected.
     #[serde(default = "default_orientation_tries")]
     orientation_tries: usize,
+    /// Gross alignment failures mixed into the data (robustness studies).
+    #[serde(default)]
+    outliers: Option<RawOutliers>,
+}
+
+/// `outliers = { fraction = 0.1, offset = 20, seed = 0 }`: each stop, with probability
+/// `fraction`, is an alignment failure `offset` (length unit) from the axis in a random
+/// direction.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub(crate) struct RawOutliers {
+    fraction: f64,
+    offset: f64,
+    #[serde(default)]
+    seed: u64,
 }
 
 fn default_plate_angle() -> [f64; 2] {
@@ -110,6 +125,21 @@ impl AlignmentNoise {
     }
 }
 
+/// Gross alignment failures: with probability `fraction` a stop's feature point is `offset_m`
+/// from the axis (in a uniformly random direction across it) instead of within the alignment
+/// noise — an operator who stopped on the wrong blob, a mis-detected feature.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outliers {
+    /// The probability that a stop is an outlier, in [0, 1].
+    pub fraction: f64,
+    /// Its distance from the axis (m).
+    pub offset_m: f64,
+    /// The seed of the outliers' own random stream (with the block and first line id): which
+    /// stops fail and in which direction, the same for every simulation seed, so that a
+    /// scenario with outliers differs from the one without only at those stops.
+    pub seed: u64,
+}
+
 /// How to simulate the paper's data collection (section 4.1), in SI units.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimulationSettings {
@@ -125,6 +155,8 @@ pub struct SimulationSettings {
     pub ik_restarts: usize,
     /// Plate orientations tried per feature point.
     pub orientation_tries: usize,
+    /// Gross alignment failures mixed in, if any.
+    pub outliers: Option<Outliers>,
 }
 
 impl RawSimulation {
@@ -189,6 +221,23 @@ impl RawSimulation {
             }),
             ik_restarts: self.ik_restarts,
             orientation_tries: self.orientation_tries.max(1),
+            outliers: match &self.outliers {
+                None => None,
+                Some(o) => {
+                    let valid = (0.0..=1.0).contains(&o.fraction) && o.offset > 0.0;
+                    if !(valid && o.offset.is_finite()) {
+                        return Err(SpecError::at(
+                            "simulation.outliers",
+                            "expected fraction in [0, 1] and offset > 0 (length unit)",
+                        ));
+                    }
+                    Some(Outliers {
+                        fraction: o.fraction,
+                        offset_m: units.length_to_si(o.offset),
+                        seed: o.seed,
+                    })
+                }
+            },
         })
     }
 }

@@ -15,7 +15,7 @@ mod layout;
 mod solver;
 
 pub use layout::Layout;
-pub use solver::{Settings, Zhu2019};
+pub use solver::{MIN_DEPTH_SPREAD, Settings, Zhu2019};
 
 use armcal_problem::{
     BuildContext, Plugin, Registry, RegistryError, Solver, SolverKind, SpecError,

@@ -73,6 +73,12 @@ impl Zhu2019 {
     }
 }
 
+/// A virtual line's points must spread along it (the standard deviation of their depths) by
+/// at least this many times the block's stated alignment σ: below, they lie at one depth and
+/// the fitted direction is the noise's. Real lines spread over tens of millimetres against a σ
+/// of hundredths; an outlier across the line does not shrink the spread.
+pub const MIN_DEPTH_SPREAD: f64 = 10.0;
+
 /// One virtual line k: its fitted axis and the active flange orientation.
 struct LineData {
     /// `μ_k` = `^P z_E^(k)`: the fitted axis in the passive base.
@@ -167,6 +173,24 @@ impl Solver for Zhu2019 {
                     message: "the feature points of this virtual constraint coincide: no line can be fitted".into(),
                 })
             })?;
+            // Points at one depth scatter by their noise alone: the fitted direction would be
+            // the noise's. Their spread along the line must stand well above it.
+            if line.spread < MIN_DEPTH_SPREAD * constraint.weighting().sigma {
+                return Err(SolveError::Data(armcal_problem::DataError::BadRow {
+                    location: data.locate(rows[0]),
+                    message: format!(
+                        "the feature points of virtual constraint {} lie at one depth (spread {:.4} mm along the fitted line, {:.4} mm across it, against a stated σ of {:.4} mm): \
+                         its direction, ^P z_E of eq. (20), is not determined and with it the rotations {} and {}; \
+                         place the point at distinct depths along the optical axis",
+                        data.rows[rows[0]].line,
+                        line.spread * 1e3,
+                        line.rms * 1e3,
+                        constraint.weighting().sigma * 1e3,
+                        problem.system.unknowns[layout.y.0].name,
+                        problem.system.unknowns[layout.x.0].name,
+                    ),
+                }));
+            }
             let r_a_h = so3::project_to_rotation(&(r_sum / rows.len() as f64))
                 .map(|r| r.into_inner())
                 .unwrap_or(first.r_a_h);

@@ -108,6 +108,7 @@ fn reference(y_reversed: bool) -> (Problem, Values) {
             camera_robot_joints: None,
             ik_restarts: 4,
             orientation_tries: 3,
+            outliers: None,
         }),
         weighting: armcal_problem::Weighting {
             sigma: 1e-4,

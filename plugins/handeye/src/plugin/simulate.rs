@@ -68,7 +68,7 @@ pub(crate) fn simulate(
     let mut attempts = 0usize;
     let mut rejections = std::collections::BTreeMap::<String, usize>::new();
     while rows.len() < stops {
-        if attempts >= plan.max_attempts {
+        if plan.hopeless(rows.len(), attempts) {
             return Err(SimError::Infeasible {
                 found: rows.len() / plan.points_per_constraint.max(1),
                 wanted: plan.constraints,
