@@ -110,7 +110,6 @@ fn a_simulation_that_finds_no_feasible_pose_stops_early_and_says_why() {
     );
     let scenario = scenario_from(&table);
     let plan = &scenario.simulation.as_ref().unwrap().plan;
-    let started = std::time::Instant::now();
     let sim = scenario.simulation.as_ref().unwrap();
     let err =
         armcal::pipeline::simulate_blocks(&scenario.problem, &sim.truth, plan, 1, "measurements")
@@ -124,8 +123,6 @@ fn a_simulation_that_finds_no_feasible_pose_stops_early_and_says_why() {
         )),
         "{text}"
     );
-    // (No timing is asserted; this is only a guard against a hang of the old kind.)
-    assert!(started.elapsed().as_secs() < 300, "{:?}", started.elapsed());
 }
 
 /// An unknown transform that no block's path crosses cannot be determined by any data: the

@@ -164,3 +164,32 @@ fn parameters_only_a_prior_fixes_make_the_result_weakly_determined() {
     assert!(prior_only.iter().all(|w| w.sigma.is_some_and(|s| s > 0.0)));
     assert!(v.summary.contains(&prior_only[0].parameter));
 }
+
+/// Three lines along one axis: lm holds the directions these data cannot fix (the base-base
+/// rotation about the common axis among them), and the verdict says weakly determined, naming
+/// them — never trustworthy.
+#[test]
+fn directions_held_because_the_axes_are_parallel_make_the_result_weakly_determined() {
+    let scenario = scenario_from(&reference_table());
+    let data = parallel_lines(&scenario, 3);
+    let solver = lm(&scenario);
+    let report = solver
+        .as_solver()
+        .solve(&scenario.problem, &data, &scenario.problem.system.nominal)
+        .unwrap();
+    let v = verdict(&scenario.problem, &data, &report);
+    assert!(
+        matches!(v.kind, VerdictKind::WeaklyDetermined | VerdictKind::Failed),
+        "{}",
+        v.summary
+    );
+    if v.kind == VerdictKind::WeaklyDetermined {
+        assert!(
+            v.weak
+                .iter()
+                .any(|w| w.parameter.starts_with("active.base")),
+            "{}",
+            v.summary
+        );
+    }
+}

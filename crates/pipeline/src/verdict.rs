@@ -210,6 +210,12 @@ pub fn verdict(problem: &Problem, data: &Dataset, report: &SolveReport) -> Verdi
                 named.join(", ")
             ),
         )
+    } else if conditioning.is_none() {
+        // Without the identification analysis nothing says the parameters are determined.
+        (
+            VerdictKind::WeaklyDetermined,
+            "weakly determined: the identification Jacobian could not be analysed at the estimate, so no parameter is known to be determined".to_string(),
+        )
     } else if !weak.is_empty() {
         let mut named: Vec<String> = weak.iter().take(NAMED).map(describe_weak).collect();
         if weak.len() > NAMED {
