@@ -28,6 +28,8 @@
 //! assert!(registry.constraint("optical_axis").is_ok());
 //! ```
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 pub use armcal_axbycz as axbycz;
 pub use armcal_geometry as geometry;
 pub use armcal_graph as graph;

@@ -14,6 +14,7 @@ use armcal_problem::{Dataset, Registry, Solver};
 use armcal_scenario::Scenario;
 use clap::{Parser, Subcommand};
 
+mod basin;
 mod design;
 mod handeye;
 mod output;
@@ -53,6 +54,9 @@ enum Command {
     /// Monte Carlo study: many trials at several noise levels, every solver on the same data,
     /// the Cramér–Rao bound beside them; writes results.csv, summary.json, figures and reports.
     Study(study::StudyArgs),
+    /// Convergence basin: every solver started from the truth moved by a grid of rotation and
+    /// translation errors of one unknown; writes basin.csv, basin.json, basin.md and figures.
+    Basin(basin::BasinArgs),
     /// The observability of a scenario's poses (simulated, or logged with --data): indices
     /// O1–O5, criteria, predicted standard deviations and unobservable directions.
     Observe(design::ObserveArgs),
@@ -120,6 +124,14 @@ enum Command {
         /// Write the result as JSON to this file.
         #[arg(long, value_name = "OUT")]
         json: Option<PathBuf>,
+        /// The robust loss of the maximum likelihood (`--method lm`, and its reference run
+        /// that judges the other methods), per stop: trivial (least squares), huber, cauchy.
+        #[arg(long, value_enum, default_value = "trivial")]
+        loss: handeye::LossKind,
+        /// The loss's scale, in standard deviations of a stop's whitened 6-vector residual
+        /// (√6 ≈ 2.4 on average for a clean stop).
+        #[arg(long, value_name = "C", default_value_t = 5.0)]
+        loss_scale: f64,
     },
     /// List the registered constraint types and solvers.
     List,
@@ -144,6 +156,7 @@ fn run(cli: Cli) -> Result<()> {
     let registry = registry()?;
     match cli.command {
         Command::Study(args) => study::study(args, &registry),
+        Command::Basin(args) => basin::basin(args, &registry),
         Command::Observe(args) => design::observe(&args, &registry),
         Command::Design(args) => design::design(&args, &registry),
         Command::StudyMerge { dirs, out } => study::merge(&dirs, &out),
@@ -153,8 +166,11 @@ fn run(cli: Cli) -> Result<()> {
             method,
             eye_to_hand,
             json,
+            loss,
+            loss_scale,
         } => {
-            let result = handeye::run(&file, problem, method, eye_to_hand)?;
+            let loss = handeye::loss(loss, loss_scale)?;
+            let result = handeye::run(&file, problem, method, eye_to_hand, loss)?;
             handeye::print(&result);
             if let Some(path) = json {
                 write_json(&path, &handeye::to_json(&result))?;

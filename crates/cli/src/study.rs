@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result};
 use armcal_problem::Registry;
+use armcal_scenario::Scenario;
 use armcal_study::{Progress, Shard, StudySpec};
 
 /// The settings of `armcal study`.
@@ -70,7 +71,7 @@ pub fn command_line() -> String {
 }
 
 /// A progress bar on a terminal, a plain line every few seconds otherwise (logs, batch jobs).
-fn reporter(total_hint: &str) -> impl Fn(Progress) + Sync {
+pub fn reporter(total_hint: &str) -> impl Fn(Progress) + Sync {
     let terminal = std::io::stderr().is_terminal();
     let bar = terminal.then(|| {
         let bar = indicatif::ProgressBar::new(0);
@@ -109,27 +110,47 @@ fn reporter(total_hint: &str) -> impl Fn(Progress) + Sync {
     }
 }
 
-/// `armcal study`.
-pub fn study(args: StudyArgs, registry: &Registry) -> Result<()> {
-    let scenario = armcal_scenario::load(&args.scenario, registry)?;
-    let seed = match args.seed {
-        Some(s) => s,
+/// `--seed`, else the scenario's `[simulation] seed` (`what` needs one: "a study").
+pub fn first_seed(scenario: &Scenario, seed: Option<u64>, what: &str) -> Result<u64> {
+    match seed {
+        Some(s) => Ok(s),
         None => scenario
             .simulation
             .as_ref()
             .map(|s| s.seed)
             .with_context(|| {
                 format!(
-                    "{}: a study needs a [simulation] table",
-                    args.scenario.display()
+                    "{}: {what} needs a [simulation] table",
+                    scenario.path.display()
                 )
-            })?,
-    };
-    let solvers = if args.solvers.is_empty() {
+            }),
+    }
+}
+
+/// `--solvers`, else every solver the scenario lists.
+pub fn solvers_or_listed(scenario: &Scenario, solvers: Vec<String>) -> Vec<String> {
+    if solvers.is_empty() {
         scenario.solvers.iter().map(|s| s.solver.label()).collect()
     } else {
-        args.solvers
-    };
+        solvers
+    }
+}
+
+/// The worker threads: `--threads`, else one per core.
+pub fn worker_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    let mut pool = rayon::ThreadPoolBuilder::new();
+    if let Some(t) = threads {
+        anyhow::ensure!(t > 0, "--threads must be at least 1");
+        pool = pool.num_threads(t);
+    }
+    pool.build().context("starting the worker threads")
+}
+
+/// `armcal study`.
+pub fn study(args: StudyArgs, registry: &Registry) -> Result<()> {
+    let scenario = armcal_scenario::load(&args.scenario, registry)?;
+    let seed = first_seed(&scenario, args.seed, "a study")?;
+    let solvers = solvers_or_listed(&scenario, args.solvers);
     let spec = StudySpec {
         trials: args.trials,
         noise: args.noise,
@@ -143,12 +164,7 @@ pub fn study(args: StudyArgs, registry: &Registry) -> Result<()> {
             choose_stops: !args.fixed_depths,
         }),
     };
-    let mut pool = rayon::ThreadPoolBuilder::new();
-    if let Some(t) = args.threads {
-        anyhow::ensure!(t > 0, "--threads must be at least 1");
-        pool = pool.num_threads(t);
-    }
-    let pool = pool.build().context("starting the worker threads")?;
+    let pool = worker_pool(args.threads)?;
     let started = Instant::now();
     let progress = reporter(&scenario.name);
     let run =

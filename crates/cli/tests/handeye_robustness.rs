@@ -1,6 +1,7 @@
-//! `armcal handeye` on hard and bad pose pairs (issue 11, items 4 and 5): a hand-eye rotation
-//! near 180°, an estimate whose loop misfit is far above what the data allow, translations of
-//! absurd size, quaternions off unit norm, NaN, and motions about one axis. The pose pairs are
+//! `armcal handeye` on hard and bad pose pairs (issue 11, items 4, 5 and 6): a hand-eye rotation
+//! near 180°, an estimate whose loop misfit is far above what the data allow, swapped pose
+//! pairs (outliers), translations of absurd size, quaternions off unit norm, NaN, and motions
+//! about one axis. The pose pairs are
 //! generated here with seeded noise (`armcal_handeye::testing`).
 
 mod common;
@@ -8,7 +9,7 @@ mod common;
 use std::path::Path;
 
 use armcal_geometry::Iso3;
-use armcal_handeye::testing::{Sigma, noisy, random_scene, random_scene_rolled};
+use armcal_handeye::testing::{Sigma, noisy, random_scene, random_scene_rolled, swap_pairs};
 use common::{armcal, stderr, stdout};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use serde_json::Value;
@@ -51,9 +52,19 @@ fn one_degree_one_mm() -> Sigma {
 /// Runs `armcal handeye FILE --problem P --method M --json OUT`: exit status, stdout, stderr,
 /// the JSON if written.
 fn handeye(csv: &Path, problem: &str, method: &str) -> (bool, String, String, Option<Value>) {
+    handeye_with(csv, problem, method, &[])
+}
+
+/// [`handeye`] with more flags.
+fn handeye_with(
+    csv: &Path,
+    problem: &str,
+    method: &str,
+    extra: &[&str],
+) -> (bool, String, String, Option<Value>) {
     let out = csv.with_extension(format!("{problem}.{method}.json"));
     let _ = std::fs::remove_file(&out);
-    let o = armcal(&[
+    let mut args = vec![
         "handeye",
         csv.to_str().unwrap(),
         "--problem",
@@ -62,7 +73,9 @@ fn handeye(csv: &Path, problem: &str, method: &str) -> (bool, String, String, Op
         method,
         "--json",
         out.to_str().unwrap(),
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    let o = armcal(&args);
     let j = std::fs::read_to_string(&out)
         .ok()
         .map(|t| serde_json::from_str(&t).unwrap());
@@ -157,6 +170,68 @@ fn a_misfit_far_above_what_the_data_allow_is_inconsistent_with_a_hint() {
         let (_, _, _, j) = handeye(&csv, "axyb", method);
         assert_eq!(j.unwrap()["status"], "converged", "{method}");
     }
+}
+
+/// Swapped pose pairs (issue 11, item 6): 4 of 40 stops logged with each other's camera
+/// poses. With `--loss cauchy --loss-scale 5`, `lm` names exactly those four (stops and file
+/// lines, in the text and the JSON) and is `converged`; Shah, dragged by them, is
+/// `inconsistent` by the outlier test on the other stops, with the hint `--method lm`; without
+/// a loss Shah passes the misfit ratio alone.
+#[test]
+fn swapped_pose_pairs_are_named_by_the_robust_lm_and_condemn_the_closed_forms() {
+    let dir = tempfile::tempdir().unwrap();
+    let (robot, camera, _, _) = random_scene(40, 500);
+    let (r, c) = noisy(&robot, &camera, 0, one_degree_one_mm(), one_degree_one_mm());
+    let (swapped, stops) = swap_pairs(&c, 0.1, 0);
+    let csv = dir.path().join("swapped.csv");
+    write_pairs(&csv, &r, &swapped);
+    let robust = ["--loss", "cauchy", "--loss-scale", "5"];
+    let (ok, out, err, j) = handeye_with(&csv, "axyb", "lm", &robust);
+    assert!(ok, "{err}");
+    let j = j.unwrap();
+    assert_eq!(j["status"], "converged", "{out}");
+    let listed: Vec<u64> = j["lm"]["downweighted"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(listed, stops.iter().map(|s| *s as u64).collect::<Vec<_>>());
+    // The header is line 1: stop i is on line i + 2.
+    assert_eq!(j["lm"]["downweighted_lines"][0], stops[0] as u64 + 2);
+    assert_eq!(j["lm"]["loss"]["type"], "cauchy");
+    assert!(
+        out.contains(&format!(
+            "down-weighted below ½: stop(s) {} (line {}",
+            stops[0],
+            stops[0] + 2
+        )),
+        "{out}"
+    );
+    let (ok, out, err, j) = handeye_with(&csv, "axyb", "shah", &robust);
+    assert!(ok, "{err}");
+    let j = j.unwrap();
+    assert_eq!(j["status"], "inconsistent", "{out}");
+    assert!(
+        out.contains("outlier test:") && out.contains("INCONSISTENT"),
+        "{out}"
+    );
+    assert!(err.contains("outliers drag it"), "{err}");
+    let test = &j["misfit"]["outliers"]["tests"]["shah"];
+    assert!(test["statistic"].as_f64().unwrap() > test["threshold"].as_f64().unwrap());
+    assert!(j["hint"].as_str().unwrap().starts_with("use --method lm"));
+    let (_, _, _, j) = handeye(&csv, "axyb", "shah");
+    let j = j.unwrap();
+    assert!(j["misfit"]["outliers"].is_null());
+    assert_eq!(j["status"], "converged");
+    // A scale that is not positive is refused.
+    let (ok, _, err, _) = handeye_with(
+        &csv,
+        "axyb",
+        "lm",
+        &["--loss", "huber", "--loss-scale", "0"],
+    );
+    assert!(!ok && err.contains("--loss-scale"), "{err}");
 }
 
 /// A position of 1e300 mm ran through (exit 0, loop misfit `inf mm`): it is an error naming the

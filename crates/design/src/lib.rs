@@ -42,6 +42,8 @@
 //! # Ok(()) }
 //! ```
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 mod criterion;
 mod exchange;
 mod observability;

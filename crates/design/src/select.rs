@@ -128,7 +128,9 @@ pub fn design(pool: &Pool, spec: &DesignSpec) -> Result<Design, DesignError> {
             best = Some((name, state));
         }
     }
-    let (start, state) = best.expect("at least the greedy start");
+    let Some((start, state)) = best else {
+        return Err(DesignError::Input("no start to design from".into()));
+    };
     // Every start ended singular: no choice of this size determines every coordinate. Name
     // what the best one leaves free rather than hand back an arbitrary choice.
     if !state.loss.is_finite() {

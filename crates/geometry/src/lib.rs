@@ -12,6 +12,8 @@
 //! assert!((se3::log(&t) - xi).norm() < 1e-12);
 //! ```
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod pose;
 pub mod s2;
 pub mod se3;

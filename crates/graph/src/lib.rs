@@ -22,6 +22,8 @@
 //! assert!((camera_from_target.translation.vector - nalgebra::Vector3::new(-1.0, 2.0, 0.0)).norm() < 1e-15);
 //! ```
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 use std::collections::BTreeMap;
 
 use armcal_geometry::{Iso3, se3};
@@ -288,6 +290,14 @@ impl FrameGraph {
     }
 
     /// The link stored on an edge, with its parent and child frames.
+    ///
+    /// # Panics
+    /// For an edge of another graph: edges come from this graph's [`FramePath`]s, and a
+    /// `FrameGraph` never removes one.
+    #[allow(
+        clippy::expect_used,
+        reason = "edge indices come from this graph, which never removes one"
+    )]
     pub fn edge(&self, edge: EdgeIndex) -> (FrameId, FrameId, &Link) {
         let (p, c) = self
             .graph
@@ -349,10 +359,8 @@ impl FrameGraph {
             });
         }
         // Descend from the common ancestor to `to`.
-        let down = up_to
-            .iter()
-            .position(|f| *f == lca)
-            .expect("lca is an ancestor of `to`");
+        // The common ancestor is on `to`'s chain by construction.
+        let down = up_to.iter().position(|f| *f == lca).unwrap_or(up_to.len());
         for f in up_to[..down].iter().rev() {
             steps.push(Step {
                 edge: self.parent_edge(*f),
@@ -362,6 +370,10 @@ impl FrameGraph {
         Ok(FramePath { from, to, steps })
     }
 
+    #[allow(
+        clippy::expect_used,
+        reason = "called only for frames below a common ancestor"
+    )]
     fn parent_edge(&self, frame: FrameId) -> EdgeIndex {
         self.graph
             .edges_directed(frame.0, Direction::Incoming)

@@ -412,7 +412,8 @@ impl Chain {
                 Err(e) => return Err(e),
             }
         }
-        let (position_error, orientation_error) = best.expect("at least one attempt is made");
+        // At least one attempt is made, so `best` is set.
+        let (position_error, orientation_error) = best.unwrap_or((f64::INFINITY, f64::INFINITY));
         Err(IkError::NotConverged {
             iterations: total_iterations,
             attempts: restarts + 1,

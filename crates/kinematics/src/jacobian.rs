@@ -208,7 +208,8 @@ impl Chain {
         let params = self.parameters();
         let mut jacobian = Matrix6xX::zeros(params.len());
         for (k, (i, p)) in params.into_iter().enumerate() {
-            let column = lookup(&columns[i], p).expect("every model parameter scales a factor");
+            // Every model parameter scales a factor; a missing one would be a column of NaN.
+            let column = lookup(&columns[i], p).unwrap_or_else(|| Vector6::repeat(f64::NAN));
             jacobian.set_column(k, &column);
         }
         jacobian

@@ -24,6 +24,8 @@
 //! # Ok::<(), armcal_kinematics::KinematicsError>(())
 //! ```
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 use armcal_geometry::Iso3;
 use nalgebra::{Quaternion, Translation3, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
@@ -333,7 +335,8 @@ impl Chain {
         let mut joints = q.iter();
         self.links.iter().map(move |link| {
             let qi = if link.is_joint() {
-                *joints.next().expect("one joint value per joint")
+                // A missing joint value makes the pose NaN (visible), not a panic.
+                joints.next().copied().unwrap_or(f64::NAN)
             } else {
                 0.0
             };

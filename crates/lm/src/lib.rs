@@ -9,6 +9,8 @@
 //!
 //! Register it with [`LmPlugin`].
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 mod identification;
 mod model;
 mod solver;

@@ -245,6 +245,10 @@ impl<'a> Model<'a> {
     }
 
     /// The values a set of blocks stands for.
+    #[allow(
+        clippy::expect_used,
+        reason = "the kinematics block holds a subset of the chain's own parameter vector"
+    )]
     pub fn values(&self, params: &[ParameterBlock]) -> Values {
         let mut v = self.base.clone();
         for (u, b) in self.blocks.unknowns.iter().enumerate() {
@@ -340,6 +344,10 @@ impl Residuals for Model<'_> {
 
 impl Model<'_> {
     /// The whitened Jacobian of one row with respect to one block.
+    #[allow(
+        clippy::expect_used,
+        reason = "the model builds every block as one of the two"
+    )]
     fn block_jacobian(
         &self,
         lin: &armcal_problem::Linearization,

@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use armcal_graph::UnknownId;
 use armcal_graph::Values;
-use armcal_lsq::{LevenbergMarquardt, LinearSolver, LmSettings, LmStatus};
+use armcal_lsq::{LevenbergMarquardt, LinearSolver, LmSettings};
 use armcal_problem::{
     BuildContext, Consistency, Coverage, Dataset, DirectionKind, Gauge, Iteration, Problem,
     ResidualStatistics, SolveError, SolveReport, Solver, SpecError, Status, Termination,
@@ -143,14 +143,66 @@ impl Solver for Lm {
         let started = Instant::now();
         self.supports(problem)?;
         problem.check(data)?;
-        let seed = match &self.init {
-            None => init.clone(),
-            Some(solver) => solver.solve(problem, data, init)?.values,
+        let Some(seeder) = &self.init else {
+            return self.solve_from(problem, data, init, Vec::new(), started);
         };
+        let seeded = seeder.solve(problem, data, init)?;
+        let from_seed = |note: &str| {
+            vec![(
+                "start".to_string(),
+                format!("{note} `{}` ({})", seeded.solver, seeded.termination),
+            )]
+        };
+        let first = self.solve_from(
+            problem,
+            data,
+            &seeded.values,
+            from_seed("the estimate of"),
+            started,
+        )?;
+        if settled(problem, data, &first) {
+            return Ok(first);
+        }
+        // The seed led nowhere (a seed whose solver did not end at a solution can be anywhere;
+        // one that ended far from the truth leads to another minimum or a mirror solution:
+        // the convergence basin, docs/robustness.md). The given values may do better: keep
+        // whichever solve settled, else the lower cost.
+        let mut provenance = from_seed("the given values, after a solve from the estimate of");
+        provenance.push((
+            "rejected start".to_string(),
+            format!("from the seed the solve ended {:?}", first.status),
+        ));
+        let second = self.solve_from(problem, data, init, provenance, started)?;
+        let cost = |r: &SolveReport| r.residuals.map_or(f64::INFINITY, |s| s.final_cost);
+        Ok(
+            if settled(problem, data, &second) || cost(&second) < cost(&first) {
+                second
+            } else {
+                first
+            },
+        )
+    }
+}
+
+/// A solve that converged to an estimate no constraint rules out.
+fn settled(problem: &Problem, data: &Dataset, report: &SolveReport) -> bool {
+    report.status == Status::Converged && problem.implausible(data, &report.values).is_empty()
+}
+
+impl Lm {
+    /// One solve from `seed`.
+    fn solve_from(
+        &self,
+        problem: &Problem,
+        data: &Dataset,
+        seed: &Values,
+        provenance: Vec<(String, String)>,
+        started: Instant,
+    ) -> Result<SolveReport, SolveError> {
         // Unknowns the blocks determine only in combination: hold one of each (the gauge).
         let gauges = Coverage::of(problem)?.gauges;
         let held: Vec<UnknownId> = gauges.iter().map(|g| g.held).collect();
-        let (model, blocks) = Model::new(problem, data, &seed, self.settings.kinematics, &held)
+        let (model, blocks) = Model::new(problem, data, seed, self.settings.kinematics, &held)
             .map_err(|e| SolveError::Degenerate {
                 reason: e.to_string(),
                 unobservable: vec![],
@@ -180,12 +232,7 @@ impl Solver for Lm {
             }
         };
         let values = model.values(&report.blocks);
-        let status = match report.status {
-            LmStatus::Converged => Status::Converged,
-            LmStatus::MaxIterations => Status::MaxIterations,
-            LmStatus::Diverged => Status::Diverged,
-            LmStatus::NumericallySingular => Status::NumericallySingular,
-        };
+        let status = Status::from(report.status);
         let (reason, value, threshold) = report.termination.clone();
         let history = report
             .history
@@ -254,7 +301,7 @@ impl Solver for Lm {
             standard_deviations,
             elapsed_secs: started.elapsed().as_secs_f64(),
             consistency: None,
-            provenance: Vec::new(),
+            provenance,
         };
         Ok(solved.assessed(consistency))
     }

@@ -13,6 +13,8 @@
 //! - [`information`]: the same rank analysis and covariance at any point without solving (the
 //!   Cramér–Rao bound of a design at its true parameters).
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 mod information;
 mod linear;
 mod lm;

@@ -8,6 +8,8 @@
 //!   the direction of an axis it cannot rotate about, the position across an axis it cannot
 //!   move along.
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 use armcal_geometry::{Iso3, Vector3, so3};
 use armcal_graph::{FrameId, GraphError, Sample, Values};
 use armcal_problem::{Coverage, Dataset, DirectionKind, Problem, Unobservable};

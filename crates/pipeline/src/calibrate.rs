@@ -1,7 +1,7 @@
 //! Calibrating from a dataset and validating on another.
 
 use armcal_metrics::{MismatchComparison, TransformError, truth_errors};
-use armcal_problem::{Dataset, Problem, SolveReport, Solver, Values};
+use armcal_problem::{Dataset, Problem, SolveReport, Solver, Status, Termination, Values};
 
 use crate::PipelineError;
 use crate::verdict::{Verdict, verdict};
@@ -30,8 +30,10 @@ impl Calibration {
     }
 }
 
-/// Runs `solver` on `data` from the problem's nominal values, then compares the validation
-/// mismatch before and after.
+/// Runs `solver` on `data` from the problem's nominal values, judges the estimate (the
+/// [`Verdict`]) and compares the validation mismatch before and after. A `converged` solve
+/// whose estimate a block finds implausible (`Constraint::implausible`: a mirror solution) is
+/// reported `inconsistent`, with the termination `implausible_estimate`.
 pub fn calibrate(
     problem: &Problem,
     solver: &dyn Solver,
@@ -49,13 +51,22 @@ pub fn calibrate(
     solver
         .supports(problem)
         .map_err(|e| solve_error(e.into()))?;
-    let report = solver
+    let mut report = solver
         .solve(problem, data, &problem.system.nominal)
         .map_err(solve_error)?;
     let mismatch = validation
         .map(|v| MismatchComparison::compute(problem, &report.values, v))
         .transpose()?;
     let verdict = verdict(problem, data, &report);
+    if !verdict.implausible.is_empty() && report.status == Status::Converged {
+        // A fit the residuals cannot tell from the truth's mirror is not an answer.
+        report.status = Status::Inconsistent;
+        report.termination = Termination::new(
+            "implausible_estimate",
+            verdict.implausible.len() as f64,
+            0.0,
+        );
+    }
     Ok(Calibration {
         report,
         mismatch,

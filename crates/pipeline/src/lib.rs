@@ -15,6 +15,8 @@
 //! The pipeline names no plugin: it takes a loaded [`Scenario`](armcal_scenario::Scenario)
 //! built through whatever registry the caller has.
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 mod calibrate;
 mod change;
 mod report;

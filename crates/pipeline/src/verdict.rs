@@ -115,6 +115,9 @@ pub struct Verdict {
     /// optimum, to first order; robust losses and priors left out): when it is within the
     /// bound and the estimate's is not, the estimator, not the data, falls short.
     pub optimum_statistic: Option<f64>,
+    /// Why the estimate cannot be the measured system though it may fit the residuals (a
+    /// reversed camera axis), per block: such a solve is `inconsistent`.
+    pub implausible: Vec<String>,
 }
 
 /// The verdict on `report`, a solve of `problem` on `data` (see the [module
@@ -182,6 +185,7 @@ pub fn verdict(problem: &Problem, data: &Dataset, report: &SolveReport) -> Verdi
             significant(c.threshold, 4)
         )
     };
+    let implausible = problem.implausible(data, &report.values);
     let (kind, summary) = if !matches!(report.status, Status::Converged | Status::Inconsistent) {
         (
             VerdictKind::Failed,
@@ -189,6 +193,14 @@ pub fn verdict(problem: &Problem, data: &Dataset, report: &SolveReport) -> Verdi
                 "failed: the solve ended {} ({}); its estimate is not usable",
                 status_words(report.status),
                 report.termination
+            ),
+        )
+    } else if !implausible.is_empty() {
+        (
+            VerdictKind::InconsistentData,
+            format!(
+                "inconsistent data: the estimate cannot be the system that measured them: {}",
+                implausible.join("; ")
             ),
         )
     } else if above && reachable {
@@ -271,6 +283,7 @@ pub fn verdict(problem: &Problem, data: &Dataset, report: &SolveReport) -> Verdi
         weak,
         worst_rows: worst,
         optimum_statistic,
+        implausible,
     }
 }
 

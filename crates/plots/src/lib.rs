@@ -24,6 +24,8 @@
 //! # Ok::<(), armcal_plots::PlotError>(())
 //! ```
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 use std::path::{Path, PathBuf};
 
 mod axis;
@@ -39,7 +41,7 @@ mod style;
 
 pub use bars::before_after;
 pub use boxplot::distribution;
-pub use lines::{convergence, error_vs_noise};
+pub use lines::{convergence, error_vs_noise, rate_vs};
 
 /// Width of every figure, in pixels.
 pub const WIDTH: u32 = 800;

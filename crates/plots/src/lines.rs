@@ -1,4 +1,5 @@
-//! Line figures: convergence per iteration (log y) and error against noise (log-log).
+//! Line figures: convergence per iteration (log y), error against noise (log-log) and a
+//! rate against a setting (linear, y from zero).
 
 use plotters::chart::SeriesAnno;
 use plotters::coord::Shift;
@@ -42,7 +43,39 @@ pub fn convergence(title: &str, y_label: &str, series: &[Series]) -> Result<Figu
         x_label: "iteration",
         y_label,
         x_log: false,
+        y_log: true,
         integer_x: integer,
+        series,
+        bound: None,
+    })
+}
+
+/// A rate or fraction against a setting, both axes linear and the y axis from zero (e.g. the
+/// success rate of a solver against its initial error): one line with markers per series.
+///
+/// Points with a coordinate that is not finite are left out.
+///
+/// ```
+/// use armcal_plots::{Series, rate_vs};
+///
+/// let lm = Series::new("lm", [(5.0, 1.0), (45.0, 0.8), (90.0, 0.1)]);
+/// let figure = rate_vs("Convergence basin", "initial rotation error (°)", "success rate", &[lm])?;
+/// assert!(figure.svg.contains("Convergence basin"));
+/// # Ok::<(), armcal_plots::PlotError>(())
+/// ```
+pub fn rate_vs(
+    title: &str,
+    x_label: &str,
+    y_label: &str,
+    series: &[Series],
+) -> Result<Figure, PlotError> {
+    render::render(&Lines {
+        title,
+        x_label,
+        y_label,
+        x_log: false,
+        y_log: false,
+        integer_x: false,
         series,
         bound: None,
     })
@@ -76,6 +109,7 @@ pub fn error_vs_noise(
         x_label,
         y_label,
         x_log: true,
+        y_log: true,
         integer_x: false,
         series: solvers,
         bound,
@@ -87,6 +121,7 @@ struct Lines<'a> {
     x_label: &'a str,
     y_label: &'a str,
     x_log: bool,
+    y_log: bool,
     integer_x: bool,
     series: &'a [Series],
     bound: Option<&'a Series>,
@@ -127,13 +162,20 @@ impl Plot for Lines<'_> {
         let all = self.series.iter().chain(self.bound).flat_map(|s| &s.points);
         let usable: Vec<(f64, f64)> = all
             .filter(|(px, py)| {
-                px.is_finite() && py.is_finite() && *py > 0.0 && (!self.x_log || *px > 0.0)
+                px.is_finite()
+                    && py.is_finite()
+                    && (!self.y_log || *py > 0.0)
+                    && (!self.x_log || *px > 0.0)
             })
             .copied()
             .collect();
-        let axes = self
-            .x_axis(usable.iter().map(|p| p.0))
-            .zip(Axis::log(usable.iter().map(|p| p.1)));
+        let ys = usable.iter().map(|p| p.1);
+        let y_axis = if self.y_log {
+            Axis::log(ys)
+        } else {
+            Axis::linear_from_zero(ys)
+        };
+        let axes = self.x_axis(usable.iter().map(|p| p.0)).zip(y_axis);
         let Some((x, y)) = axes else {
             return render::draw_blank(root, self.title, self.x_label, self.y_label);
         };

@@ -155,7 +155,8 @@ pub fn chain(classes: &Classes, edges: &[Edge]) -> Vec<Option<(Iso3, Option<usiz
         }
     }
     while let Some(c) = queue.pop_front() {
-        let at = pose[c].expect("queued classes have poses").0;
+        // Only classes with a pose are queued.
+        let Some((at, _)) = pose[c] else { continue };
         for (k, e) in edges.iter().enumerate() {
             let (next, step) = if e.i == c {
                 (e.j, e.i_from_j)

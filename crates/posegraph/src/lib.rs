@@ -12,6 +12,8 @@
 //!   registered by [`PoseGraphPlugin`]. `lm` with `init = "posegraph"` starts the joint solve
 //!   over every block from there.
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod averaging;
 mod block;
 mod classes;

@@ -151,7 +151,10 @@ impl Solver for MultiArm {
             Combine::Fuse => {
                 let (start, components) = initial::averaged(system, &classes, &edges, init);
                 let (fused_problem, fused_data) = fusion::fusion_problem(problem, &estimates);
-                let lm = self.fuse.as_ref().expect("posegraph builds its fusion");
+                let lm = self.fuse.as_ref().ok_or_else(|| Unsupported {
+                    solver: self.name().to_string(),
+                    reason: "built without its fusion solver".into(),
+                })?;
                 let report = lm.solve(&fused_problem, &fused_data, &start)?;
                 unobservable = report.unobservable.clone();
                 history.extend(report.history.iter().cloned().map(|mut h| {

@@ -315,6 +315,15 @@ pub trait Constraint: Send + Sync + Debug + Any {
         finite_differences(self, system, values, row, kinematics)
     }
 
+    /// Why `values` cannot be the system that measured `rows` (this block's rows) although
+    /// they may fit the residuals: a discrete ambiguity the residual cannot see, such as a
+    /// camera whose optical axis is reversed, every feature point behind it. `None` (the
+    /// default) when nothing rules them out. `armcal_pipeline::calibrate` marks a solve whose
+    /// estimate a block finds implausible `inconsistent`, naming the block and this reason.
+    fn implausible(&self, _system: &System, _values: &Values, _rows: &[&Row]) -> Option<String> {
+        None
+    }
+
     /// Directions this kind of measurement can never observe, whatever the data.
     fn unobservable(&self, _system: &System) -> Vec<Unobservable> {
         Vec::new()
@@ -416,13 +425,18 @@ pub fn finite_differences<C: Constraint + ?Sized>(
             let (mut plus, mut minus) = (values.clone(), values.clone());
             let mut p = kappa.clone();
             p[k] += h;
+            let chain_error = |source| GraphError::Kinematics {
+                parent: format!("robot {r}"),
+                child: "its parameters".into(),
+                source,
+            };
             plus.chains[r]
                 .set_parameter_values(&p)
-                .expect("same length");
+                .map_err(chain_error)?;
             p[k] -= 2.0 * h;
             minus.chains[r]
                 .set_parameter_values(&p)
-                .expect("same length");
+                .map_err(chain_error)?;
             for (i, v) in column(&plus, &minus, h)?.into_iter().enumerate() {
                 m[(i, k)] = v;
             }

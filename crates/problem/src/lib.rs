@@ -11,6 +11,8 @@
 //! - [`Registry`] and [`Plugin`]: how constraint kinds and solvers are found by name. The
 //!   program registers plugins explicitly; nothing is discovered by linker tricks.
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod check;
 mod consistency;
 mod constraint;

@@ -42,7 +42,9 @@ pub fn scale_key(
     default: Option<f64>,
 ) -> Result<(), SpecError> {
     let parts: Vec<&str> = key.split('.').collect();
-    let (last, tables) = parts.split_last().expect("split gives at least one part");
+    let Some((last, tables)) = parts.split_last() else {
+        return Ok(());
+    };
     let mut table = block;
     for (i, part) in tables.iter().enumerate() {
         match table.get_mut(*part) {

@@ -25,6 +25,19 @@ pub enum Status {
     Inconsistent,
 }
 
+impl From<armcal_lsq::LmStatus> for Status {
+    /// The shared engine's status, one to one: a solve is `converged` only when one of the
+    /// engine's convergence tests ended it (the χ² test may later make it `inconsistent`).
+    fn from(status: armcal_lsq::LmStatus) -> Self {
+        match status {
+            armcal_lsq::LmStatus::Converged => Status::Converged,
+            armcal_lsq::LmStatus::MaxIterations => Status::MaxIterations,
+            armcal_lsq::LmStatus::Diverged => Status::Diverged,
+            armcal_lsq::LmStatus::NumericallySingular => Status::NumericallySingular,
+        }
+    }
+}
+
 impl Status {
     /// Whether the estimate can be used.
     pub fn is_usable(self) -> bool {

@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use armcal_graph::{FrameGraph, FrameId, RobotId, UnknownId, Values};
 
-use crate::{Constraint, DataError, Dataset};
+use crate::{Constraint, DataError, Dataset, Row};
 
 /// A robot: a kinematic chain from frame `<name>.base` to frame `<name>.flange`.
 #[derive(Debug, Clone, PartialEq)]
@@ -148,6 +148,21 @@ impl Problem {
     /// The block names, in order.
     pub fn block_names(&self) -> Vec<&str> {
         self.constraints.iter().map(|b| b.name.as_str()).collect()
+    }
+
+    /// Each block's [`Constraint::implausible`] reason for `values` on its rows of `data`,
+    /// prefixed by the block's name (`block camera: …`); empty when nothing rules the values
+    /// out.
+    pub fn implausible(&self, data: &Dataset, values: &Values) -> Vec<String> {
+        self.constraints
+            .iter()
+            .enumerate()
+            .filter_map(|(b, block)| {
+                let rows: Vec<&Row> = data.rows.iter().filter(|r| r.block == b).collect();
+                let reason = block.implausible(&self.system, values, &rows)?;
+                Some(format!("block {}: {reason}", block.name))
+            })
+            .collect()
     }
 
     /// Checks that `data` can support a calibration: every row belongs to one of the blocks,

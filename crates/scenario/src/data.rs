@@ -208,6 +208,10 @@ struct BlockColumns {
     robots: Vec<bool>,
 }
 
+#[allow(
+    clippy::expect_used,
+    reason = "the measured columns are collected from these blocks"
+)]
 fn block_columns(problem: &Problem, measured: &[Column]) -> Vec<BlockColumns> {
     let system = &problem.system;
     if problem.constraints.is_empty() {

@@ -30,6 +30,8 @@
 //! Layering: `raw` holds serde structs that reject unknown keys and wrong types (in the file's
 //! units); `build` validates them and converts to SI; `span` locates key paths in the file.
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 use std::path::{Path, PathBuf};
 
 use armcal_geometry::Iso3;

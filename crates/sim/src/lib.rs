@@ -4,6 +4,8 @@
 //! Constraint-specific data collection (e.g. the paper's section 4.1 for the optical axis)
 //! lives in each plugin's `Constraint::simulate`; what they all need is here.
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 use armcal_geometry::{Iso3, Vector3, s2, so3};
 use nalgebra::{Translation3, UnitQuaternion};
 use rand::{Rng, SeedableRng};

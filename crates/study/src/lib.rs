@@ -6,11 +6,16 @@
 //! - [`run`]: the trials in parallel (rayon), identical whatever the thread count;
 //! - [`write_outputs`]: `results.csv` ([`ResultRow`]), `summary.json` ([`summarise`]),
 //!   `study.json`, the figures (SVG and PNG), `report.md` and a self-contained `report.html`;
-//! - [`merge`]: shard outputs into exactly what one unsharded run writes.
+//! - [`merge`]: shard outputs into exactly what one unsharded run writes;
+//! - [`basin`] / [`write_basin`]: the convergence basin of the solvers (initial errors of
+//!   one unknown against the success rate).
 //!
 //! The bound comes from `armcal_lm::identification` at each trial's truth: the same Jacobian,
 //! null space and covariance as an `lm` solve, whitened by the noise the scenario states.
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
+mod basin;
 mod example;
 mod figures;
 mod merge;
@@ -24,6 +29,10 @@ mod trial;
 
 use std::path::PathBuf;
 
+pub use basin::{
+    BASIN_COLUMNS, BasinRow, BasinRun, BasinSolver, BasinSpec, DEFAULT_TOLERANCE_SIGMA, basin,
+    basin_summary, write_basin,
+};
 pub use example::Example;
 pub use figures::run_figures;
 pub use merge::merge;

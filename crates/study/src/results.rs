@@ -39,6 +39,11 @@ pub struct ResultRow {
 
 /// Writes the rows in order.
 pub fn write(path: &Path, rows: &[ResultRow]) -> Result<(), StudyError> {
+    write_rows(path, rows)
+}
+
+/// Writes serialisable rows as CSV, a header from their field names.
+pub(crate) fn write_rows<T: Serialize>(path: &Path, rows: &[T]) -> Result<(), StudyError> {
     let io = |e: csv::Error| StudyError::Csv {
         path: path.to_path_buf(),
         message: e.to_string(),

@@ -100,10 +100,10 @@ pub fn run(
                 cache.resize_with(spec.noise.len(), || None);
             }
             let factor = spec.noise[level];
-            if cache[level].is_none() {
-                cache[level] = Some(scaled(scenario, registry, factor)?);
-            }
-            let scenario = cache[level].as_mut().expect("just built");
+            let scenario = match &mut cache[level] {
+                Some(s) => s,
+                empty => empty.insert(scaled(scenario, registry, factor)?),
+            };
             let keep = trial == 0 && factor == example_at;
             let out = run_trial(scenario, registry, spec, &poses, factor, trial, keep);
             let n = done.fetch_add(1, Ordering::Relaxed) + 1;
@@ -145,12 +145,15 @@ pub fn write_outputs(dir: &Path, study: &StudyRun) -> Result<(), StudyError> {
     std::fs::create_dir_all(dir).map_err(|e| StudyError::io(dir, e))?;
     let json = |name: &str, value: &serde_json::Value| {
         let path = dir.join(name);
-        let text = serde_json::to_string_pretty(value).expect("JSON values serialise");
+        let text = serde_json::to_string_pretty(value).map_err(|e| StudyError::io(&path, e))?;
         std::fs::write(&path, text + "\n").map_err(|e| StudyError::io(&path, e))
+    };
+    let value = |v: Result<serde_json::Value, serde_json::Error>, name: &str| {
+        v.map_err(|e| StudyError::io(&dir.join(name), e))
     };
     json(
         "study.json",
-        &serde_json::to_value(study).expect("the study serialises"),
+        &value(serde_json::to_value(study), "study.json")?,
     )?;
     crate::results::write(&dir.join("results.csv"), &study.rows)?;
     let summary = crate::summarise(&study.spec, &study.scenario_name, &study.rows);
@@ -158,7 +161,7 @@ pub fn write_outputs(dir: &Path, study: &StudyRun) -> Result<(), StudyError> {
     if let Some(example) = &study.example {
         json(
             "example.json",
-            &serde_json::to_value(example).expect("the example serialises"),
+            &value(serde_json::to_value(example), "example.json")?,
         )?;
     }
     let figures = crate::figures::draw(study, &summary)?;

@@ -87,10 +87,7 @@ pub(crate) fn run_trial(
                 }
             };
         let report = &calibration.report;
-        let status = serde_json::to_value(report.status)
-            .ok()
-            .and_then(|v| v.as_str().map(str::to_string))
-            .unwrap_or_else(|| format!("{:?}", report.status));
+        let status = status_name(report.status);
         let errors = calibration.truth_errors(problem, truth);
         for (quantity, value) in error_quantities(&errors) {
             rows.push(row(name, &status, quantity, value));
@@ -127,9 +124,17 @@ pub(crate) fn run_trial(
     Ok(TrialOutput { rows, example })
 }
 
+/// A status as `results.csv` writes it (`converged`, `max_iterations`, …).
+pub(crate) fn status_name(status: armcal_problem::Status) -> String {
+    serde_json::to_value(status)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_else(|| format!("{status:?}"))
+}
+
 /// The errors against the truth, as `truth_errors` reports them: `<name>.rot_deg`,
 /// `<name>.pos_mm`, or for a line-like unknown `<name>.axis_deg` and `<name>.perp_mm`.
-fn error_quantities(errors: &[TransformError]) -> Vec<(String, f64)> {
+pub(crate) fn error_quantities(errors: &[TransformError]) -> Vec<(String, f64)> {
     let mut out = Vec::new();
     for e in errors {
         let name = e.name();
@@ -167,7 +172,10 @@ fn coordinate_sigma(info: &Information, unknown: &str, coordinate: &str) -> Opti
 /// …), and per error quantity the root of the sum of its coordinates' variances (the bound
 /// of its root mean square): all three for `rot_deg`/`pos_mm`, the free ones (those the
 /// constraint can see) for `axis_deg`/`perp_mm`.
-fn bound_quantities(problem: &armcal_problem::Problem, info: &Information) -> Vec<(String, f64)> {
+pub(crate) fn bound_quantities(
+    problem: &armcal_problem::Problem,
+    info: &Information,
+) -> Vec<(String, f64)> {
     let mut out = Vec::new();
     for u in &problem.system.unknowns {
         for (group, whole, part, unit) in [

@@ -6,11 +6,8 @@ use std::path::Path;
 
 use armcal_study::{ResultRow, Shard, StudyDesign, StudyRun, StudySpec};
 
-fn reference() -> armcal_scenario::Scenario {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/zhu2019_dual_reinovo.toml");
-    armcal_scenario::load(&path, &armcal::default_registry().unwrap()).unwrap()
-}
+mod common;
+use common::{on_threads, reference};
 
 fn study(poses: &str, trials: usize, threads: usize) -> StudyRun {
     let spec = StudySpec {
@@ -27,12 +24,10 @@ fn study(poses: &str, trials: usize, threads: usize) -> StudyRun {
         }),
     };
     let registry = armcal::default_registry().unwrap();
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap()
-        .install(|| armcal_study::run(&reference(), &registry, &spec, "test", &|_| {}))
-        .unwrap()
+    on_threads(threads, || {
+        armcal_study::run(&reference(), &registry, &spec, "test", &|_| {})
+    })
+    .unwrap()
 }
 
 fn values(rows: &[ResultRow], solver: &str, quantity: &str) -> Vec<f64> {

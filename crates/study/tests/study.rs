@@ -5,11 +5,8 @@ use std::path::{Path, PathBuf};
 
 use armcal_study::{Shard, StudyRun, StudySpec};
 
-fn reference() -> armcal_scenario::Scenario {
-    let path =
-        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/zhu2019_dual_reinovo.toml");
-    armcal_scenario::load(&path, &armcal::default_registry().unwrap()).unwrap()
-}
+mod common;
+use common::{on_threads, reference};
 
 fn spec(trials: usize, noise: &[f64], shard: Shard) -> StudySpec {
     StudySpec {
@@ -25,12 +22,10 @@ fn spec(trials: usize, noise: &[f64], shard: Shard) -> StudySpec {
 fn run_on(threads: usize, spec: &StudySpec) -> StudyRun {
     let scenario = reference();
     let registry = armcal::default_registry().unwrap();
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap()
-        .install(|| armcal_study::run(&scenario, &registry, spec, "test", &|_| {}))
-        .unwrap()
+    on_threads(threads, || {
+        armcal_study::run(&scenario, &registry, spec, "test", &|_| {})
+    })
+    .unwrap()
 }
 
 fn read(dir: &Path, name: &str) -> Vec<u8> {

@@ -1,3 +1,4 @@
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 //! The dual-arm AXB = YCZ constraint and its solver (Wu et al. 2016).
 //!
 //! A camera on one arm (the active arm, `A_i = base_from_flange`) measures the pose of a
@@ -15,8 +16,9 @@
 //!   (`camera.x … camera.qz`) and the simulation of a data collection ([`simulate`]);
 //! - [`wu2016`] is the maths: a closed form from generic stops (a lifted Kronecker-product
 //!   linear system for the rotations, linear least squares for the translations) and Wu et
-//!   al.'s iterative linearised least squares over all stops, with degenerate data detected
-//!   and its undetermined directions named;
+//!   al.'s least squares over all stops run by the shared engine (`armcal_lsq`:
+//!   [`wu2016::AxbyczResiduals`]), with degenerate data detected and its undetermined
+//!   directions named;
 //! - [`Wu2016`] is the solver `wu2016`, which accepts problems with one `axbycz` constraint
 //!   and maps `X`, `Y`, `Z` onto the unknown transforms of the scenario.
 //!
@@ -105,7 +107,7 @@ impl SolverKind for Wu2016Kind {
     }
 
     fn summary(&self) -> &'static str {
-        "AXB = YCZ: closed form (lifted Kronecker system) + iterative linearised least squares (Wu et al. 2016)"
+        "AXB = YCZ: closed form (lifted Kronecker system) + Wu et al. (2016) least squares on the shared LM engine"
     }
 
     fn accepts(&self) -> &'static [&'static str] {

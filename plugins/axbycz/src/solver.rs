@@ -2,15 +2,17 @@
 
 use std::time::Instant;
 
-use armcal_geometry::{Iso3, Vector6, se3};
+use armcal_geometry::{Iso3, Matrix6, Vector6, se3};
 use armcal_graph::{FrameId, Link, Sample, UnknownId, Values};
+use armcal_lsq::Covariance;
 use armcal_problem::{
-    DataError, Dataset, DirectionKind, Iteration, Problem, ResidualStatistics, SolveError,
-    SolveReport, Solver, SpecError, Unobservable, Unsupported, check, estimated_coordinates,
+    Consistency, DataError, Dataset, DirectionKind, Iteration, Loss, Problem, ResidualStatistics,
+    SolveError, SolveReport, Solver, SpecError, Unobservable, Unsupported, check,
+    estimated_coordinates,
 };
 use serde::Deserialize;
 
-use crate::wu2016::{self, AxbyczError, Estimate, NullDirection, Options, Start};
+use crate::wu2016::{self, AxbyczError, COORDINATES, Estimate, NullDirection, Options, Start};
 use crate::{Axbycz, SOLVER};
 
 /// Where the iteration starts (`start = "closed_form" | "init"`).
@@ -29,10 +31,10 @@ pub enum StartFrom {
 pub struct Settings {
     /// Where the iteration starts.
     pub start: StartFrom,
-    /// Iteration limit.
+    /// Iteration limit of the engine (trial steps).
     pub max_iterations: usize,
-    /// Stop when the update `‖ξ‖` is at most this (rad; translations in units of
-    /// `σ_position/σ_rotation`).
+    /// Stop when the engine's next step would move the estimate by at most this many
+    /// standard deviations (the rows are whitened by the constraint's σ).
     pub step_tolerance: f64,
     /// Eigenvalue ratio below which a normal matrix counts as singular (degenerate data).
     pub rank_tolerance: f64,
@@ -50,7 +52,8 @@ impl Default for Settings {
     }
 }
 
-/// The closed form and iteration of Wu et al. (2016) for AXB = YCZ.
+/// The closed form and least squares of Wu et al. (2016) for AXB = YCZ, the least squares run
+/// by the shared engine (`armcal_lsq`) with the constraint's whitening and robust loss.
 ///
 /// ```
 /// use armcal_axbycz::{Settings, Wu2016};
@@ -134,7 +137,7 @@ impl Layout {
                 system.kinematic_unknowns.len()
             )));
         }
-        let mut segments = Vec::with_capacity(3);
+        let mut segments: Vec<Segment> = Vec::with_capacity(3);
         for (letter, from, to) in axbycz.segments(system) {
             let path = graph.path(from, to).map_err(|e| refuse(e.to_string()))?;
             let mut unknowns = Vec::new();
@@ -176,9 +179,11 @@ impl Layout {
                 "none of X (active flange → camera), Y (active base → passive base), Z (passive flange → target) is unknown: nothing to estimate".into(),
             ));
         }
+        let segments = <[Segment; 3]>::try_from(segments)
+            .map_err(|s| refuse(format!("{} segments of the loop, 3 expected", s.len())))?;
         Ok(Layout {
             constraint,
-            segments: [segments[0], segments[1], segments[2]],
+            segments,
         })
     }
 }
@@ -204,10 +209,13 @@ impl Solver for Wu2016 {
         let constraint = &problem.constraints[layout.constraint];
         problem.check(data)?;
         let data: &Dataset = &data.of_block(layout.constraint);
-        let axbycz = constraint
-            .as_any()
-            .downcast_ref::<Axbycz>()
-            .expect("the layout found an axbycz constraint");
+        let Some(axbycz) = constraint.as_any().downcast_ref::<Axbycz>() else {
+            return Err(Unsupported {
+                solver: SOLVER.into(),
+                reason: "it needs exactly one constraint, of type `axbycz`".into(),
+            }
+            .into());
+        };
         let (active, passive) = (axbycz.camera_robot(system), axbycz.target_robot(system));
         let graph = &system.graph;
 
@@ -224,7 +232,13 @@ impl Solver for Wu2016 {
             b.push(axbycz.pose().measured_at(data, i)?);
         }
         // The segments hold fixed links only: any sample evaluates them.
-        let sample = &data.rows[0].sample;
+        let Some(sample) = data.rows.first().map(|r| &r.sample) else {
+            return Err(SolveError::Data(DataError::TooFew {
+                what: format!("stops (rows) for {SOLVER}"),
+                needed: wu2016::MIN_STOPS_ITERATIVE,
+                got: 0,
+            }));
+        };
         let composite = |s: &Segment| graph.transform(s.from, s.to, init, sample);
         let [sx, sy, sz] = &layout.segments;
         let initial = Estimate {
@@ -237,6 +251,8 @@ impl Solver for Wu2016 {
             step_tolerance: self.settings.step_tolerance,
             rank_tolerance: self.settings.rank_tolerance,
             length_scale: axbycz.rotation_scale(),
+            sigma_rotation: axbycz.sigma_rotation,
+            loss: axbycz.weighting.loss,
             start: match self.settings.start {
                 StartFrom::ClosedForm => Start::ClosedForm,
                 StartFrom::Init => Start::From(initial),
@@ -269,26 +285,45 @@ impl Solver for Wu2016 {
         let mut history: Vec<Iteration> = solution
             .history
             .iter()
-            .enumerate()
-            .map(|(k, s)| Iteration {
-                iteration: k + 1,
+            .map(|s| Iteration {
+                iteration: s.iteration,
                 step: s.step,
                 cost: Some(s.cost),
                 quantities: [
-                    ("rotation_step_rad".to_string(), vec![s.rotation_step]),
-                    ("translation_step_m".to_string(), vec![s.translation_step]),
-                    ("fraction".to_string(), vec![s.fraction]),
+                    ("damping".to_string(), vec![s.damping]),
+                    (
+                        "accepted".to_string(),
+                        vec![f64::from(u8::from(s.accepted))],
+                    ),
                 ]
                 .into_iter()
                 .collect(),
             })
             .collect();
-        if let Some(last) = history.last_mut() {
-            last.quantities.extend(checks);
+        match history.last_mut() {
+            Some(last) => last.quantities.extend(checks),
+            // The engine stopped before its first step (the start met a test): the checks
+            // still need a place.
+            None if !checks.is_empty() => history.push(Iteration {
+                iteration: 0,
+                step: 0.0,
+                cost: Some(solution.final_cost),
+                quantities: checks.into_iter().collect(),
+            }),
+            None => {}
         }
+        let standard_deviations = standard_deviations(
+            problem,
+            &layout,
+            &values,
+            sample,
+            solution.covariance.as_ref(),
+        );
         // The whitened residuals at the start and at the estimate, not the algebraic cost the
-        // iteration minimises (which is in the history).
+        // engine minimises (which is in the history).
         let residuals = ResidualStatistics::of_constraint(axbycz, system, data, init, &values)?;
+        let robust = axbycz.weighting.loss != Loss::Trivial;
+        let fits = robust.then(|| armcal_problem::row_fits(problem, data, &values));
         let report = SolveReport {
             solver: SOLVER.into(),
             status: solution.status,
@@ -298,20 +333,56 @@ impl Solver for Wu2016 {
             values,
             unobservable: constraint.unobservable(system),
             residuals: Some(residuals),
-            standard_deviations: Vec::new(),
+            standard_deviations,
             elapsed_secs: started.elapsed().as_secs_f64(),
             consistency: None,
             provenance: Vec::new(),
         };
         let estimated: Vec<UnknownId> = system.unknowns.iter().map(|u| u.id).collect();
         let parameters = estimated_coordinates(system, &estimated, &report.unobservable);
-        Ok(report.assessed_with(parameters))
+        // The χ² test on the constraint's own rows (6 per stop); with a robust loss, on the
+        // rows it does not treat as outliers (as `lm` does).
+        Ok(match fits {
+            Some(fits) => report.assessed(Consistency::of_inliers(&fits, (0.0, 0), parameters)),
+            None => report.assessed_with(parameters),
+        })
     }
 }
 
-/// A composite's right tangent `δ` as the right tangent `ε` of the segment's unknown `U`:
-/// with the composite `T = P·F·S`, `F = U` gives `ε = Ad(S)·δ` and `F = U⁻¹` gives
-/// `ε = −Ad(U⁻¹·S)·δ`.
+/// One standard deviation per coordinate of each estimated unknown (`<unknown>.rot_x …
+/// .pos_z`, right tangents as `lm` names them), from the engine's covariance of the
+/// composites: `Σ_U = M·Σ_seg·Mᵀ` with `M` of [`tangent_map`].
+fn standard_deviations(
+    problem: &Problem,
+    layout: &Layout,
+    values: &Values,
+    sample: &Sample,
+    covariance: Option<&Covariance>,
+) -> Vec<(String, f64)> {
+    let Some(cov) = covariance.filter(|c| c.matrix.nrows() == 18 && c.matrix.ncols() == 18) else {
+        return Vec::new();
+    };
+    let mut out = Vec::new();
+    for (k, segment) in layout.segments.iter().enumerate() {
+        let Some((id, m)) = tangent_map(problem, segment, values, sample) else {
+            continue;
+        };
+        let Some(unknown) = problem.system.unknowns.get(id.0) else {
+            continue;
+        };
+        let block = Matrix6::from_fn(|i, j| cov.matrix[(6 * k + i, 6 * k + j)]);
+        let sigma = m * block * m.transpose();
+        for (i, coordinate) in COORDINATES.iter().enumerate() {
+            out.push((
+                format!("{}.{coordinate}", unknown.name),
+                sigma[(i, i)].max(0.0).sqrt(),
+            ));
+        }
+    }
+    out
+}
+
+/// A composite's right tangent `δ` as the right tangent `ε` of the segment's unknown `U`.
 fn onto_unknown(
     problem: &Problem,
     segment: &Segment,
@@ -319,27 +390,38 @@ fn onto_unknown(
     sample: &Sample,
     delta: &Vector6<f64>,
 ) -> Option<(UnknownId, Vector6<f64>)> {
+    tangent_map(problem, segment, values, sample).map(|(id, m)| (id, m * delta))
+}
+
+/// The linear map `ε = M·δ` from a composite's right tangent to the right tangent of the
+/// segment's unknown `U`: with the composite `T = P·F·S`, `F = U` gives `M = Ad(S)` and
+/// `F = U⁻¹` gives `M = −Ad(U⁻¹·S)`.
+fn tangent_map(
+    problem: &Problem,
+    segment: &Segment,
+    values: &Values,
+    sample: &Sample,
+) -> Option<(UnknownId, Matrix6<f64>)> {
     let graph = &problem.system.graph;
     let path = graph.path(segment.from, segment.to).ok()?;
-    let k = path
-        .steps
-        .iter()
-        .position(|s| matches!(graph.edge(s.edge).2, Link::Unknown(_)))?;
-    let Link::Unknown(id) = graph.edge(path.steps[k].edge).2 else {
-        return None;
-    };
+    let (k, step, id) =
+        path.steps
+            .iter()
+            .enumerate()
+            .find_map(|(k, s)| match graph.edge(s.edge).2 {
+                Link::Unknown(id) => Some((k, s, id)),
+                _ => None,
+            })?;
     let mut suffix = Iso3::identity();
-    for s in &path.steps[k + 1..] {
+    for s in path.steps.iter().skip(k + 1) {
         let t = graph.evaluate_edge(s.edge, values, sample).ok()?;
         suffix *= if s.forward { t } else { t.inverse() };
     }
-    let u = graph
-        .evaluate_edge(path.steps[k].edge, values, sample)
-        .ok()?;
-    Some(if path.steps[k].forward {
-        (*id, se3::adjoint(&suffix) * delta)
+    let u = graph.evaluate_edge(step.edge, values, sample).ok()?;
+    Some(if step.forward {
+        (*id, se3::adjoint(&suffix))
     } else {
-        (*id, -(se3::adjoint(&(u.inverse() * suffix)) * delta))
+        (*id, -se3::adjoint(&(u.inverse() * suffix)))
     })
 }
 
@@ -431,17 +513,23 @@ fn solve_error(
                     None => format!("{} known", s.letter),
                 })
                 .collect();
+            let unobservable = match data.rows.first() {
+                Some(row) => unobservables(&directions, problem, layout, init, &row.sample),
+                None => Vec::new(),
+            };
             SolveError::Degenerate {
                 reason: format!("{kind} ({})", names.join(", ")),
-                unobservable: unobservables(
-                    &directions,
-                    problem,
-                    layout,
-                    init,
-                    &data.rows[0].sample,
-                ),
+                unobservable,
             }
         }
+        AxbyczError::InvalidOption { .. } => SolveError::Unsupported(Unsupported {
+            solver: SOLVER.into(),
+            reason: e.to_string(),
+        }),
+        AxbyczError::Engine(reason) => SolveError::Degenerate {
+            reason,
+            unobservable: Vec::new(),
+        },
         other => bad_row(0, other.to_string()),
     }
 }

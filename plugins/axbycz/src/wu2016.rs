@@ -1,6 +1,7 @@
 //! `A·X·B = Y·C·Z` from generic stops: a closed-form initialisation by a lifted (Kronecker)
-//! linear system, then the iterative linearised least squares of Wu et al. (2016) over all
-//! stops, rotations and translations together.
+//! linear system, then the least squares of Wu et al. (2016) over all stops, rotations and
+//! translations together, run by the shared engine (`armcal_lsq`'s Levenberg–Marquardt on
+//! [`AxbyczResiduals`]: its termination, status, robust losses, rank analysis and covariance).
 //!
 //! With `A_i` the active arm's `base_from_flange`, `B_i` the camera's measured
 //! `camera_from_target` and `C_i` the passive arm's `base_from_flange` at stop `i`, the
@@ -13,9 +14,9 @@
 //! R_A·R_X·t_B + R_A·t_X + t_A = R_Y·R_C·t_Z + R_Y·t_C + t_Y    (W3, translation)
 //! ```
 //!
-//! Memory is O(1) in the number of stops beyond the input: every stage accumulates fixed-size
-//! normal equations in one pass over the data. The equation labels (W1)–(W10) are those of
-//! `docs/solvers/wu2016.md`, which has the derivations.
+//! The checks and the closed form accumulate fixed-size normal equations in one pass over the
+//! data; the engine holds the stops' rows and Jacobians (O(N)). The equation labels (W1)–(W10)
+//! are those of `docs/solvers/wu2016.md`, which has the derivations.
 //!
 //! ```
 //! use armcal_axbycz::wu2016::{self, Options};
@@ -33,10 +34,18 @@
 //! ```
 
 use std::fmt;
+use std::sync::Arc;
 
 use armcal_geometry::{Iso3, Matrix3, Vector3, Vector6, se3, skew, so3};
+use armcal_lsq::{
+    Covariance, EvalError, GroupSpec, LevenbergMarquardt, LinearSolver, LmError, LmIteration,
+    LmSettings, Loss, ParameterBlock, Residuals, Se3,
+};
+use armcal_problem::measured_pose::DEFAULT_SIGMA_ROTATION_RAD;
 use armcal_problem::{Status, Termination};
-use nalgebra::{Rotation3, SMatrix, SVector, SymmetricEigen, Translation3, UnitQuaternion};
+use nalgebra::{
+    DMatrix, Rotation3, SMatrix, SVector, SymmetricEigen, Translation3, UnitQuaternion,
+};
 
 /// Fewest stops the closed form accepts: the lifted rotation system has 90 unknowns and 9
 /// equations per stop, so 10 stops (rank 89) are the least that fix its null vector.
@@ -73,16 +82,26 @@ pub enum Start {
 /// Settings of [`solve`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Options {
-    /// Iteration limit of the linearised least squares.
+    /// Iteration limit of the engine (each trial step counts).
     pub max_iterations: usize,
-    /// Stop when the update `‖ξ‖` (rotations in rad, translations in units of
-    /// `length_scale`) is at most this.
+    /// Stop when the engine's next step would move the estimate by at most this many
+    /// standard deviations (`armcal_lsq`'s `step_tolerance`; the rows are whitened, so the
+    /// normal matrix is the information). 0 turns the test off; the engine's function,
+    /// gradient and parameter tests stay on.
     pub step_tolerance: f64,
     /// Metres per radian: translation residuals are divided by it so that they weigh like
     /// rotation residuals (use `σ_position / σ_rotation` of the measurements).
     pub length_scale: f64,
+    /// One standard deviation of the measured rotation per axis (rad): every row is divided
+    /// by it (the rotation rows by `√2·σ_rot`, the translation rows, already divided by
+    /// `length_scale`, then weigh as `σ_position`), so the cost is in units of the noise.
+    pub sigma_rotation: f64,
+    /// The robust loss of each stop's 12 whitened rows (the engine's; its scale is in
+    /// standard deviations, as the `loss` of a constraint block).
+    pub loss: Loss,
     /// Eigenvalues of a normal matrix below `rank_tolerance ×` its largest count as zero
-    /// (a singular-value ratio of `√rank_tolerance`).
+    /// (a singular-value ratio of `√rank_tolerance`): the closed form's tests, and the
+    /// engine's null-space tolerance `√rank_tolerance` at the solution.
     pub rank_tolerance: f64,
     /// A data set whose rotations all lie within this angle (rad) of its first one does not
     /// rotate; relative rotations smaller than this carry no axis.
@@ -103,8 +122,10 @@ impl Default for Options {
     fn default() -> Self {
         Options {
             max_iterations: 100,
-            step_tolerance: 1e-12,
+            step_tolerance: armcal_lsq::STEP_IN_SIGMAS,
             length_scale: 0.3,
+            sigma_rotation: DEFAULT_SIGMA_ROTATION_RAD,
+            loss: Loss::Trivial,
             rank_tolerance: 1e-10,
             min_rotation: 1e-3,
             min_translation: 1e-4,
@@ -125,21 +146,6 @@ pub enum Lifting {
     AroundB,
     /// `R_Y·R_C·R_Z = R_A·R_X·R_B`, unknowns `R_Zᵀ ⊗ R_Y` and `R_X`.
     AroundC,
-}
-
-/// One iteration of the linearised least squares.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Step {
-    /// `‖ξ‖` of the applied update (rad; translations in units of `length_scale`).
-    pub step: f64,
-    /// Largest rotation change of `X`, `Y`, `Z` (rad).
-    pub rotation_step: f64,
-    /// Largest translation change (m).
-    pub translation_step: f64,
-    /// The cost `½Σ(‖R_A·R_X·R_B − R_Y·R_C·R_Z‖²_F + ‖e_t‖²/ℓ²)` after the update.
-    pub cost: f64,
-    /// The fraction of the Gauss–Newton step taken (1, or less after step halving).
-    pub fraction: f64,
 }
 
 /// The result of [`solve`].
@@ -167,6 +173,10 @@ pub struct Solution {
     pub initial_cost: f64,
     /// The cost at the end.
     pub final_cost: f64,
+    /// The engine's covariance of `X`, `Y`, `Z` at the estimate: right tangents `[θ; ρ]`
+    /// (rad, m) in the order `X.rot_x … Z.pos_z` ([`COORDINATES`]); `None` if the engine
+    /// could not form it.
+    pub covariance: Option<Covariance>,
 }
 
 impl Solution {
@@ -360,6 +370,15 @@ pub enum AxbyczError {
         index: usize,
         deviation: f64,
     },
+    /// An option out of range.
+    #[error("option `{option}`: {message}")]
+    InvalidOption {
+        option: &'static str,
+        message: String,
+    },
+    /// The least-squares engine could not start (residuals not finite at the start values).
+    #[error("the least-squares engine could not start: {0}")]
+    Engine(String),
     /// The data do not determine the unknowns.
     #[error("degenerate data: {kind}")]
     Degenerate {
@@ -375,9 +394,9 @@ pub enum AxbyczError {
 /// 1. Checks the input and the data's motion ([`Degeneracy::Still`],
 ///    [`Degeneracy::FixedOrientation`], [`Degeneracy::SingleAxis`]).
 /// 2. Starts from [`closed_form`] or from given values.
-/// 3. Iterates the linearised least squares ([`refine_from`]).
-/// 4. Checks that the normal matrix at the solution has full rank
-///    ([`Degeneracy::Undetermined`] otherwise).
+/// 3. Refines on the shared engine ([`refine_from`]).
+/// 4. Checks that the engine's rank analysis at the solution found no undetermined
+///    direction ([`Degeneracy::Undetermined`] otherwise).
 ///
 /// Non-convergence is a [`Status`] in the solution; errors are for unusable data only.
 pub fn solve(
@@ -391,6 +410,7 @@ pub fn solve(
         Start::From(_) => MIN_STOPS_ITERATIVE,
     };
     validate(a, b, c, needed, "AXB = YCZ")?;
+    let residuals = AxbyczResiduals::new(a, b, c, options)?;
     let reference = options.reference.unwrap_or(match options.start {
         Start::From(e) => e,
         Start::ClosedForm => Estimate {
@@ -422,15 +442,11 @@ pub fn solve(
             (e, Some(l))
         }
     };
-    let refined = refine(a, b, c, &start, options);
-    let nulls = State::of(&refined.estimate).null_directions(a, b, c, options);
-    if !nulls.is_empty() {
-        return Err(degenerate(
-            Degeneracy::Undetermined {
-                nullity: nulls.len(),
-            },
-            nulls,
-        ));
+    let refined = refine(&residuals, &start, options)?;
+    if !refined.null_space.is_empty() {
+        let nullity = refined.null_space.len();
+        let directions = residuals.weakest_directions(&refined.estimate, nullity);
+        return Err(degenerate(Degeneracy::Undetermined { nullity }, directions));
     }
     let end = refined.estimate;
     Ok(Solution {
@@ -445,6 +461,7 @@ pub fn solve(
         history: refined.history,
         initial_cost: refined.initial_cost,
         final_cost: refined.final_cost,
+        covariance: refined.covariance,
     })
 }
 
@@ -539,7 +556,8 @@ impl Motion {
     /// Relative rotations `R_i·R_0ᵀ` for the arms (their axes in the base frame, where the arm
     /// rotates its flange), `R_0ᵀ·R_i` for the camera measurement (in the target frame).
     fn of(data: Data, poses: &[Iso3], options: &Options) -> Motion {
-        let first = poses[0];
+        // (`validate` has made sure there are poses; without any nothing moves.)
+        let first = poses.first().copied().unwrap_or_else(Iso3::identity);
         let mut m = Motion {
             data,
             max_angle: 0.0,
@@ -600,7 +618,9 @@ fn gauge(
     c: &[Iso3],
     e: &Estimate,
 ) -> Vec<NullDirection> {
-    let (a0, b0, c0) = (a[0], b[0], c[0]);
+    let (Some(&a0), Some(&b0), Some(&c0)) = (a.first(), b.first(), c.first()) else {
+        return Vec::new();
+    };
     let zero = Vector6::zeros();
     let rotation = |w: Vector3<f64>| se3::join(&w, &Vector3::zeros());
     let basis = |k: usize| Vector6::from_fn(|i, _| f64::from(u8::from(i == k)));
@@ -805,10 +825,10 @@ impl LiftedSystem {
         // The leading right singular vector from the eigenvectors of R(W)ᵀ·R(W): nalgebra's
         // SVD of an exactly rank-one 9×9 matrix can return a wrong singular pair.
         let gram = SymmetricEigen::new(rearranged.transpose() * rearranged);
-        let top = (0..9)
-            .max_by(|i, j| gram.eigenvalues[*i].total_cmp(&gram.eigenvalues[*j]))
-            .expect("nine eigenvalues");
-        let q: SVector<f64, 9> = gram.eigenvectors.column(top).into_owned();
+        let q: SVector<f64, 9> = gram
+            .eigenvectors
+            .column(gram.eigenvalues.imax())
+            .into_owned();
         // R(W)·q̂ = ±√3·vec(U₂ᵀ) for q̂ = ±vec(U₁)/√3; the sign makes det U₁ = +1.
         let sign = if mat3(&q).determinant() < 0.0 {
             -1.0
@@ -924,174 +944,332 @@ fn translations(
     ])
 }
 
-/// The iterate: rotations updated on the right (`R·Exp(δθ)`), translations additively.
+/// Residual rows per stop: 9 of the rotation matrix difference, 3 of the translation.
+pub const ROWS_PER_STOP: usize = 12;
+
+/// The names of the parameter blocks of [`AxbyczResiduals`], in order.
+pub const BLOCK_NAMES: [&str; 3] = ["X", "Y", "Z"];
+
+/// The names of a block's tangent coordinates `[θ; ρ]` (right perturbation `T·Exp([θ; ρ])`,
+/// `docs/conventions.md`): the covariance of [`Solution::covariance`] is named
+/// `X.rot_x … Z.pos_z`.
+pub const COORDINATES: [&str; 6] = ["rot_x", "rot_y", "rot_z", "pos_x", "pos_y", "pos_z"];
+
+/// One stop's poses, decoded once.
 #[derive(Debug, Clone, Copy)]
-struct State {
-    rx: Rotation3<f64>,
-    ry: Rotation3<f64>,
-    rz: Rotation3<f64>,
-    tx: Vector3<f64>,
-    ty: Vector3<f64>,
-    tz: Vector3<f64>,
+struct StopPoses {
+    ra: Matrix3<f64>,
+    ta: Vector3<f64>,
+    rb: Matrix3<f64>,
+    tb: Vector3<f64>,
+    rc: Matrix3<f64>,
+    tc: Vector3<f64>,
 }
 
-/// Residual rows per stop: 9 of the rotation matrix difference, 3 of the translation.
-const ROWS: usize = 12;
-/// Unknowns of one linearised step: `ξ = [δθ_X, δθ_Y, δθ_Z, τ_X, τ_Y, τ_Z]`, `t ← t + ℓ·τ`.
-const UNKNOWNS: usize = 18;
+/// (W8) as residuals of the shared least-squares engine (`armcal_lsq`): three SE(3) blocks
+/// `X`, `Y`, `Z` ([`BLOCK_NAMES`], right tangents [`COORDINATES`]) and one residual group
+/// of [`ROWS_PER_STOP`] whitened rows per stop, so that a robust loss acts on whole stops:
+///
+/// ```text
+/// r_F = vec(R_A·R_X·R_B − R_Y·R_C·R_Z) / (√2·σ_rot)                          (9 rows)
+/// r_e = (R_A·R_X·t_B + R_A·t_X + t_A − R_Y·R_C·t_Z − R_Y·t_C − t_Y) / (ℓ·σ_rot)  (3 rows)
+/// ```
+///
+/// with `ℓ` = [`Options::length_scale`] (`σ_pos/σ_rot`) and `σ_rot` =
+/// [`Options::sigma_rotation`]. A rotation error `Exp(n)` of `B` moves the 9 rows by
+/// `vec(R·[n]×)`, of norm `√2·‖n‖`, so both parts are in units of the measurement's standard
+/// deviations and `JᵀJ` is the information of the estimate.
+#[derive(Debug, Clone)]
+pub struct AxbyczResiduals {
+    stops: Vec<StopPoses>,
+    groups: Vec<GroupSpec>,
+    /// `1/(√2·σ_rot)`.
+    rotation_weight: f64,
+    /// `1/σ_pos = 1/(ℓ·σ_rot)`.
+    position_weight: f64,
+}
 
-type Jacobian = SMatrix<f64, ROWS, UNKNOWNS>;
-type Normal = SMatrix<f64, UNKNOWNS, UNKNOWNS>;
-type Update = SVector<f64, UNKNOWNS>;
-
-impl State {
-    fn of(e: &Estimate) -> State {
-        State {
-            rx: e.x.rotation.to_rotation_matrix(),
-            ry: e.y.rotation.to_rotation_matrix(),
-            rz: e.z.rotation.to_rotation_matrix(),
-            tx: e.x.translation.vector,
-            ty: e.y.translation.vector,
-            tz: e.z.translation.vector,
+impl AxbyczResiduals {
+    /// The residuals of stops `(A_i, B_i, C_i)` with the whitening and loss of `options`.
+    pub fn new(a: &[Iso3], b: &[Iso3], c: &[Iso3], options: &Options) -> Result<Self, AxbyczError> {
+        if a.len() != b.len() || a.len() != c.len() {
+            return Err(AxbyczError::LengthMismatch {
+                a: a.len(),
+                b: b.len(),
+                c: c.len(),
+            });
         }
-    }
-
-    fn estimate(&self) -> Estimate {
-        let pose = |r: &Rotation3<f64>, t: &Vector3<f64>| {
-            Iso3::from_parts(
-                Translation3::from(*t),
-                UnitQuaternion::from_rotation_matrix(r),
-            )
-        };
-        Estimate {
-            x: pose(&self.rx, &self.tx),
-            y: pose(&self.ry, &self.ty),
-            z: pose(&self.rz, &self.tz),
-        }
-    }
-
-    /// The residual of one stop ((W2)–(W3) as differences, the translation rows divided by
-    /// `ℓ`) and, if asked, its Jacobian with respect to `ξ`:
-    ///
-    /// ```text
-    /// ∂F/∂δθ_X = vec(R_A·R_X·[e_k]×·R_B)      ∂e/∂δθ_X = −R_A·R_X·[t_B]× / ℓ
-    /// ∂F/∂δθ_Y = −vec(R_Y·[e_k]×·R_C·R_Z)     ∂e/∂δθ_Y = R_Y·[R_C·t_Z + t_C]× / ℓ
-    /// ∂F/∂δθ_Z = −vec(R_Y·R_C·R_Z·[e_k]×)     ∂e/∂τ = [R_A, −I, −R_Y·R_C]
-    /// ```
-    fn stop(
-        &self,
-        a: &Iso3,
-        b: &Iso3,
-        c: &Iso3,
-        ell: f64,
-        jacobian: Option<&mut Jacobian>,
-    ) -> SVector<f64, ROWS> {
-        let (ra, rb, rc) = (rot(a), rot(b), rot(c));
-        let (rx, ry, rz) = (self.rx.matrix(), self.ry.matrix(), self.rz.matrix());
-        let (ta, tb, tc) = (
-            a.translation.vector,
-            b.translation.vector,
-            c.translation.vector,
-        );
-        let rarx = ra * rx;
-        let ryrc = ry * rc;
-        let ryrcrz = ryrc * rz;
-        let f = rarx * rb - ryrcrz;
-        let w = rc * self.tz + tc;
-        let e = (rarx * tb + ra * self.tx + ta - ry * w - self.ty) / ell;
-        let mut r = SVector::<f64, ROWS>::zeros();
-        r.fixed_rows_mut::<9>(0).copy_from(&vec9(&f));
-        r.fixed_rows_mut::<3>(9).copy_from(&e);
-        if let Some(j) = jacobian {
-            j.fill(0.0);
-            for k in 0..3 {
-                let ek = skew(&Vector3::from_fn(|i, _| f64::from(u8::from(i == k))));
-                j.fixed_view_mut::<9, 1>(0, k)
-                    .copy_from(&vec9(&(rarx * ek * rb)));
-                j.fixed_view_mut::<9, 1>(0, 3 + k)
-                    .copy_from(&vec9(&(-(ry * ek * rc * rz))));
-                j.fixed_view_mut::<9, 1>(0, 6 + k)
-                    .copy_from(&vec9(&(-(ryrcrz * ek))));
-            }
-            j.fixed_view_mut::<3, 3>(9, 0)
-                .copy_from(&(-(rarx * skew(&tb)) / ell));
-            j.fixed_view_mut::<3, 3>(9, 3)
-                .copy_from(&(ry * skew(&w) / ell));
-            j.fixed_view_mut::<3, 3>(9, 9).copy_from(&ra);
-            j.fixed_view_mut::<3, 3>(9, 12)
-                .copy_from(&(-Matrix3::identity()));
-            j.fixed_view_mut::<3, 3>(9, 15).copy_from(&(-ryrc));
-        }
-        r
-    }
-
-    fn cost(&self, a: &[Iso3], b: &[Iso3], c: &[Iso3], ell: f64) -> f64 {
-        a.iter()
+        check_weighting(options)?;
+        let stops = a
+            .iter()
             .zip(b)
             .zip(c)
-            .map(|((pa, pb), pc)| 0.5 * self.stop(pa, pb, pc, ell, None).norm_squared())
-            .sum()
+            .map(|((pa, pb), pc)| StopPoses {
+                ra: rot(pa),
+                ta: pa.translation.vector,
+                rb: rot(pb),
+                tb: pb.translation.vector,
+                rc: rot(pc),
+                tc: pc.translation.vector,
+            })
+            .collect::<Vec<_>>();
+        let groups = stops
+            .iter()
+            .map(|_| GroupSpec {
+                rows: ROWS_PER_STOP,
+                blocks: vec![0, 1, 2],
+                loss: options.loss,
+            })
+            .collect();
+        Ok(AxbyczResiduals {
+            stops,
+            groups,
+            rotation_weight: 1.0 / (std::f64::consts::SQRT_2 * options.sigma_rotation),
+            position_weight: 1.0 / (options.length_scale * options.sigma_rotation),
+        })
     }
 
-    /// `(JᵀJ, Jᵀr, cost)` accumulated over the stops.
-    fn normal(&self, a: &[Iso3], b: &[Iso3], c: &[Iso3], ell: f64) -> (Normal, Update, f64) {
-        let mut h = Normal::zeros();
-        let mut g = Update::zeros();
-        let mut cost = 0.0;
-        let mut j = Jacobian::zeros();
-        for ((pa, pb), pc) in a.iter().zip(b).zip(c) {
-            let r = self.stop(pa, pb, pc, ell, Some(&mut j));
-            h += j.transpose() * j;
-            g += j.transpose() * r;
-            cost += 0.5 * r.norm_squared();
-        }
-        (h, g, cost)
+    /// The number of stops (residual groups).
+    pub fn stops(&self) -> usize {
+        self.stops.len()
     }
 
-    fn plus(&self, xi: &Update, ell: f64) -> State {
-        let part = |k: usize| -> Vector3<f64> { xi.fixed_rows::<3>(3 * k).into() };
-        State {
-            rx: self.rx * so3::exp(&part(0)),
-            ry: self.ry * so3::exp(&part(1)),
-            rz: self.rz * so3::exp(&part(2)),
-            tx: self.tx + part(3) * ell,
-            ty: self.ty + part(4) * ell,
-            tz: self.tz + part(5) * ell,
-        }
-    }
-
-    /// Eigenvectors of `JᵀJ` whose eigenvalue is below `rank_tolerance × λ_max`, as right
-    /// tangents of `X`, `Y`, `Z` (`ρ = Rᵀ·ℓ·τ`: an additive translation change in the parent
-    /// frame is `R·ρ`).
-    fn null_directions(
-        &self,
-        a: &[Iso3],
-        b: &[Iso3],
-        c: &[Iso3],
-        options: &Options,
-    ) -> Vec<NullDirection> {
-        let ell = options.length_scale;
-        let (h, _, _) = self.normal(a, b, c, ell);
-        if !h.iter().all(|v| v.is_finite()) {
-            return Vec::new();
-        }
-        let eig = SymmetricEigen::new(h);
-        let top = eig.eigenvalues.max().max(1e-300);
-        (0..UNKNOWNS)
-            .filter(|&i| eig.eigenvalues[i] <= options.rank_tolerance * top)
-            .map(|i| {
-                let xi = eig.eigenvectors.column(i);
-                let part = |k: usize| -> Vector3<f64> { xi.fixed_rows::<3>(3 * k).into() };
-                let tangent = |k: usize, r: &Rotation3<f64>| {
-                    se3::join(&part(k), &(r.inverse() * part(3 + k) * ell))
-                };
-                NullDirection::normalised(
-                    tangent(0, &self.rx),
-                    tangent(1, &self.ry),
-                    tangent(2, &self.rz),
-                )
+    /// `X`, `Y`, `Z` as the engine's parameter blocks (SE(3), free, no prior).
+    pub fn blocks(e: &Estimate) -> Vec<ParameterBlock> {
+        [e.x, e.y, e.z]
+            .iter()
+            .zip(BLOCK_NAMES)
+            .map(|(t, name)| {
+                let mut block = ParameterBlock::new(name, Arc::new(Se3), Se3::store(t));
+                block.coordinate_names =
+                    COORDINATES.iter().map(|c| format!("{name}.{c}")).collect();
+                block
             })
             .collect()
+    }
+
+    /// The estimate held by blocks of [`AxbyczResiduals::blocks`].
+    pub fn estimate(blocks: &[ParameterBlock]) -> Result<Estimate, EvalError> {
+        let pose = |k: usize, name: &str| match blocks.get(k) {
+            Some(b) if b.value.len() == 7 => Ok(Se3::load(&b.value)),
+            _ => Err(EvalError(format!(
+                "block {k} ({name}) is missing or not an SE(3) pose"
+            ))),
+        };
+        Ok(Estimate {
+            x: pose(0, "X")?,
+            y: pose(1, "Y")?,
+            z: pose(2, "Z")?,
+        })
+    }
+
+    /// The `count` least determined directions at `e`: the eigenvectors of the column-scaled,
+    /// loss-weighted `JᵀJ` (the scaling of the engine's rank analysis) of smallest eigenvalue,
+    /// unscaled, as right tangents of `X`, `Y`, `Z`.
+    fn weakest_directions(&self, e: &Estimate, count: usize) -> Vec<NullDirection> {
+        let n = self.stops.len();
+        let mut r = vec![0.0; ROWS_PER_STOP * n];
+        let mut jacobians: Vec<Vec<DMatrix<f64>>> = (0..n)
+            .map(|_| vec![DMatrix::zeros(ROWS_PER_STOP, 6); 3])
+            .collect();
+        if self
+            .evaluate(&Self::blocks(e), &mut r, Some(&mut jacobians))
+            .is_err()
+        {
+            return Vec::new();
+        }
+        let mut h = Normal::zeros();
+        for ((blocks, rows), group) in jacobians
+            .iter()
+            .zip(r.chunks_exact(ROWS_PER_STOP))
+            .zip(&self.groups)
+        {
+            let s: f64 = rows.iter().map(|v| v * v).sum();
+            let weight = group.loss.evaluate(s).1.max(0.0);
+            let mut j = Jacobian::zeros();
+            for (k, m) in blocks.iter().enumerate() {
+                for (col, c) in m.column_iter().enumerate() {
+                    j.column_mut(6 * k + col).copy_from(&c);
+                }
+            }
+            h += j.transpose() * j * weight;
+        }
+        let top = h.diagonal().max().max(0.0).sqrt();
+        let scale = SVector::<f64, UNKNOWNS>::from_fn(|i, _| {
+            let d = h[(i, i)].max(0.0).sqrt();
+            if d > 1e-12 * top.max(1e-300) { d } else { 1.0 }
+        });
+        let scaled = Normal::from_fn(|i, j| h[(i, j)] / (scale[i] * scale[j]));
+        if !scaled.iter().all(|v| v.is_finite()) {
+            return Vec::new();
+        }
+        let eig = SymmetricEigen::new(scaled);
+        let mut order: Vec<usize> = (0..UNKNOWNS).collect();
+        order.sort_by(|i, j| eig.eigenvalues[*i].total_cmp(&eig.eigenvalues[*j]));
+        order
+            .iter()
+            .take(count)
+            .map(|&i| {
+                let v = eig.eigenvectors.column(i);
+                let part = |k: usize| Vector6::from_fn(|m, _| v[6 * k + m] / scale[6 * k + m]);
+                NullDirection::normalised(part(0), part(1), part(2))
+            })
+            .collect()
+    }
+}
+
+/// Unknowns of the three blocks together.
+const UNKNOWNS: usize = 18;
+
+type Jacobian = SMatrix<f64, ROWS_PER_STOP, UNKNOWNS>;
+type Normal = SMatrix<f64, UNKNOWNS, UNKNOWNS>;
+
+/// `m` is `rows × cols`.
+fn has_shape(m: &DMatrix<f64>, rows: usize, cols: usize) -> bool {
+    m.nrows() == rows && m.ncols() == cols
+}
+
+impl Residuals for AxbyczResiduals {
+    fn groups(&self) -> &[GroupSpec] {
+        &self.groups
+    }
+
+    /// The rows of (W8), whitened, and their Jacobians with respect to the right tangents
+    /// (`T ← T·Exp([θ; ρ])`: `R ← R·(I + [θ]×)`, `t ← t + R·ρ` to first order):
+    ///
+    /// ```text
+    /// ∂F/∂θ_X = vec(R_A·R_X·[e_k]×·R_B)      ∂e/∂θ_X = −R_A·R_X·[t_B]×      ∂e/∂ρ_X = R_A·R_X
+    /// ∂F/∂θ_Y = −vec(R_Y·[e_k]×·R_C·R_Z)     ∂e/∂θ_Y = R_Y·[R_C·t_Z + t_C]×  ∂e/∂ρ_Y = −R_Y
+    /// ∂F/∂θ_Z = −vec(R_Y·R_C·R_Z·[e_k]×)     ∂e/∂θ_Z = 0                    ∂e/∂ρ_Z = −R_Y·R_C·R_Z
+    /// ```
+    ///
+    /// (`F` does not depend on `ρ`), each part scaled like its rows.
+    fn evaluate(
+        &self,
+        blocks: &[ParameterBlock],
+        residuals: &mut [f64],
+        jacobians: Option<&mut [Vec<DMatrix<f64>>]>,
+    ) -> Result<(), EvalError> {
+        let e = Self::estimate(blocks)?;
+        let n = self.stops.len();
+        if residuals.len() != ROWS_PER_STOP * n {
+            return Err(EvalError(format!(
+                "{} residual rows for {n} stops ({ROWS_PER_STOP} each)",
+                residuals.len()
+            )));
+        }
+        let mut jacobians = jacobians;
+        if let Some(j) = jacobians.as_deref() {
+            let fits = j.len() == n
+                && j.iter()
+                    .all(|g| g.len() == 3 && g.iter().all(|m| has_shape(m, ROWS_PER_STOP, 6)));
+            if !fits {
+                return Err(EvalError(format!(
+                    "the Jacobians must be {n} groups of three {ROWS_PER_STOP}×6 matrices"
+                )));
+            }
+        }
+        let (rx, ry, rz) = (rot(&e.x), rot(&e.y), rot(&e.z));
+        let (tx, ty, tz) = (
+            e.x.translation.vector,
+            e.y.translation.vector,
+            e.z.translation.vector,
+        );
+        let (wr, wp) = (self.rotation_weight, self.position_weight);
+        for (i, (s, r)) in self
+            .stops
+            .iter()
+            .zip(residuals.chunks_exact_mut(ROWS_PER_STOP))
+            .enumerate()
+        {
+            let rarx = s.ra * rx;
+            let ryrc = ry * s.rc;
+            let ryrcrz = ryrc * rz;
+            let f = rarx * s.rb - ryrcrz;
+            let w = s.rc * tz + s.tc;
+            let t = rarx * s.tb + s.ra * tx + s.ta - ry * w - ty;
+            for (out, v) in r.iter_mut().zip(f.iter()) {
+                *out = v * wr;
+            }
+            for (out, v) in r.iter_mut().skip(9).zip(t.iter()) {
+                *out = v * wp;
+            }
+            let Some(groups) = jacobians.as_deref_mut() else {
+                continue;
+            };
+            let Some([jx, jy, jz]) = groups.get_mut(i).map(Vec::as_mut_slice) else {
+                return Err(EvalError(format!("no Jacobians for stop {i}")));
+            };
+            for m in [&mut *jx, &mut *jy, &mut *jz] {
+                m.fill(0.0);
+            }
+            for k in 0..3 {
+                let ek = skew(&Vector3::from_fn(|row, _| f64::from(u8::from(row == k))));
+                jx.fixed_view_mut::<9, 1>(0, k)
+                    .copy_from(&(vec9(&(rarx * ek * s.rb)) * wr));
+                jy.fixed_view_mut::<9, 1>(0, k)
+                    .copy_from(&(vec9(&(ry * ek * s.rc * rz)) * -wr));
+                jz.fixed_view_mut::<9, 1>(0, k)
+                    .copy_from(&(vec9(&(ryrcrz * ek)) * -wr));
+            }
+            jx.fixed_view_mut::<3, 3>(9, 0)
+                .copy_from(&(rarx * skew(&s.tb) * -wp));
+            jx.fixed_view_mut::<3, 3>(9, 3).copy_from(&(rarx * wp));
+            jy.fixed_view_mut::<3, 3>(9, 0)
+                .copy_from(&(ry * skew(&w) * wp));
+            jy.fixed_view_mut::<3, 3>(9, 3).copy_from(&(ry * -wp));
+            jz.fixed_view_mut::<3, 3>(9, 3).copy_from(&(ryrcrz * -wp));
+        }
+        Ok(())
+    }
+}
+
+/// The whitening and the loss: `ℓ`, `σ_rot` and a robust loss's scale positive and finite.
+fn check_weighting(options: &Options) -> Result<(), AxbyczError> {
+    let positive = |option: &'static str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(AxbyczError::InvalidOption {
+                option,
+                message: format!("expected a positive number, got {v}"),
+            })
+        }
+    };
+    positive("length_scale", options.length_scale)?;
+    positive("sigma_rotation", options.sigma_rotation)?;
+    match options.loss {
+        Loss::Trivial => Ok(()),
+        Loss::Huber { scale } | Loss::Cauchy { scale } => positive("loss", scale),
+    }
+}
+
+/// One iteration of the engine (a trial step, accepted or not).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Step {
+    /// 1-based.
+    pub iteration: usize,
+    /// The engine's step length, in its column-scaled coordinates (each coordinate over the
+    /// norm of its Jacobian column).
+    pub step: f64,
+    /// The cost `½Σρ(‖r_i‖²)` of the whitened rows of (W8) after the iteration.
+    pub cost: f64,
+    /// The Levenberg–Marquardt damping μ used.
+    pub damping: f64,
+    /// Whether the step was accepted (a rejected step raises the damping; the test that ends
+    /// the solve is recorded as a step not taken).
+    pub accepted: bool,
+}
+
+impl From<&LmIteration> for Step {
+    fn from(h: &LmIteration) -> Self {
+        Step {
+            iteration: h.iteration,
+            step: h.step,
+            cost: h.cost,
+            damping: h.damping,
+            accepted: h.accepted,
+        }
     }
 }
 
@@ -1100,9 +1278,9 @@ impl State {
 pub struct Refined {
     /// The final estimate.
     pub estimate: Estimate,
-    /// How the iteration ended.
+    /// How the engine ended (its status, one to one).
     pub status: Status,
-    /// The test that ended it.
+    /// The engine's test that ended it.
     pub termination: Termination,
     /// Per-iteration history.
     pub history: Vec<Step>,
@@ -1110,13 +1288,16 @@ pub struct Refined {
     pub initial_cost: f64,
     /// The cost at the end.
     pub final_cost: f64,
+    /// The engine's covariance of the observable coordinates of `X`, `Y`, `Z` (right
+    /// tangents, rad and m, named `X.rot_x … Z.pos_z`), `None` if it could not be formed.
+    pub covariance: Option<Covariance>,
+    /// The directions the engine found undetermined (held at their start values).
+    pub null_space: Vec<armcal_lsq::NullDirection>,
 }
 
-/// Wu's iterative method from `start` ((W8)–(W9)): linearise `R ≈ R·(I + [δθ]×)` in both equations about the current
-/// estimate, solve the stacked linear least squares for `ξ` (18 unknowns, 12 rows per stop,
-/// accumulated as 18×18 normal equations), update, repeat (a Gauss–Newton iteration).
-/// The update uses the exponential map so the rotations stay orthonormal, and a step that
-/// would raise the cost is halved until it does not.
+/// Wu's least squares from `start` ((W8)–(W9)) on the shared engine: Levenberg–Marquardt
+/// (`armcal_lsq`) over the three poses, the stops' whitened rows of [`AxbyczResiduals`], the
+/// engine's termination tests, status, robust loss, rank analysis and covariance.
 pub fn refine_from(
     a: &[Iso3],
     b: &[Iso3],
@@ -1125,107 +1306,56 @@ pub fn refine_from(
     options: &Options,
 ) -> Result<Refined, AxbyczError> {
     validate(a, b, c, MIN_STOPS_ITERATIVE, "the iteration")?;
-    Ok(refine(a, b, c, start, options))
+    let residuals = AxbyczResiduals::new(a, b, c, options)?;
+    refine(&residuals, start, options)
 }
 
-/// Whether a trial cost is acceptable (false for NaN).
-fn lowers(next: f64, cost: f64) -> bool {
-    next <= cost
-}
-
-fn refine(a: &[Iso3], b: &[Iso3], c: &[Iso3], start: &Estimate, options: &Options) -> Refined {
-    let ell = options.length_scale;
-    let mut state = State::of(start);
-    let initial_cost = state.cost(a, b, c, ell);
-    let mut history = Vec::new();
-    let end = |state: State, status, reason: &str, value, threshold, history, cost| Refined {
-        estimate: state.estimate(),
-        status,
-        termination: Termination::new(reason, value, threshold),
-        history,
-        initial_cost,
-        final_cost: cost,
-    };
-    let tol = options.step_tolerance;
-    let mut cost = initial_cost;
-    for _ in 0..options.max_iterations {
-        let (h, g, _) = state.normal(a, b, c, ell);
-        let Some(cholesky) = h.cholesky() else {
-            let e = h.symmetric_eigenvalues();
-            return end(
-                state,
-                Status::NumericallySingular,
-                "normal_matrix_eigenvalue_ratio",
-                e.min() / e.max(),
-                options.rank_tolerance,
-                history,
-                cost,
-            );
-        };
-        let xi = -cholesky.solve(&g);
-        let step = xi.norm();
-        if !step.is_finite() {
-            return end(state, Status::Diverged, "step", step, tol, history, cost);
-        }
-        let mut fraction = 1.0;
-        let mut next = state.plus(&xi, ell);
-        let mut next_cost = next.cost(a, b, c, ell);
-        while !lowers(next_cost, cost) && fraction > 1e-9 {
-            fraction *= 0.5;
-            next = state.plus(&(xi * fraction), ell);
-            next_cost = next.cost(a, b, c, ell);
-        }
-        if !lowers(next_cost, cost) {
-            // No fraction of a descent direction lowers the cost: a stationary point to
-            // rounding (noise-free data end here or at the step test).
-            return end(
-                state,
-                Status::Converged,
-                "no_descent",
-                step,
-                tol,
-                history,
-                cost,
-            );
-        }
-        let rotation_step = (0..3)
-            .map(|k| xi.fixed_rows::<3>(3 * k).norm())
-            .fold(0.0, f64::max)
-            * fraction;
-        let translation_step = (3..6)
-            .map(|k| xi.fixed_rows::<3>(3 * k).norm())
-            .fold(0.0, f64::max)
-            * fraction
-            * ell;
-        state = next;
-        cost = next_cost;
-        history.push(Step {
-            step: step * fraction,
-            rotation_step,
-            translation_step,
-            cost,
-            fraction,
-        });
-        if step * fraction <= tol {
-            return end(
-                state,
-                Status::Converged,
-                "step",
-                step * fraction,
-                tol,
-                history,
-                cost,
-            );
-        }
+/// The engine's settings for `options`: its default function, gradient and parameter
+/// tolerances, `step_tolerance` in standard deviations, and the null-space tolerance
+/// `√rank_tolerance` (a singular-value ratio).
+fn engine_settings(options: &Options) -> LmSettings {
+    LmSettings {
+        max_iterations: options.max_iterations,
+        step_tolerance: options.step_tolerance,
+        null_space_tolerance: options.rank_tolerance.sqrt(),
+        linear_solver: LinearSolver::Dense,
+        ..LmSettings::default()
     }
-    let last = history.last().map_or(f64::NAN, |s| s.step);
-    end(
-        state,
-        Status::MaxIterations,
-        "max_iterations",
-        last,
-        tol,
-        history,
-        cost,
-    )
+}
+
+fn engine_error(e: LmError) -> AxbyczError {
+    match e {
+        LmError::Settings(setting, message) => AxbyczError::InvalidOption {
+            option: match setting {
+                "null_space_tolerance" => "rank_tolerance",
+                other => other,
+            },
+            message,
+        },
+        other => AxbyczError::Engine(other.to_string()),
+    }
+}
+
+fn refine(
+    residuals: &AxbyczResiduals,
+    start: &Estimate,
+    options: &Options,
+) -> Result<Refined, AxbyczError> {
+    let engine = LevenbergMarquardt::new(engine_settings(options)).map_err(engine_error)?;
+    let report = engine
+        .solve(residuals, AxbyczResiduals::blocks(start))
+        .map_err(engine_error)?;
+    let estimate = AxbyczResiduals::estimate(&report.blocks)
+        .map_err(|e| AxbyczError::Engine(e.to_string()))?;
+    let (reason, value, threshold) = report.termination;
+    Ok(Refined {
+        estimate,
+        status: Status::from(report.status),
+        termination: Termination::new(reason, value, threshold),
+        history: report.history.iter().map(Step::from).collect(),
+        initial_cost: report.initial_cost,
+        final_cost: report.final_cost,
+        covariance: report.covariance,
+        null_space: report.null_space,
+    })
 }

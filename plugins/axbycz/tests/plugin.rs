@@ -344,3 +344,43 @@ fn wu2016_refuses_what_it_cannot_solve_and_names_degenerate_data() {
         unobservable[0]
     );
 }
+
+/// `wu2016` reports the engine's standard deviations on the scenario's unknowns, named as
+/// `lm` names them; both whiten by the constraint's σ, and at their nearly equal estimates
+/// they agree within 1% (the whitened rows of (W8) are, to first order, an isometric image of
+/// the constraint's pose residual).
+#[test]
+fn wu2016_reports_the_engines_standard_deviations_as_lm_does() {
+    let scenario = load(&[]).unwrap();
+    let (data, _) = simulate(&scenario, 6, 5, "sigmas");
+    let problem = &scenario.problem;
+    let nominal = &problem.system.nominal;
+    let report = |name: &str| {
+        let entry = scenario.solvers.iter().find(|e| e.name == name).unwrap();
+        entry.solver.solve(problem, &data, nominal).unwrap()
+    };
+    let (wu, lm) = (report("wu2016"), report("lm"));
+    assert_eq!(
+        wu.standard_deviations.len(),
+        18,
+        "{:?}",
+        wu.standard_deviations
+    );
+    for (name, sigma) in &wu.standard_deviations {
+        let (_, other) = lm
+            .standard_deviations
+            .iter()
+            .find(|(n, _)| n == name)
+            .unwrap_or_else(|| panic!("lm has no {name}: {:?}", lm.standard_deviations));
+        assert!(
+            (sigma / other - 1.0).abs() < 0.01,
+            "{name}: wu2016 {sigma:.3e}, lm {other:.3e}"
+        );
+    }
+    let c = wu.consistency.unwrap();
+    assert_eq!(
+        c.dof,
+        6 * data.rows.len() - 18,
+        "the χ² test on the constraint's rows"
+    );
+}

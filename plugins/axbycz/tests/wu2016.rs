@@ -1,12 +1,14 @@
 //! The AXB = YCZ maths on synthetic stops: exact recovery, noise, degenerate data.
 
 use armcal_axbycz::wu2016::{
-    self, AxbyczError, Data, Degeneracy, Estimate, Lifting, NullDirection, Options, Start,
+    self, AxbyczError, AxbyczResiduals, Data, Degeneracy, Estimate, Lifting, NullDirection,
+    Options, ROWS_PER_STOP, Start,
 };
 use armcal_geometry::{Iso3, Vector3, Vector6, se3};
+use armcal_lsq::{Loss, Manifold, Residuals, Se3};
 use armcal_problem::Status;
 use armcal_sim::{SimRng, noisy_pose, normal3, stream, uniform};
-use nalgebra::{Quaternion, Translation3, UnitQuaternion};
+use nalgebra::{DMatrix, Matrix3, Quaternion, Translation3, UnitQuaternion};
 
 /// A random pose: rotation uniform-ish (angle up to π), translation up to `reach` metres.
 fn pose(rng: &mut SimRng, reach: f64) -> Iso3 {
@@ -74,7 +76,14 @@ fn noise_free_generic_stops_give_the_truth() {
         let solution = wu2016::solve(&s.a, &s.b, &s.c, &Options::default()).unwrap();
         assert_eq!(solution.status, Status::Converged, "trial {trial}");
         assert_recovers(&solution.estimate(), &t, 1e-9, 1e-9);
-        assert!(solution.final_cost < 1e-20, "{}", solution.final_cost);
+        // The engine's cost is whitened (every row divided by σ_rot, the rotation rows by
+        // √2·σ_rot): times σ_rot² it is at most the old algebraic cost ½Σ(‖F‖² + ‖e‖²/ℓ²).
+        let sigma = Options::default().sigma_rotation;
+        assert!(
+            solution.final_cost * sigma * sigma < 1e-20,
+            "{}",
+            solution.final_cost
+        );
         let (closed, _) = wu2016::closed_form(&s.a, &s.b, &s.c, &Options::default()).unwrap();
         assert_recovers(&closed, &t, 1e-9, 1e-9);
     }
@@ -502,5 +511,254 @@ fn every_named_degeneracy_reports_true_symmetries() {
         assert!(format!("{kind:?}").starts_with(name), "{name}: {kind:?}");
         assert_eq!(directions.len(), count, "{name}");
         assert_gauge(&t, &s, directions);
+    }
+}
+
+/// Generic stops whose camera measurements carry PnP-like noise (`R·Exp(w)`, `t + n`).
+fn noisy(rng: &mut SimRng, t: &Estimate, n: usize, sigma_rot: f64, sigma_pos: f64) -> Stops {
+    let mut s = generic(rng, t, n);
+    for b in &mut s.b {
+        *b = noisy_pose(rng, b, sigma_rot, sigma_pos);
+    }
+    s
+}
+
+/// The engine's view at `e`: the residual rows and one 12×6 Jacobian per stop and block.
+fn linearise(r: &AxbyczResiduals, e: &Estimate) -> (Vec<f64>, Vec<Vec<DMatrix<f64>>>) {
+    let n = r.stops();
+    let mut rows = vec![0.0; ROWS_PER_STOP * n];
+    let mut jacobians: Vec<Vec<DMatrix<f64>>> = (0..n)
+        .map(|_| vec![DMatrix::zeros(ROWS_PER_STOP, 6); 3])
+        .collect();
+    r.evaluate(&AxbyczResiduals::blocks(e), &mut rows, Some(&mut jacobians))
+        .unwrap();
+    (rows, jacobians)
+}
+
+/// The rows are (W8) whitened (`F/(√2·σ_rot)`, `e/(ℓ·σ_rot)`), and their analytic Jacobians
+/// with respect to the right tangents of X, Y, Z match central differences of the rows
+/// through the engine's own SE(3) `⊞`.
+#[test]
+fn the_engine_residuals_and_their_jacobians_match_the_equations_and_finite_differences() {
+    let mut rng = stream(2016, "wu2016 jacobian");
+    let t = truth(&mut rng);
+    let s = noisy(&mut rng, &t, 5, 1e-2, 3e-3);
+    let (sigma, ell) = (2e-3, 0.4);
+    let options = Options {
+        length_scale: ell,
+        sigma_rotation: sigma,
+        ..Options::default()
+    };
+    let residuals = AxbyczResiduals::new(&s.a, &s.b, &s.c, &options).unwrap();
+    // Away from the truth, so that every term of the Jacobian matters.
+    let at = moved(
+        &t,
+        &NullDirection {
+            x: Vector6::new(0.1, -0.2, 0.05, 0.01, 0.02, -0.03),
+            y: Vector6::new(-0.05, 0.1, 0.15, 0.05, -0.04, 0.02),
+            z: Vector6::new(0.2, 0.05, -0.1, -0.02, 0.01, 0.03),
+        },
+        1.0,
+    );
+    let (rows, jacobians) = linearise(&residuals, &at);
+    for i in 0..5 {
+        let (ra, rb, rc) = (rot(&s.a[i]), rot(&s.b[i]), rot(&s.c[i]));
+        let (rx, ry, rz) = (rot(&at.x), rot(&at.y), rot(&at.z));
+        let f = ra * rx * rb - ry * rc * rz;
+        let e =
+            (s.a[i] * at.x * s.b[i]).translation.vector - (at.y * s.c[i] * at.z).translation.vector;
+        let r = &rows[ROWS_PER_STOP * i..ROWS_PER_STOP * (i + 1)];
+        for (k, v) in f.iter().enumerate() {
+            assert!((r[k] - v / (2f64.sqrt() * sigma)).abs() < 1e-9 * (1.0 + r[k].abs()));
+        }
+        for k in 0..3 {
+            assert!((r[9 + k] - e[k] / (ell * sigma)).abs() < 1e-9 * (1.0 + r[9 + k].abs()));
+        }
+    }
+    let blocks = AxbyczResiduals::blocks(&at);
+    let h = 1e-6;
+    let shifted = |k: usize, j: usize, by: f64| {
+        let mut moved = blocks.clone();
+        let mut d = [0.0; 6];
+        d[j] = by;
+        Se3.plus(&blocks[k].value, &d, &mut moved[k].value);
+        let mut r = vec![0.0; rows.len()];
+        residuals.evaluate(&moved, &mut r, None).unwrap();
+        r
+    };
+    for k in 0..3 {
+        for j in 0..6 {
+            let (plus, minus) = (shifted(k, j, h), shifted(k, j, -h));
+            for (g, stop) in jacobians.iter().enumerate() {
+                for i in 0..ROWS_PER_STOP {
+                    let row = ROWS_PER_STOP * g + i;
+                    let fd = (plus[row] - minus[row]) / (2.0 * h);
+                    let analytic = stop[k][(i, j)];
+                    assert!(
+                        (fd - analytic).abs() < 1e-6 * (1.0 + fd.abs()),
+                        "stop {g}, row {i}, block {k}, coordinate {j}: {analytic} against {fd}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+fn rot(t: &Iso3) -> Matrix3<f64> {
+    t.rotation.to_rotation_matrix().into_inner()
+}
+
+/// The engine's status and termination pass through unchanged: an iteration limit is
+/// `max_iterations`, never `converged`.
+#[test]
+fn the_engines_status_and_termination_are_reported_as_they_are() {
+    let mut rng = stream(2016, "wu2016 status");
+    let t = truth(&mut rng);
+    let s = generic(&mut rng, &t, 12);
+    let off = |p: &Iso3| p * se3::exp(&Vector6::new(0.1, -0.08, 0.05, 0.02, 0.03, -0.01));
+    let rough = Estimate {
+        x: off(&t.x),
+        y: off(&t.y),
+        z: off(&t.z),
+    };
+    let one = Options {
+        max_iterations: 1,
+        ..Options::default()
+    };
+    let r = wu2016::refine_from(&s.a, &s.b, &s.c, &rough, &one).unwrap();
+    assert_eq!(r.status, Status::MaxIterations, "{:?}", r.termination);
+    assert_eq!(r.termination.reason, "max_iterations");
+    assert_eq!(r.history.len(), 1);
+    assert!(r.final_cost < r.initial_cost);
+    let r = wu2016::refine_from(&s.a, &s.b, &s.c, &rough, &Options::default()).unwrap();
+    assert_eq!(r.status, Status::Converged);
+    assert!(
+        [
+            "step_in_standard_deviations",
+            "gradient",
+            "function",
+            "parameter",
+            "predicted_decrease"
+        ]
+        .contains(&r.termination.reason.as_str()),
+        "{}",
+        r.termination
+    );
+    assert!(r.null_space.is_empty());
+    assert_recovers(&r.estimate, &t, 1e-9, 1e-9);
+}
+
+/// The largest error of `e` against `reference` in units of the measurement noise:
+/// rotation / σ_rot and translation / σ_pos over X, Y, Z.
+fn in_sigmas(e: &Estimate, reference: &Estimate, sigma_rot: f64, sigma_pos: f64) -> f64 {
+    [(e.x, reference.x), (e.y, reference.y), (e.z, reference.z)]
+        .iter()
+        .map(|(a, b)| {
+            let d = b.inverse() * a;
+            f64::max(
+                d.rotation.angle() / sigma_rot,
+                (a.translation.vector - b.translation.vector).norm() / sigma_pos,
+            )
+        })
+        .fold(0.0, f64::max)
+}
+
+/// One stop's measurement 3° and 30 mm off (≈ 60σ and 100σ): the plain least squares is
+/// pulled away from the clean solution, a Cauchy loss on the stops' rows keeps close to it,
+/// and at its estimate the stop's robust weight is that of an outlier.
+#[test]
+fn a_robust_loss_down_weights_a_gross_outlier_stop() {
+    let (sigma_rot, sigma_pos, n) = (1e-3, 3e-4, 40);
+    let mut rng = stream(2016, "wu2016 outlier");
+    let t = truth(&mut rng);
+    let mut s = noisy(&mut rng, &t, n, sigma_rot, sigma_pos);
+    let options = Options {
+        length_scale: sigma_pos / sigma_rot,
+        sigma_rotation: sigma_rot,
+        ..Options::default()
+    };
+    let clean = wu2016::solve(&s.a, &s.b, &s.c, &options)
+        .unwrap()
+        .estimate();
+    let bad = 7;
+    s.b[bad] *= se3::exp(&Vector6::new(0.04, -0.03, 0.02, 0.02, -0.02, 0.01));
+    let plain = wu2016::solve(&s.a, &s.b, &s.c, &options).unwrap();
+    let cauchy = Options {
+        loss: Loss::Cauchy { scale: 3.0 },
+        ..options
+    };
+    let robust = wu2016::solve(&s.a, &s.b, &s.c, &cauchy).unwrap();
+    assert_eq!(robust.status, Status::Converged);
+    let (off_plain, off_robust) = (
+        in_sigmas(&plain.estimate(), &clean, sigma_rot, sigma_pos),
+        in_sigmas(&robust.estimate(), &clean, sigma_rot, sigma_pos),
+    );
+    assert!(
+        off_plain > 0.5 && off_robust < 0.2 * off_plain,
+        "plain {off_plain:.3}σ, robust {off_robust:.3}σ from the clean estimate"
+    );
+    let residuals = AxbyczResiduals::new(&s.a, &s.b, &s.c, &cauchy).unwrap();
+    let (rows, _) = linearise(&residuals, &robust.estimate());
+    let weight = |i: usize| {
+        let r = &rows[ROWS_PER_STOP * i..ROWS_PER_STOP * (i + 1)];
+        cauchy.loss.evaluate(r.iter().map(|v| v * v).sum()).1
+    };
+    // (An inlier's 12 rows sum to about χ²(6): Cauchy at 3 gives it a weight near 0.6.)
+    let lowest_inlier = (0..n)
+        .filter(|i| *i != bad)
+        .map(weight)
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        weight(bad) < 0.01 && weight(bad) < 0.1 * lowest_inlier,
+        "outlier {:.2e}, lowest inlier {lowest_inlier:.2e}",
+        weight(bad)
+    );
+}
+
+/// The engine's covariance of X, Y, Z is the spread of the estimate: over 200 noisy data
+/// sets on the same stops, each coordinate's RMS error is its predicted σ within 20% (the
+/// rotation rows' √2 matters: without it the rotations' σ would be 1/√2 of their spread).
+#[test]
+fn the_engines_covariance_predicts_the_spread_of_the_estimate() {
+    let (sigma_rot, sigma_pos, n, trials) = (1e-3, 3e-4, 30, 200);
+    let mut rng = stream(2016, "wu2016 covariance");
+    let t = truth(&mut rng);
+    let exact = generic(&mut rng, &t, n);
+    let options = Options {
+        length_scale: sigma_pos / sigma_rot,
+        sigma_rotation: sigma_rot,
+        ..Options::default()
+    };
+    let mut squares = [0.0; 18];
+    let mut predicted = [0.0; 18];
+    for _ in 0..trials {
+        let b: Vec<Iso3> = exact
+            .b
+            .iter()
+            .map(|b| noisy_pose(&mut rng, b, sigma_rot, sigma_pos))
+            .collect();
+        let solution = wu2016::solve(&exact.a, &b, &exact.c, &options).unwrap();
+        let covariance = solution.covariance.as_ref().unwrap();
+        assert_eq!(covariance.names[0], "X.rot_x");
+        assert_eq!(covariance.names[17], "Z.pos_z");
+        let e = solution.estimate();
+        for (k, (est, tru)) in [(e.x, t.x), (e.y, t.y), (e.z, t.z)].iter().enumerate() {
+            let d = se3::log(&(tru.inverse() * est));
+            for i in 0..6 {
+                squares[6 * k + i] += d[i] * d[i] / trials as f64;
+            }
+        }
+        for (p, s) in predicted.iter_mut().zip(covariance.sigma()) {
+            *p += s / trials as f64;
+        }
+    }
+    for i in 0..18 {
+        let ratio = squares[i].sqrt() / predicted[i];
+        assert!(
+            (0.8..1.2).contains(&ratio),
+            "coordinate {i}: RMS error {:.3e} against σ {:.3e}",
+            squares[i].sqrt(),
+            predicted[i]
+        );
     }
 }

@@ -88,7 +88,11 @@ pub(crate) fn shah_core(
     // Mᵀ·x = N·y: x, y are the top singular vectors of the 9×9 M (σ₁ = N without noise).
     let m = kron;
     let svd = m.svd(true, true);
-    let (u, v_t) = (svd.u.expect("u requested"), svd.v_t.expect("v requested"));
+    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+        return Err(HandEyeError::Numerical(
+            "the SVD of Shah's Kronecker sum returned no singular vectors".into(),
+        ));
+    };
     let s = &svd.singular_values;
     let mut order = [0usize, 1, 2, 3, 4, 5, 6, 7, 8];
     order.sort_by(|i, j| s[*j].total_cmp(&s[*i]));

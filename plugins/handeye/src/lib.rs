@@ -6,15 +6,21 @@
 //! - [`axyb`]: `A·X = Y·B` from absolute poses (Shah 2013, Kronecker product; Li, Wang & Wu
 //!   2010, Kronecker product with the translations in the same linear system).
 //! - [`ml`]: maximum likelihood over both noisy pose streams (robot and camera), for either
-//!   problem, started from a closed form.
+//!   problem, started from a closed form, on the shared least-squares engine (`armcal_lsq`),
+//!   optionally with a robust loss.
+//! - [`judgement`]: what `armcal handeye` does: a method's estimate from pose pairs with its
+//!   misfit judged against every other method's on the same data (status and hint).
 //!
 //! Every method holds O(N) memory at most (its input, and for AX = XB each stop's quaternions
 //! or dual quaternions): the linear systems are accumulated as fixed-size normal equations,
 //! for AX = XB pair by pair or, for Tsai and the translations, from O(1) sums over the stops
 //! that equal the sums over all pairs. No motion pair is stored.
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 pub mod axxb;
 pub mod axyb;
+pub mod judgement;
 pub mod ml;
 mod plugin;
 pub mod testing;
@@ -67,6 +73,9 @@ pub enum HandEyeError {
     /// An option is out of its range.
     #[error("invalid option: {0}")]
     InvalidOption(String),
+    /// A computation failed numerically (a residual or its Jacobian not finite).
+    #[error("numerical failure: {0}")]
+    Numerical(String),
 }
 
 /// Largest accepted translation component, in the poses' length unit (a million kilometres

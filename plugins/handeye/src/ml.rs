@@ -21,27 +21,54 @@
 //! a translation residual of `|p|·σ_ar` correlated with the rotation residual: this weighting,
 //! per stop, is what the closed forms and an unweighted least squares lack.
 //!
-//! **Unknown noise.** When the levels are not given, the three variance components
-//! `s = (σ²_ar, σ²_br, σ²_t)` and the poses maximise the likelihood of the residuals,
-//! `Φ = Σ [e_iᵀ·S_i⁻¹·e_i + c·log det S_i]` (iterated feasible GLS), with `c = (6N − 12)/6N`
-//! for the 12 estimated parameters (so that `Σ e_iᵀ·S_i⁻¹·e_i = 6N − 12` at the solution, as
-//! REML would). They start from moment estimates on the start's residuals.
+//! **Robust loss** ([`Options::loss`], `armcal_lsq::Loss`): each stop's whitened 6-vector
+//! `ẽ_i = L_i·e_i` enters as `ρ(‖ẽ_i‖²)`, so a stop whose camera pose belongs to another stop
+//! (a swapped pair) is down-weighted instead of dragging the estimate.
 //!
-//! **Solver.** Newton on the 12 pose parameters (right perturbations of `X` then `Y`,
-//! Gauss–Newton matrix of the Jacobian `[J_r⁻¹(e_i)·Ad(B_i⁻¹), −J_l⁻¹(e_i)]` whitened per stop
-//! through the closed-form block-triangular factor of `S_i⁻¹`) and the log-variances jointly,
-//! with their coupling, Levenberg–Marquardt damping, a trust region on the variances and
-//! active bounds for a variance that goes to zero (`step`); the weights are re-evaluated at
-//! each estimate (the Gauss–Helmert iteration). One pass over the stops per iteration
-//! accumulates the 12×12 normal equations, the gradient, the cost and the noise statistics:
-//! O(N) time, O(1) memory, no allocation in the loop. `docs/solvers/handeye.md` has the
-//! derivation.
+//! **Unknown noise.** When the levels are not given, the three variance components
+//! `s = (σ²_ar, σ²_br, σ²_t)` and the poses minimise
+//! `Φ = Σ [ρ(ẽ_iᵀ·ẽ_i)/κ + c·log det S_i]` (iterated feasible GLS; `ρ(q) = q` and `κ = 1`
+//! without a robust loss), with `c = (6N − 12)/6N` for the 12 estimated parameters (so that
+//! `Σ ẽ_iᵀ·ẽ_i = 6N − 12` at the solution, as REML would) and, with a robust loss,
+//! `κ = E[ρ'(q)·q]/6` for `q ~ χ²₆` (which makes the variance estimate consistent for the
+//! inliers: for an isotropic 6-vector `u`, `E[ρ'(|u|²)·uᵀMu] = κ·tr M`). They start from
+//! moment estimates on the start's residuals.
+//!
+//! **Solver: the shared engine, re-weighted.** The poses are two `Se3` parameter blocks of the
+//! least-squares engine (`armcal_lsq`), each stop one residual group of 6 rows, whitened by the
+//! closed-form block-triangular factor of `S_i⁻¹` and given the loss. Within one engine solve
+//! the weights are frozen (the variances and the lever arms at the solve's start), so the
+//! engine minimises a fixed weighted least squares with its own damping, termination tests,
+//! robust reweighting (Triggs), rank analysis and covariance. (Re-evaluated inside the
+//! residuals, the weights would make the engine minimise another function, whose gradient at
+//! the Gauss–Helmert estimate is 0.1–0.2σ.) Around the solves an outer loop re-evaluates the
+//! weights at the new estimate (the Gauss–Helmert iteration) and, with unknown noise, takes a
+//! Newton step on the log-variances of the profile likelihood — the coupling of poses and
+//! variances through the Schur complement, the loss's curvature, active bounds for a variance
+//! that goes to zero, a trust region of a factor 2 that widens to 16 while it limits — whose
+//! pose part warm-starts the next solve (`step`). The loop ends when the pose step the
+//! re-evaluated weights ask for is below [`Options::step_tolerance`] standard deviations and no
+//! variance changes by more than [`Options::noise_tolerance`] (relative); that last step is
+//! applied. With a robust loss and unknown noise, the stops beyond 4.7σ after the robust fit
+//! are left out and the fit repeated (`solve`). One pass over the stops (`Model::pass`) per
+//! outer iteration gives the normal equations and the noise statistics in O(N) time and O(1)
+//! memory; the engine holds O(N) (its residual groups and Jacobians).
+//! `docs/solvers/handeye.md` has the derivation.
+
+use std::sync::Arc;
 
 use armcal_geometry::{Iso3, Matrix3, Vector3, Vector6, se3, so3};
-use armcal_problem::{Status, Termination};
-use nalgebra::{SMatrix, SVector, Translation3, UnitQuaternion};
+use armcal_lsq::{
+    EvalError, GroupSpec, LevenbergMarquardt, LmReport, LmSettings, LmStatus, ParameterBlock,
+    Residuals, Se3,
+};
+use armcal_problem::{Consistency, RowFit, Status, Termination};
+use nalgebra::{DMatrix, SMatrix, SVector, Translation3, UnitQuaternion};
 
 use crate::{HandEyeError, axyb, check, check_axes, relative_rotations};
+
+/// The robust losses of [`Options::loss`] (the engine's).
+pub use armcal_lsq::Loss;
 
 type Matrix12 = SMatrix<f64, 12, 12>;
 type Vector12 = SVector<f64, 12>;
@@ -83,13 +110,18 @@ pub struct Options {
     pub noise: Option<Noise>,
     /// Where the robot poses' noise acts (the camera's is on the right).
     pub robot_side: Side,
-    /// Iteration limit (passes over the data after the start).
+    /// Iteration limit: the engine's iterations (trial steps) over all its solves.
     pub max_iterations: usize,
-    /// Converged when the step, in units of its own standard deviation (`√(δᵀ·H·δ)`), is
-    /// below this…
+    /// Converged when the pose step, in units of its own standard deviation (`√(δᵀ·H·δ)`), is
+    /// below this (the engine's step test within a solve, and the outer loop's with the
+    /// re-evaluated weights)…
     pub step_tolerance: f64,
     /// …and no variance component changed by more than this fraction.
     pub noise_tolerance: f64,
+    /// The robust loss of each stop's whitened 6-vector residual, its scale in standard
+    /// deviations of that vector's norm (√6 ≈ 2.4 on average for a clean stop; 4.1 is its 99%
+    /// quantile). [`Loss::Trivial`] (the default) is least squares.
+    pub loss: Loss,
 }
 
 impl Default for Options {
@@ -100,6 +132,7 @@ impl Default for Options {
             max_iterations: 50,
             step_tolerance: 1e-3,
             noise_tolerance: 1e-3,
+            loss: Loss::Trivial,
         }
     }
 }
@@ -127,22 +160,47 @@ pub struct MlReport {
     pub y: Iso3,
     /// The closed form it started from.
     pub start: &'static str,
-    /// How the solve ended.
+    /// How the solve ended: the engine's status (`converged`, `max_iterations`,
+    /// `numerically_singular`, `diverged`), `inconsistent` when it converged but the χ² test
+    /// ([`MlReport::consistency`]) rejects the misfit.
     pub status: Status,
-    /// The termination test, its value and threshold.
+    /// The termination test of the engine's last solve, its value and threshold
+    /// (`step_in_standard_deviations`, `max_iterations`, …).
     pub termination: Termination,
-    /// Iterations (passes over the data after the start).
+    /// Why the outer loop ended: `weights_settled` (the pose step asked for by the weights
+    /// re-evaluated at the estimate, in standard deviations, against
+    /// [`Options::step_tolerance`]; the variances changed by less than
+    /// [`Options::noise_tolerance`]), or the engine's failure.
+    pub reweighting: Termination,
+    /// The engine's iterations (trial steps) over all its solves.
     pub iterations: usize,
-    /// The negative log-likelihood `Σ [e_iᵀ·S_i⁻¹·e_i + log det S_i]` (known noise: without
-    /// the log det) at the start and after each accepted iteration.
+    /// The engine solves (one per re-weighting).
+    pub solves: usize,
+    /// The objective `Φ = Σ [ρ(ẽ_iᵀ·ẽ_i)/κ + c·log det S_i]` (known noise: `Σ ρ(ẽ_iᵀ·ẽ_i)`)
+    /// at the start and after each accepted re-weighting.
     pub cost_history: Vec<f64>,
     /// The noise levels of the weights.
     pub noise: NoiseLevels,
-    /// `√(Σ e_iᵀ·S_i⁻¹·e_i / (6N − 12))`: 1 when the noise levels are right (by construction when
-    /// estimated).
+    /// The robust loss used.
+    pub loss: Loss,
+    /// `√(Σ ẽ_iᵀ·ẽ_i / (6N − 12))` over every stop: 1 when the noise levels are right (by
+    /// construction when estimated without a robust loss).
     pub rms_whitened: f64,
-    /// The covariance of the estimate, `(Σ J̃_iᵀ·J̃_i)⁻¹`, over the right perturbations
-    /// `[δX; δY]`, each `[θ (rad); ρ (m)]`.
+    /// `‖ẽ_i‖` per stop at the solution: how many standard deviations each stop is off.
+    pub stop_sigmas: Vec<f64>,
+    /// The stops (0-based) the loss down-weights below [`armcal_problem::OUTLIER_WEIGHT`]
+    /// (`ρ'(‖ẽ_i‖²) < ½`): the fit's outliers. Empty without a robust loss.
+    pub downweighted: Vec<usize>,
+    /// The stops a robust fit with estimated noise left out of its refit (beyond 4.7σ after
+    /// the robust fit of all stops: their share of the variances would inflate the noise
+    /// levels; see [`Options::loss`]). Empty otherwise.
+    pub excluded: Vec<usize>,
+    /// The χ² test of `Σ ‖ẽ_i‖²` over the other stops, 12 estimated parameters, at level
+    /// 10⁻³: a test of the stated noise with given levels; with estimated ones it holds by
+    /// construction.
+    pub consistency: Consistency,
+    /// The engine's covariance of the estimate, `(Σ ρ'_i·J̃_iᵀ·J̃_i)⁻¹`, over the right
+    /// perturbations `[δX; δY]`, each `[θ (rad); ρ (m)]`.
     pub covariance: Matrix12,
 }
 
@@ -175,6 +233,14 @@ impl Variances {
         }
     }
 
+    fn from_levels(n: &NoiseLevels) -> Self {
+        Variances {
+            robot_rot: n.robot_rot * n.robot_rot,
+            camera_rot: n.camera_rot * n.camera_rot,
+            pos: n.pos * n.pos,
+        }
+    }
+
     /// The smallest values kept: zero noise (exact data) must still give finite weights, and
     /// a rotation noise below 1e-6 of the other's variance (a much more precise stream) weighs
     /// nothing.
@@ -191,6 +257,14 @@ impl Variances {
         }
     }
 
+    fn plus(self, d: &Vector3<f64>) -> Self {
+        Variances {
+            robot_rot: self.robot_rot + d[0],
+            camera_rot: self.camera_rot + d[1],
+            pos: self.pos + d[2],
+        }
+    }
+
     fn largest_relative_change(&self, other: &Variances) -> f64 {
         let rel = |a: f64, b: f64| (a - b).abs() / a.max(b);
         rel(self.robot_rot, other.robot_rot)
@@ -198,7 +272,6 @@ impl Variances {
             .max(rel(self.pos, other.pos))
     }
 }
-
 /// The whitening of one stop: `ẽ = L·e` with `LᵀL = S⁻¹`,
 /// `ẽ_r = e_r/√s_r`, `ẽ_t = C^{-1/2}·(e_t − λ·p × e_r)`, where `s_r = σ²_ar + σ²_br`,
 /// `λ = σ²_ar/s_r` (the regression of the translation residual on the rotation residual) and
@@ -236,8 +309,9 @@ impl Whitening {
         3.0 * self.s_r.ln() - self.inv_s_t.ln() - 2.0 * self.mu.ln()
     }
 
-    /// Adds the Fisher information `F` and the observed curvature `O` of this stop, from
-    /// `u_1 = U_1ᵀ·z`, `u_2 = U_2ᵀ·z = z_r`, `u_3 = U_3ᵀ·z = z_t`.
+    /// Adds the Fisher information `F` and the observed curvature `O` (the latter times
+    /// `weight`, the stop's `ρ'/κ`) of this stop, from `u_1 = U_1ᵀ·z`, `u_2 = U_2ᵀ·z = z_r`,
+    /// `u_3 = U_3ᵀ·z = z_t`.
     ///
     /// With `G_1 = U_1·U_1ᵀ`, `U_1 = [I; P]` (= `G(p)`: the rotation of `T_i` cancels),
     /// `U_2 = [I; 0]`, `U_3 = [0; I]`, and `Q = PᵀP = |p|²·(I − p̂p̂ᵀ)`, the blocks of `S⁻¹` are
@@ -251,6 +325,7 @@ impl Whitening {
         u1: &Vector3<f64>,
         u2: &Vector3<f64>,
         u3: &Vector3<f64>,
+        weight: f64,
         out: &mut Pass,
     ) {
         let (l, mu, p2, ir) = (self.lambda, self.mu, self.p2, 1.0 / self.s_r);
@@ -282,65 +357,15 @@ impl Whitening {
         ];
         for k in 0..3 {
             for m in k..3 {
-                out.observed[k][m] += 2.0 * observed[k][m];
+                out.observed[k][m] += 2.0 * weight * observed[k][m];
                 out.fisher[k][m] += fisher[k][m];
                 if m > k {
-                    out.observed[m][k] += 2.0 * observed[k][m];
+                    out.observed[m][k] += 2.0 * weight * observed[k][m];
                     out.fisher[m][k] += fisher[k][m];
                 }
             }
         }
     }
-}
-
-/// What one pass over the stops accumulates.
-struct Pass {
-    /// `Σ J̃ᵀ·J̃`.
-    h: Matrix12,
-    /// `Σ J̃ᵀ·ẽ`.
-    g: Vector12,
-    /// `Σ ẽᵀ·ẽ`.
-    quadratic: f64,
-    /// `Σ log det S_i`.
-    log_det: f64,
-    /// The objective at this point with the previous iterate's lever arms, for the step's
-    /// acceptance test.
-    test_objective: f64,
-    /// `C_k = Σ J̃ᵀ·L·G_k·z`, so that `∂g/∂s_k = −C_k`: the coupling of the pose and noise
-    /// parameters.
-    coupling: SMatrix<f64, 12, 3>,
-    /// `q_k = Σ zᵀ·G_k·z` for the components (robot rot, camera rot, pos), `z = S⁻¹·e`.
-    fitted: [f64; 3],
-    /// `F_kl = Σ tr(S⁻¹·G_k·S⁻¹·G_l)`, the Fisher information of the components (×2).
-    fisher: [[f64; 3]; 3],
-    /// `O_kl = 2·Σ zᵀ·G_k·S⁻¹·G_l·z`, the observed curvature of the quadratic term in s.
-    observed: [[f64; 3]; 3],
-}
-
-impl Pass {
-    /// Nothing accumulated yet.
-    fn empty() -> Self {
-        Pass {
-            h: Matrix12::zeros(),
-            g: Vector12::zeros(),
-            quadratic: 0.0,
-            log_det: 0.0,
-            test_objective: 0.0,
-            coupling: SMatrix::zeros(),
-            fitted: [0.0; 3],
-            fisher: [[0.0; 3]; 3],
-            observed: [[0.0; 3]; 3],
-        }
-    }
-}
-
-/// The pose whose translation is the lever arm `p_i` of the robot noise.
-fn lever(side: Side, xb: &Iso3, axb: &Iso3) -> Vector3<f64> {
-    let t = match side {
-        Side::Right => xb,
-        Side::Left => axb,
-    };
-    -(t.rotation.inverse() * t.translation.vector)
 }
 
 /// The coefficients of `J_r⁻¹(ξ) = I + ½·ad_ξ + c₂·ad_ξ² + c₄·ad_ξ⁴` for a rotation angle `t`
@@ -472,66 +497,142 @@ impl Whitening {
     }
 }
 
-/// One pass at `(X, Y)` with the weights of `s` and the lever arms at `X`: the whitened normal
-/// equations, cost and noise statistics. With `test = X_k`, also the objective with the lever
-/// arms of the previous iterate (the weights are re-evaluated at each iterate; a step is
-/// accepted when it lowers the objective of the lever arms it was computed with).
-///
-/// Per stop, with `A = θ×`, `B = ρ×` (`[θ; ρ] = e`), `A² = θθᵀ − t²I`,
-/// `K = BA + AB = θρᵀ + ρθᵀ − 2(θ·ρ)I` and `KA² + A²K = (Kθ)θᵀ + θ(Kθ)ᵀ − 2t²K`:
-/// `J_r⁻¹(e) = [[M + ½A, 0], [N + ½B, M + ½A]]`, `J_l⁻¹(e) = [[M − ½A, 0], [N − ½B, M − ½A]]`
-/// with `M = I + (c₂ − c₄t²)·A²`, `N = c₂·K + c₄·(KA² + A²K)` ([`jacobian_coefficients`]);
-/// `Ad(B_i⁻¹) = [[R_Bᵀ, 0], [[p_b]×R_Bᵀ, R_Bᵀ]]`, `p_b = −R_Bᵀt_B`. The Jacobian's zero blocks
-/// are skipped in `H`. O(1) memory, no allocation.
-#[allow(clippy::too_many_arguments)]
-fn pass(
-    robot: &[Iso3],
-    camera: &[Iso3],
-    x: &Iso3,
-    y: &Iso3,
-    s: &Variances,
-    side: Side,
-    estimate: Option<f64>,
-    test: Option<&Iso3>,
-) -> Pass {
-    let weights = Weights::new(s);
-    let (r_x, t_x) = (
-        x.rotation.to_rotation_matrix().into_inner(),
-        x.translation.vector,
-    );
-    let y_inv = y.inverse();
-    let (r_yi, t_yi) = (
-        y_inv.rotation.to_rotation_matrix().into_inner(),
-        y_inv.translation.vector,
-    );
-    // The lever arm of the robot noise, p = p_b − R_Bᵀ·k (right) with k = R_Xᵀ·t_X, or
-    // −R_AXBᵀ·t_AXB (left).
-    let k_x = r_x.transpose() * t_x;
-    let old = test.map(|x_old| {
-        let r = x_old.rotation.to_rotation_matrix().into_inner();
-        (
-            r,
-            x_old.translation.vector,
-            r.transpose() * x_old.translation.vector,
-        )
-    });
-    // The upper 3×3 blocks of H (x_θ, x_ρ, y_θ, y_ρ), g and C, accumulated as fixed-size
-    // locals.
-    let mut hb = [[Matrix3::zeros(); 4]; 4];
-    let mut gb = [Vector3::zeros(); 4];
-    let mut cb = [[Vector3::zeros(); 3]; 4];
-    let mut out = Pass::empty();
-    let eye = Matrix3::identity();
-    for (a, b) in robot.iter().zip(camera) {
+impl Whitening {
+    /// The whitened Jacobian of a stop from its blocks ([`Stop::jacobian`]): X's columns
+    /// `[θ; ρ]` are `[a1; a2]`, `[0; a3]`, Y's `[b1; b2]`, `[0; b3]`; returns
+    /// `[a1, a2, a3, b1, b2, b3]`.
+    #[inline]
+    fn jacobian(&self, j: &StopJacobian) -> [Matrix3<f64>; 6] {
+        let (a1, a2) = self.block(&j.m_rb, &j.n_rb);
+        let a3 = self.c_inv_sqrt_block(&j.m_rb);
+        let (b1, b2) = self.block(&-j.m_l, &-j.n_l);
+        let b3 = self.c_inv_sqrt_block(&-j.m_l);
+        [a1, a2, a3, b1, b2, b3]
+    }
+}
+
+/// What one pass over the stops accumulates.
+struct Pass {
+    /// `Σ ρ'_i·J̃ᵀ·J̃`.
+    h: Matrix12,
+    /// `Σ ρ'_i·J̃ᵀ·ẽ`.
+    g: Vector12,
+    /// `Σ ρ(ẽᵀ·ẽ)`.
+    quadratic: f64,
+    /// `Σ ẽᵀ·ẽ`.
+    raw: f64,
+    /// `Σ log det S_i`.
+    log_det: f64,
+    /// `Σ ρ(ẽᵀ·ẽ)` and `Σ log det S_i` at this point with the lever arms of the previous
+    /// iterate, for the acceptance test.
+    test_quadratic: f64,
+    test_log_det: f64,
+    /// `C_k = Σ ρ'_i·J̃ᵀ·L·G_k·z`, so that `∂g/∂s_k = −C_k`: the coupling of the pose and
+    /// noise parameters.
+    coupling: SMatrix<f64, 12, 3>,
+    /// `q_k = Σ (ρ'_i/κ)·zᵀ·G_k·z` for the components (robot rot, camera rot, pos),
+    /// `z = S⁻¹·e`.
+    fitted: [f64; 3],
+    /// `F_kl = Σ tr(S⁻¹·G_k·S⁻¹·G_l)`, the Fisher information of the components (×2).
+    fisher: [[f64; 3]; 3],
+    /// `O_kl = 2·Σ (ρ'_i/κ)·zᵀ·G_k·S⁻¹·G_l·z`, the observed curvature of the quadratic term in
+    /// s.
+    observed: [[f64; 3]; 3],
+}
+
+impl Pass {
+    /// Nothing accumulated yet.
+    fn empty() -> Self {
+        Pass {
+            h: Matrix12::zeros(),
+            g: Vector12::zeros(),
+            quadratic: 0.0,
+            raw: 0.0,
+            log_det: 0.0,
+            test_quadratic: 0.0,
+            test_log_det: 0.0,
+            coupling: SMatrix::zeros(),
+            fitted: [0.0; 3],
+            fisher: [[0.0; 3]; 3],
+            observed: [[0.0; 3]; 3],
+        }
+    }
+}
+
+/// The pose whose translation is the lever arm `p_i` of the robot noise.
+fn lever(side: Side, xb: &Iso3, axb: &Iso3) -> Vector3<f64> {
+    let t = match side {
+        Side::Right => xb,
+        Side::Left => axb,
+    };
+    -(t.rotation.inverse() * t.translation.vector)
+}
+
+/// The constants of one evaluation at `(X, Y)`.
+struct Frame {
+    r_x: Matrix3<f64>,
+    t_x: Vector3<f64>,
+    /// `R_Xᵀ·t_X`.
+    k_x: Vector3<f64>,
+    r_yi: Matrix3<f64>,
+    t_yi: Vector3<f64>,
+}
+
+/// One stop's loop residual `e = [θ; ρ] = Log(Y⁻¹·A·X·B)` and what its Jacobian and lever arm
+/// are made of.
+struct Stop {
+    theta: Vector3<f64>,
+    rho: Vector3<f64>,
+    /// The rotation angle of `e` and the coefficients of `J_r⁻¹(e)`.
+    t: f64,
+    c2: f64,
+    c4: f64,
+    c_so3: f64,
+    /// `R_Bᵀ` and `p_b = −R_Bᵀ·t_B`.
+    rb_t: Matrix3<f64>,
+    p_b: Vector3<f64>,
+    /// `A·X·B`.
+    r_axb: Matrix3<f64>,
+    t_axb: Vector3<f64>,
+}
+
+/// The blocks of a stop's Jacobian: `∂e/∂X = J_r⁻¹·Ad(B⁻¹) = [[M_r·R_Bᵀ, 0], [(N_r +
+/// M_r·[p_b]×)·R_Bᵀ, M_r·R_Bᵀ]]` and `∂e/∂Y = −J_l⁻¹ = −[[M_l, 0], [N_l, M_l]]`.
+struct StopJacobian {
+    m_rb: Matrix3<f64>,
+    n_rb: Matrix3<f64>,
+    m_l: Matrix3<f64>,
+    n_l: Matrix3<f64>,
+}
+
+impl Frame {
+    fn new(x: &Iso3, y: &Iso3) -> Frame {
+        let (r_x, t_x) = (
+            x.rotation.to_rotation_matrix().into_inner(),
+            x.translation.vector,
+        );
+        let y_inv = y.inverse();
+        Frame {
+            r_x,
+            t_x,
+            k_x: r_x.transpose() * t_x,
+            r_yi: y_inv.rotation.to_rotation_matrix().into_inner(),
+            t_yi: y_inv.translation.vector,
+        }
+    }
+
+    /// The residual of the stop `(A, B)`.
+    #[inline]
+    fn stop(&self, a: &Iso3, b: &Iso3) -> Stop {
         let r_a = a.rotation.to_rotation_matrix().into_inner();
         let r_b = b.rotation.to_rotation_matrix().into_inner();
         let (t_a, t_b) = (a.translation.vector, b.translation.vector);
-        let r_xb = r_x * r_b;
-        let t_xb = r_x * t_b + t_x;
+        let r_xb = self.r_x * r_b;
+        let t_xb = self.r_x * t_b + self.t_x;
         let r_axb = r_a * r_xb;
         let t_axb = r_a * t_xb + t_a;
-        let r_e = r_yi * r_axb;
-        let t_e = r_yi * t_axb + t_yi;
+        let r_e = self.r_yi * r_axb;
+        let t_e = self.r_yi * t_axb + self.t_yi;
         // e = Log(E) = [θ; J_l⁻¹(θ)·t_E].
         let (theta, t, cos, sin) = rotation_log(&r_e);
         let (c2, c4) = jacobian_coefficients(t, cos, sin);
@@ -539,198 +640,400 @@ fn pass(
         let th_t = theta.cross(&t_e);
         let rho = t_e - th_t * 0.5 + theta.cross(&th_t) * c_so3;
         let rb_t = r_b.transpose();
-        let p_b = -(rb_t * t_b);
-        let p = match side {
-            Side::Right => p_b - rb_t * k_x,
-            Side::Left => -(r_axb.transpose() * t_axb),
-        };
-        let w = weights.at(p);
-        let (er, et) = w.apply(&theta, &rho);
-        out.quadratic += er.norm_squared() + et.norm_squared();
-        out.log_det += w.log_det();
-        if let Some((r_old, t_old, k_old)) = &old {
-            let p_old = match side {
-                Side::Right => p_b - rb_t * k_old,
-                Side::Left => {
-                    let r = r_a * r_old * r_b;
-                    -(r.transpose() * (r_a * (r_old * t_b + t_old) + t_a))
-                }
-            };
-            let w_old = weights.at(p_old);
-            let (r, t) = w_old.apply(&theta, &rho);
-            out.test_objective += r.norm_squared() + t.norm_squared();
-            if let Some(c) = estimate {
-                out.test_objective += c * w_old.log_det();
-            }
+        Stop {
+            theta,
+            rho,
+            t,
+            c2,
+            c4,
+            c_so3,
+            p_b: -(rb_t * t_b),
+            rb_t,
+            r_axb,
+            t_axb,
         }
-        // The Jacobian blocks.
+    }
+
+    /// The lever arm of the robot noise: `p = p_b − R_Bᵀ·R_Xᵀ·t_X` (right) or
+    /// `−R_AXBᵀ·t_AXB` (left).
+    #[inline]
+    fn lever(&self, s: &Stop, side: Side) -> Vector3<f64> {
+        match side {
+            Side::Right => s.p_b - s.rb_t * self.k_x,
+            Side::Left => -(s.r_axb.transpose() * s.t_axb),
+        }
+    }
+}
+
+impl Stop {
+    /// With `A = θ×`, `B = ρ×`, `A² = θθᵀ − t²I`, `K = BA + AB = θρᵀ + ρθᵀ − 2(θ·ρ)I` and
+    /// `KA² + A²K = (Kθ)θᵀ + θ(Kθ)ᵀ − 2t²K`: `J_r⁻¹(e) = [[M + ½A, 0], [N + ½B, M + ½A]]`,
+    /// `J_l⁻¹(e) = [[M − ½A, 0], [N − ½B, M − ½A]]` with `M = I + (c₂ − c₄t²)·A²`,
+    /// `N = c₂·K + c₄·(KA² + A²K)` ([`jacobian_coefficients`]); `Ad(B⁻¹) = [[R_Bᵀ, 0],
+    /// [[p_b]×R_Bᵀ, R_Bᵀ]]`.
+    #[inline]
+    fn jacobian(&self) -> StopJacobian {
+        let (theta, rho, t) = (&self.theta, &self.rho, self.t);
+        let eye = Matrix3::identity();
         let a2 = theta * theta.transpose() - eye * (t * t);
-        let dot = theta.dot(&rho);
+        let dot = theta.dot(rho);
         let k = theta * rho.transpose() + rho * theta.transpose() - eye * (2.0 * dot);
         let k_theta = rho * (t * t) - theta * dot;
         let ka = k_theta * theta.transpose() + theta * k_theta.transpose() - k * (2.0 * t * t);
-        let m_even = eye + a2 * c_so3;
-        let n_even = k * c2 + ka * c4;
+        let m_even = eye + a2 * self.c_so3;
+        let n_even = k * self.c2 + ka * self.c4;
         let (half_a, half_b) = (theta.cross_matrix() * 0.5, rho.cross_matrix() * 0.5);
         let (m_r, n_r) = (m_even + half_a, n_even + half_b);
-        let (m_l, n_l) = (m_even - half_a, n_even - half_b);
-        // X: J_r⁻¹·Ad(B⁻¹) = [[M_r·R_Bᵀ, 0], [(N_r + M_r·[p_b]×)·R_Bᵀ, M_r·R_Bᵀ]].
-        let m_rb = m_r * rb_t;
-        let n_rb = (n_r + m_r * p_b.cross_matrix()) * rb_t;
-        let (a1, a2w) = w.block(&m_rb, &n_rb);
-        let a3 = w.c_inv_sqrt_block(&m_rb);
-        // Y: −J_l⁻¹.
-        let (b1, b2) = w.block(&-m_l, &-n_l);
-        let b3 = w.c_inv_sqrt_block(&-m_l);
-        // H by 3×3 blocks; the columns are [a1; a2], [0; a3], [b1; b2], [0; b3].
-        let (a1t, a2t, a3t, b1t, b2t) = (
-            a1.transpose(),
-            a2w.transpose(),
-            a3.transpose(),
-            b1.transpose(),
-            b2.transpose(),
-        );
-        hb[0][0] += a1t * a1 + a2t * a2w;
-        hb[0][1] += a2t * a3;
-        hb[0][2] += a1t * b1 + a2t * b2;
-        hb[0][3] += a2t * b3;
-        hb[1][1] += a3t * a3;
-        hb[1][2] += a3t * b2;
-        hb[1][3] += a3t * b3;
-        hb[2][2] += b1t * b1 + b2t * b2;
-        hb[2][3] += b2t * b3;
-        hb[3][3] += b3.transpose() * b3;
-        gb[0] += a1t * er + a2t * et;
-        gb[1] += a3t * et;
-        gb[2] += b1t * er + b2t * et;
-        gb[3] += b3.transpose() * et;
-        // z = S⁻¹·e = Lᵀ·ẽ and the noise statistics.
-        let zt = w.c_inv_sqrt(&et);
-        let zr = er * w.inv_sqrt_s_r + w.p.cross(&zt) * w.lambda;
-        let u1 = zr - w.p.cross(&zt);
-        out.fitted[0] += u1.norm_squared();
-        out.fitted[1] += zr.norm_squared();
-        out.fitted[2] += zt.norm_squared();
-        if estimate.is_none() {
-            continue;
-        }
-        w.noise_statistics(&u1, &zr, &zt, &mut out);
-        // The coupling C_k = J̃ᵀ·L·G_k·z with L·G_k·z = (L·U_k)·(U_kᵀ·z):
-        // L·U_1 = [I/√s_r; (1 − λ)·C^{-1/2}·P], L·U_2 = [I/√s_r; −λ·C^{-1/2}·P], L·U_3 = [0; C^{-1/2}].
-        let columns = [
-            (
-                u1 * w.inv_sqrt_s_r,
-                w.c_inv_sqrt(&w.p.cross(&u1)) * (1.0 - w.lambda),
-            ),
-            (
-                zr * w.inv_sqrt_s_r,
-                w.c_inv_sqrt(&w.p.cross(&zr)) * -w.lambda,
-            ),
-            (Vector3::zeros(), w.c_inv_sqrt(&zt)),
-        ];
-        for (kc, (vr, vt)) in columns.iter().enumerate() {
-            cb[0][kc] += a1t * vr + a2t * vt;
-            cb[1][kc] += a3t * vt;
-            cb[2][kc] += b1t * vr + b2t * vt;
-            cb[3][kc] += b3.transpose() * vt;
+        StopJacobian {
+            m_rb: m_r * self.rb_t,
+            n_rb: (n_r + m_r * self.p_b.cross_matrix()) * self.rb_t,
+            m_l: m_even - half_a,
+            n_l: n_even - half_b,
         }
     }
-    for i in 0..4 {
-        for (j, block) in hb[i].iter().enumerate().skip(i) {
-            out.h.fixed_view_mut::<3, 3>(3 * i, 3 * j).copy_from(block);
-            out.h
-                .fixed_view_mut::<3, 3>(3 * j, 3 * i)
-                .copy_from(&block.transpose());
-        }
-        out.g.fixed_rows_mut::<3>(3 * i).copy_from(&gb[i]);
-        for (kc, c) in cb[i].iter().enumerate() {
-            out.coupling.fixed_view_mut::<3, 1>(3 * i, kc).copy_from(c);
-        }
-    }
-    out
 }
 
-/// The straightforward pass (se3 Jacobians and adjoints, column-by-column whitening) that
-/// [`pass`] is tested against: one pass at `(X, Y)` with the weights of `s` and the lever arms at `X`; with `test =
-/// X_k`, also the objective with the lever arms of the previous iterate (the weights are
-/// re-evaluated at each iterate; a step is accepted when it lowers the objective of the lever
-/// arms it was computed with).
-#[cfg(test)]
-fn pass_reference(
-    robot: &[Iso3],
-    camera: &[Iso3],
-    x: &Iso3,
-    y: &Iso3,
-    s: &Variances,
+/// The data and the parts of the model that do not change during a solve.
+#[derive(Clone, Copy)]
+struct Model<'a> {
+    robot: &'a [Iso3],
+    camera: &'a [Iso3],
     side: Side,
-    estimate: Option<f64>,
-    test: Option<&Iso3>,
-) -> Pass {
-    let y_inv = y.inverse();
-    let mut out = Pass::empty();
-    for (a, b) in robot.iter().zip(camera) {
-        let xb = x * b;
-        let axb = a * xb;
-        let e = se3::log(&(y_inv * axb));
-        let w = Weights::new(s).at(lever(side, &xb, &axb));
-        let (er, et) = w.apply(&e.fixed_rows::<3>(0).into(), &e.fixed_rows::<3>(3).into());
-        let ew = se3::join(&er, &et);
-        if let Some(x_old) = test {
-            let xb_old = x_old * b;
-            let w_old = Weights::new(s).at(lever(side, &xb_old, &(a * xb_old)));
-            let (r, t) = w_old.apply(&e.fixed_rows::<3>(0).into(), &e.fixed_rows::<3>(3).into());
-            out.test_objective += r.norm_squared() + t.norm_squared();
-            if let Some(c) = estimate {
-                out.test_objective += c * w_old.log_det();
+    loss: Loss,
+    /// `κ = E[ρ'(q)·q]/6` for `q ~ χ²₆` ([`consistency_factor`]; 1 without a robust loss).
+    kappa: f64,
+}
+
+impl Model<'_> {
+    /// One pass at `(X, Y)` with the weights of `s` and the lever arms at `X`: the whitened
+    /// normal equations (each stop weighted by `ρ'`, as the engine weights it), the cost and,
+    /// with `statistics`, the noise statistics. With `test = X_k`, also the objective with the
+    /// lever arms of the previous iterate (the weights are re-evaluated at each iterate; a
+    /// re-weighting is accepted when it lowers the objective of the lever arms its solve was
+    /// computed with). The Jacobian's zero blocks are skipped in `H`. O(1) memory, no
+    /// allocation.
+    fn pass(
+        &self,
+        x: &Iso3,
+        y: &Iso3,
+        s: &Variances,
+        statistics: bool,
+        test: Option<&Iso3>,
+    ) -> Pass {
+        let weights = Weights::new(s);
+        let frame = Frame::new(x, y);
+        let old = test.map(|x_old| {
+            let r = x_old.rotation.to_rotation_matrix().into_inner();
+            (
+                r,
+                x_old.translation.vector,
+                r.transpose() * x_old.translation.vector,
+            )
+        });
+        // The upper 3×3 blocks of H (x_θ, x_ρ, y_θ, y_ρ), g and C, accumulated as fixed-size
+        // locals.
+        let mut hb = [[Matrix3::zeros(); 4]; 4];
+        let mut gb = [Vector3::zeros(); 4];
+        let mut cb = [[Vector3::zeros(); 3]; 4];
+        let mut out = Pass::empty();
+        for (a, b) in self.robot.iter().zip(self.camera) {
+            let stop = frame.stop(a, b);
+            let w = weights.at(frame.lever(&stop, self.side));
+            let (er, et) = w.apply(&stop.theta, &stop.rho);
+            let squared = er.norm_squared() + et.norm_squared();
+            let (rho, d_rho) = self.loss.evaluate(squared);
+            out.raw += squared;
+            out.quadratic += rho;
+            out.log_det += w.log_det();
+            if let Some((r_old, t_old, k_old)) = &old {
+                let p_old = match self.side {
+                    Side::Right => stop.p_b - stop.rb_t * k_old,
+                    Side::Left => {
+                        let r_a = a.rotation.to_rotation_matrix().into_inner();
+                        let r_b = b.rotation.to_rotation_matrix().into_inner();
+                        let r = r_a * r_old * r_b;
+                        let t = r_a * (r_old * b.translation.vector + t_old) + a.translation.vector;
+                        -(r.transpose() * t)
+                    }
+                };
+                let w_old = weights.at(p_old);
+                let (r, t) = w_old.apply(&stop.theta, &stop.rho);
+                out.test_quadratic += self.loss.evaluate(r.norm_squared() + t.norm_squared()).0;
+                out.test_log_det += w_old.log_det();
+            }
+            let [a1, a2, a3, b1, b2, b3] = w.jacobian(&stop.jacobian());
+            // H by 3×3 blocks; the columns are [a1; a2], [0; a3], [b1; b2], [0; b3].
+            let (a1t, a2t, a3t, b1t, b2t, b3t) = (
+                a1.transpose() * d_rho,
+                a2.transpose() * d_rho,
+                a3.transpose() * d_rho,
+                b1.transpose() * d_rho,
+                b2.transpose() * d_rho,
+                b3.transpose() * d_rho,
+            );
+            hb[0][0] += a1t * a1 + a2t * a2;
+            hb[0][1] += a2t * a3;
+            hb[0][2] += a1t * b1 + a2t * b2;
+            hb[0][3] += a2t * b3;
+            hb[1][1] += a3t * a3;
+            hb[1][2] += a3t * b2;
+            hb[1][3] += a3t * b3;
+            hb[2][2] += b1t * b1 + b2t * b2;
+            hb[2][3] += b2t * b3;
+            hb[3][3] += b3t * b3;
+            // This stop's J̃ᵀ·ẽ, unweighted.
+            let gi = [
+                a1.tr_mul(&er) + a2.tr_mul(&et),
+                a3.tr_mul(&et),
+                b1.tr_mul(&er) + b2.tr_mul(&et),
+                b3.tr_mul(&et),
+            ];
+            for (g, v) in gb.iter_mut().zip(&gi) {
+                *g += v * d_rho;
+            }
+            // z = S⁻¹·e = Lᵀ·ẽ and the noise statistics.
+            let zt = w.c_inv_sqrt(&et);
+            let zr = er * w.inv_sqrt_s_r + w.p.cross(&zt) * w.lambda;
+            let u1 = zr - w.p.cross(&zt);
+            let weight = d_rho / self.kappa;
+            // a_k = zᵀ·G_k·z = −∂(ẽᵀẽ)/∂s_k.
+            let fit = [u1.norm_squared(), zr.norm_squared(), zt.norm_squared()];
+            for (f, a) in out.fitted.iter_mut().zip(fit) {
+                *f += weight * a;
+            }
+            if !statistics {
+                continue;
+            }
+            w.noise_statistics(&u1, &zr, &zt, weight, &mut out);
+            // The loss's curvature: ∂²ρ/∂s_k∂s_l gains ρ''·a_k·a_l, ∂g/∂s_k gains
+            // −ρ''·a_k·J̃ᵀẽ (the weights ρ' move with the variances).
+            let d2_rho = loss_curvature(self.loss, squared);
+            if d2_rho != 0.0 {
+                for k in 0..3 {
+                    for l in 0..3 {
+                        out.observed[k][l] += d2_rho / self.kappa * fit[k] * fit[l];
+                    }
+                    for (c, v) in cb.iter_mut().zip(&gi) {
+                        c[k] += v * (d2_rho * fit[k]);
+                    }
+                }
+            }
+            // The coupling C_k = ρ'·J̃ᵀ·L·G_k·z with L·G_k·z = (L·U_k)·(U_kᵀ·z):
+            // L·U_1 = [I/√s_r; (1 − λ)·C^{-1/2}·P], L·U_2 = [I/√s_r; −λ·C^{-1/2}·P], L·U_3 = [0; C^{-1/2}].
+            let columns = [
+                (
+                    u1 * w.inv_sqrt_s_r,
+                    w.c_inv_sqrt(&w.p.cross(&u1)) * (1.0 - w.lambda),
+                ),
+                (
+                    zr * w.inv_sqrt_s_r,
+                    w.c_inv_sqrt(&w.p.cross(&zr)) * -w.lambda,
+                ),
+                (Vector3::zeros(), w.c_inv_sqrt(&zt)),
+            ];
+            for (kc, (vr, vt)) in columns.iter().enumerate() {
+                cb[0][kc] += a1t * vr + a2t * vt;
+                cb[1][kc] += a3t * vt;
+                cb[2][kc] += b1t * vr + b2t * vt;
+                cb[3][kc] += b3t * vt;
             }
         }
-        // J = [J_r⁻¹(e)·Ad(B⁻¹), −J_l⁻¹(e)], J_l⁻¹(e) = J_r⁻¹(−e).
-        let mut j = SMatrix::<f64, 6, 12>::zeros();
-        j.fixed_view_mut::<6, 6>(0, 0)
-            .copy_from(&(se3::right_jacobian_inverse(&e) * se3::adjoint(&b.inverse())));
-        j.fixed_view_mut::<6, 6>(0, 6)
-            .copy_from(&-se3::right_jacobian_inverse(&-e));
-        let mut jw = SMatrix::<f64, 6, 12>::zeros();
-        for c in 0..12 {
-            let (r, t) = w.apply(
-                &j.fixed_view::<3, 1>(0, c).into_owned(),
-                &j.fixed_view::<3, 1>(3, c).into_owned(),
-            );
-            jw.fixed_view_mut::<3, 1>(0, c).copy_from(&r);
-            jw.fixed_view_mut::<3, 1>(3, c).copy_from(&t);
+        for i in 0..4 {
+            for (j, block) in hb[i].iter().enumerate().skip(i) {
+                out.h.fixed_view_mut::<3, 3>(3 * i, 3 * j).copy_from(block);
+                out.h
+                    .fixed_view_mut::<3, 3>(3 * j, 3 * i)
+                    .copy_from(&block.transpose());
+            }
+            out.g.fixed_rows_mut::<3>(3 * i).copy_from(&gb[i]);
+            for (kc, c) in cb[i].iter().enumerate() {
+                out.coupling.fixed_view_mut::<3, 1>(3 * i, kc).copy_from(c);
+            }
         }
-        out.h += jw.transpose() * jw;
-        out.g += jw.transpose() * ew;
-        out.quadratic += ew.norm_squared();
-        out.log_det += w.log_det();
-        // z = S⁻¹·e = Lᵀ·ẽ.
-        let zt = w.c_inv_sqrt(&et);
-        let zr = er * w.inv_sqrt_s_r + w.p.cross(&zt) * w.lambda;
-        let u1 = zr - w.p.cross(&zt);
-        out.fitted[0] += u1.norm_squared();
-        out.fitted[1] += zr.norm_squared();
-        out.fitted[2] += zt.norm_squared();
-        if estimate.is_none() {
-            continue;
-        }
-        w.noise_statistics(&u1, &zr, &zt, &mut out);
-        // L·G_k·z = (L·U_k)·(U_kᵀ·z) with L·U_1 = [I/√s_r; (1 − λ)·C^{-1/2}·P],
-        // L·U_2 = [I/√s_r; −λ·C^{-1/2}·P], L·U_3 = [0; C^{-1/2}].
-        let mut v = SMatrix::<f64, 6, 3>::zeros();
-        v.fixed_view_mut::<3, 1>(0, 0)
-            .copy_from(&(u1 * w.inv_sqrt_s_r));
-        v.fixed_view_mut::<3, 1>(3, 0)
-            .copy_from(&(w.c_inv_sqrt(&w.p.cross(&u1)) * (1.0 - w.lambda)));
-        v.fixed_view_mut::<3, 1>(0, 1)
-            .copy_from(&(zr * w.inv_sqrt_s_r));
-        v.fixed_view_mut::<3, 1>(3, 1)
-            .copy_from(&(w.c_inv_sqrt(&w.p.cross(&zr)) * -w.lambda));
-        v.fixed_view_mut::<3, 1>(3, 2).copy_from(&w.c_inv_sqrt(&zt));
-        out.coupling += jw.transpose() * v;
+        out
     }
-    out
+
+    /// `‖ẽ_i‖²` per stop at `(X, Y)` with the weights of `s` and the lever arms at `X`.
+    fn squares(&self, x: &Iso3, y: &Iso3, s: &Variances) -> Vec<f64> {
+        let weights = Weights::new(s);
+        let frame = Frame::new(x, y);
+        self.robot
+            .iter()
+            .zip(self.camera)
+            .map(|(a, b)| {
+                let stop = frame.stop(a, b);
+                let (er, et) = weights
+                    .at(frame.lever(&stop, self.side))
+                    .apply(&stop.theta, &stop.rho);
+                er.norm_squared() + et.norm_squared()
+            })
+            .collect()
+    }
 }
 
+/// `ρ''(s)` of a loss (`armcal_lsq::Loss::evaluate` gives `ρ` and `ρ'`).
+fn loss_curvature(loss: Loss, s: f64) -> f64 {
+    match loss {
+        Loss::Trivial => 0.0,
+        Loss::Huber { scale } => {
+            if s <= scale * scale {
+                0.0
+            } else {
+                -0.5 * scale / (s * s.sqrt())
+            }
+        }
+        Loss::Cauchy { scale } => {
+            let c2 = scale * scale;
+            -1.0 / (c2 * (1.0 + s / c2).powi(2))
+        }
+    }
+}
+
+/// Stops per cluster of the engine's rank analysis: 8 stops (48 rows) determine X and Y when
+/// their rotations are varied, so one small SVD replaces that of the whole `6N × 12` Jacobian.
+const STOPS_PER_CLUSTER: usize = 8;
+
+/// The stops as residual groups of the engine, with the weights frozen for one solve: each
+/// stop's whitening (the variances and its lever arm at the solve's start).
+struct Frozen<'a> {
+    robot: &'a [Iso3],
+    camera: &'a [Iso3],
+    whitening: Vec<Whitening>,
+    groups: Vec<GroupSpec>,
+    clusters: Vec<usize>,
+}
+
+impl<'a> Frozen<'a> {
+    fn new(model: &Model<'a>) -> Self {
+        let n = model.robot.len();
+        Frozen {
+            robot: model.robot,
+            camera: model.camera,
+            whitening: Vec::with_capacity(n),
+            groups: (0..n)
+                .map(|_| GroupSpec {
+                    rows: 6,
+                    blocks: vec![0, 1],
+                    loss: model.loss,
+                })
+                .collect(),
+            clusters: (0..n).map(|i| i / STOPS_PER_CLUSTER).collect(),
+        }
+    }
+
+    /// The weights of `s` with the lever arms at `X`.
+    fn freeze(&mut self, x: &Iso3, s: &Variances, side: Side) {
+        let weights = Weights::new(s);
+        self.whitening.clear();
+        self.whitening
+            .extend(self.robot.iter().zip(self.camera).map(|(a, b)| {
+                let xb = x * b;
+                weights.at(lever(side, &xb, &(a * xb)))
+            }));
+    }
+}
+
+/// Coordinate names of a pose block: its right perturbation `[θ; ρ]`.
+const COORDINATES: [&str; 6] = ["rot_x", "rot_y", "rot_z", "pos_x", "pos_y", "pos_z"];
+
+/// The engine's parameter blocks `X`, `Y`.
+fn blocks(x: &Iso3, y: &Iso3) -> Vec<ParameterBlock> {
+    [("x", x), ("y", y)]
+        .into_iter()
+        .map(|(name, t)| {
+            let mut block = ParameterBlock::new(name, Arc::new(Se3), Se3::store(t));
+            block.coordinate_names = COORDINATES.iter().map(|c| format!("{name}.{c}")).collect();
+            block
+        })
+        .collect()
+}
+
+/// `[[top, 0], [bottom, right]]` into a 6×6 Jacobian.
+fn fill(m: &mut DMatrix<f64>, top: &Matrix3<f64>, bottom: &Matrix3<f64>, right: &Matrix3<f64>) {
+    m.fill(0.0);
+    m.view_mut((0, 0), (3, 3)).copy_from(top);
+    m.view_mut((3, 0), (3, 3)).copy_from(bottom);
+    m.view_mut((3, 3), (3, 3)).copy_from(right);
+}
+
+impl Residuals for Frozen<'_> {
+    fn groups(&self) -> &[GroupSpec] {
+        &self.groups
+    }
+
+    fn clusters(&self) -> Option<&[usize]> {
+        Some(&self.clusters)
+    }
+
+    fn evaluate(
+        &self,
+        blocks: &[ParameterBlock],
+        residuals: &mut [f64],
+        mut jacobians: Option<&mut [Vec<DMatrix<f64>>]>,
+    ) -> Result<(), EvalError> {
+        let (Some(x), Some(y)) = (blocks.first(), blocks.get(1)) else {
+            return Err(EvalError("expected the blocks X and Y".into()));
+        };
+        let n = self.robot.len();
+        if residuals.len() != 6 * n || self.whitening.len() != n {
+            return Err(EvalError(format!(
+                "{} residual rows and {} weights for {n} stops",
+                residuals.len(),
+                self.whitening.len()
+            )));
+        }
+        let frame = Frame::new(&Se3::load(&x.value), &Se3::load(&y.value));
+        for (i, ((a, b), w)) in self
+            .robot
+            .iter()
+            .zip(self.camera)
+            .zip(&self.whitening)
+            .enumerate()
+        {
+            let stop = frame.stop(a, b);
+            let (er, et) = w.apply(&stop.theta, &stop.rho);
+            let rows = &mut residuals[6 * i..6 * i + 6];
+            rows[..3].copy_from_slice(er.as_slice());
+            rows[3..].copy_from_slice(et.as_slice());
+            if let Some(j) = jacobians.as_deref_mut() {
+                let [a1, a2, a3, b1, b2, b3] = w.jacobian(&stop.jacobian());
+                match j.get_mut(i).map(|g| g.as_mut_slice()) {
+                    Some([jx, jy]) => {
+                        fill(jx, &a1, &a2, &a3);
+                        fill(jy, &b1, &b2, &b3);
+                    }
+                    _ => return Err(EvalError(format!("stop {i}: expected two Jacobians"))),
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `κ = E[ρ'(q)·q]/6` for `q ~ χ²₆` (density `q²·e^{−q/2}/16`), by Simpson's rule on
+/// [0, 160]: the factor by which a robust loss shrinks the weighted squares of clean stops
+/// (1 for least squares).
+fn consistency_factor(loss: Loss) -> f64 {
+    if loss == Loss::Trivial {
+        return 1.0;
+    }
+    let f = |q: f64| loss.evaluate(q).1 * q * q * q * (-0.5 * q).exp() / 16.0;
+    let (steps, end) = (4000, 160.0);
+    let h = end / steps as f64;
+    let sum: f64 = (0..=steps)
+        .map(|k| {
+            let weight = if k == 0 || k == steps {
+                1.0
+            } else if k % 2 == 1 {
+                4.0
+            } else {
+                2.0
+            };
+            weight * f(k as f64 * h)
+        })
+        .sum();
+    sum * h / 3.0 / 6.0
+}
 /// Moment estimates of the variance components from residuals:
 /// `E|e_r|² = 3·s_r`, `E[e_t·(p × e_r)] = 2|p|²·σ²_ar`, and `E[(p̂·e_t)²] = σ²_t` (along the
 /// lever arm the robot's rotation noise does not move the translation; across it its share,
@@ -780,6 +1083,14 @@ fn validate(options: &Options) -> Result<(), HandEyeError> {
     if !(options.noise_tolerance.is_finite() && options.noise_tolerance > 0.0) {
         return bad("noise_tolerance", options.noise_tolerance);
     }
+    match options.loss {
+        Loss::Trivial => {}
+        Loss::Huber { scale } | Loss::Cauchy { scale } => {
+            if !(scale.is_finite() && scale > 0.0) {
+                return bad("the loss scale", scale);
+            }
+        }
+    }
     if let Some(n) = options.noise {
         for (what, v) in [
             ("the robot's rotation noise", n.robot.rot),
@@ -823,7 +1134,7 @@ pub fn axyb(robot: &[Iso3], camera: &[Iso3], options: &Options) -> Result<MlRepo
     )?;
     // Shah on A_i·X = Y·B_i⁻¹.
     let start = axyb::shah_core(robot.len(), |i| (robot[i], camera[i].inverse()))?;
-    Ok(solve(robot, camera, start, "shah", options))
+    solve(robot, camera, start, "shah", options)
 }
 
 /// The same maximum likelihood for AX = XB users: `X` from the absolute poses with the
@@ -887,33 +1198,100 @@ pub fn refine(
             "the start (X, Y) is not finite".into(),
         ));
     }
-    Ok(solve(robot, camera, (x, y), "given", options))
+    solve(robot, camera, (x, y), "given", options)
 }
 
-/// The Newton step on `Φ(θ, s) = Σ [ẽᵀ·ẽ + c·log det S]` (c the dof factor) in the poses `θ`
-/// and the log-variances `η = log s` jointly: with the Gauss–Newton `2H` for `Φ_θθ`, the
-/// observed coupling `Φ_θs = −2C` and the Fisher information `c·F` for `Φ_ss`,
-/// `[[2H, −2C·D], [−2D·Cᵀ, c·D·F·D]]·[δθ; δη] = −[2g; D·(c·F·s − q)]` with `D = diag(s)`,
-/// solved through the Schur complement in `δθ`. The coupling matters at small N, where
-/// alternating the two updates converges only linearly (rate ≈ 0.5 at N = 28). With known
-/// noise, or when the Schur complement is not positive definite, the two are decoupled
-/// (Gauss–Newton and Fisher scoring). `λ` damps both blocks (Levenberg–Marquardt). Returns
-/// `(δθ, δs)`.
+/// `‖ẽ_i‖²`, the squared norm of each stop's whitened loop residual at `(X, Y)` under the
+/// noise levels `noise` (e.g. a report's), with the lever arms at `X`: χ²-distributed with 6
+/// degrees of freedom at the truth. What [`crate::judgement`] tests a closed form's estimate
+/// with.
+pub fn stop_squares(
+    robot: &[Iso3],
+    camera: &[Iso3],
+    x: &Iso3,
+    y: &Iso3,
+    noise: &NoiseLevels,
+    side: Side,
+) -> Result<Vec<f64>, HandEyeError> {
+    check("lm", robot, camera, 1)?;
+    let levels = [noise.robot_rot, noise.camera_rot, noise.pos];
+    if levels.iter().any(|v| !(v.is_finite() && *v >= 0.0))
+        || noise.robot_rot + noise.camera_rot == 0.0
+        || noise.pos == 0.0
+    {
+        return Err(HandEyeError::InvalidOption(format!(
+            "noise levels {levels:?}: expected finite, with positive rotation and position noise"
+        )));
+    }
+    let model = Model {
+        robot,
+        camera,
+        side,
+        loss: Loss::Trivial,
+        kappa: 1.0,
+    };
+    Ok(model.squares(x, y, &Variances::from_levels(noise)))
+}
+
+/// What the objective and the variance step need besides a pass.
+#[derive(Debug, Clone, Copy)]
+struct Likelihood {
+    /// Whether the variances are estimated.
+    estimate: bool,
+    /// The dof factor `c = (6N − 12)/6N` of the log det.
+    c: f64,
+    /// `κ` of the loss ([`consistency_factor`]).
+    kappa: f64,
+    /// The variances' floors ([`Variances::floors`]).
+    floors: [f64; 3],
+}
+
+impl Likelihood {
+    /// `Φ` at a pass: `Σ ρ/κ + c·Σ log det S` (known noise: `Σ ρ`).
+    fn objective(&self, p: &Pass) -> f64 {
+        if self.estimate {
+            p.quadratic / self.kappa + self.c * p.log_det
+        } else {
+            p.quadratic
+        }
+    }
+
+    /// `Φ` at a pass with the previous iterate's lever arms.
+    fn test_objective(&self, p: &Pass) -> f64 {
+        if self.estimate {
+            p.test_quadratic / self.kappa + self.c * p.test_log_det
+        } else {
+            p.test_quadratic
+        }
+    }
+}
+
+/// The Newton step on `Φ(θ, s) = Σ [ρ(ẽᵀ·ẽ)/κ + c·log det S]` in the poses `θ` and the
+/// log-variances `η = log s` jointly: with the Gauss–Newton `2H/κ` for `Φ_θθ`, the observed
+/// coupling `Φ_θs = −2C/κ` and the Fisher information `c·F` for `Φ_ss`,
+/// `[[2H, −2C·D], [−2D·Cᵀ/κ, c·D·F·D]]·[δθ; δη] = −[2g; D·(c·F·s − q)]` (first row times κ)
+/// with `D = diag(s)`, solved through the Schur complement in `δθ`. The coupling matters at
+/// small N, where alternating the two updates converges only linearly (rate ≈ 0.5 at N = 28).
+/// With known noise, or when the Schur complement is not positive definite, the two are
+/// decoupled (Gauss–Newton and Fisher scoring). `λ` damps both blocks (Levenberg–Marquardt).
+/// Returns `(δθ, δs)`: `δs` is the outer loop's variance update, `δθ` warm-starts the engine's
+/// pose solve at the new variances.
 fn step(
     p: &Pass,
     s: &Variances,
-    floors: [f64; 3],
-    c: f64,
+    likelihood: &Likelihood,
     lambda: f64,
-    estimate: bool,
+    radius: f64,
     far: bool,
-) -> Option<(Vector12, Vector3<f64>)> {
+) -> Option<(Vector12, Vector3<f64>, bool)> {
+    let (floors, c) = (likelihood.floors, likelihood.c);
+    let two = 2.0 / likelihood.kappa;
     let mut h = p.h;
     for k in 0..12 {
         h[(k, k)] *= 1.0 + lambda;
     }
-    if !estimate {
-        return Some((-h.cholesky()?.solve(&p.g), Vector3::zeros()));
+    if !likelihood.estimate {
+        return Some((-h.cholesky()?.solve(&p.g), Vector3::zeros(), false));
     }
     // In η = log s (the likelihood is closer to quadratic in log-variances, and s stays
     // positive): ∂/∂η = s·∂/∂s.
@@ -943,14 +1321,14 @@ fn step(
                 coupling.column_mut(k).fill(0.0);
             }
             let f_chol = f.cholesky()?;
-            // δη = F_η⁻¹·(2C_ηᵀδθ − ψ_η); (H − 2C_η·F_η⁻¹·C_ηᵀ)·δθ = −g − C_η·F_η⁻¹·ψ_η.
-            let schur = h - coupling * f_chol.solve(&coupling.transpose()) * 2.0;
+            // δη = F_η⁻¹·((2/κ)·C_ηᵀδθ − ψ_η); (H − (2/κ)·C_η·F_η⁻¹·C_ηᵀ)·δθ = −g − C_η·F_η⁻¹·ψ_η.
+            let schur = h - coupling * f_chol.solve(&coupling.transpose()) * two;
             Some(match schur.cholesky() {
                 Some(ch) => {
                     let delta = -ch.solve(&(g + coupling * f_chol.solve(&psi)));
                     (
                         delta,
-                        f_chol.solve(&(coupling.transpose() * delta * 2.0 - psi)),
+                        f_chol.solve(&(coupling.transpose() * delta * two - psi)),
                     )
                 }
                 None => (-h.cholesky()?.solve(g), -f_chol.solve(&psi)),
@@ -982,16 +1360,17 @@ fn step(
         fisher
     });
     let (mut delta, mut eta) = joint(f, bound.map(|b| !b), &(p.g - p.coupling * ds_bound))?;
-    // A trust region on the free components: at most a factor e^0.7 = 2 per iteration (the
+    // A trust region on the free components: at most a factor e^radius per iteration (the
     // split between the two rotation noises is poorly determined, and a step along it can be
     // large).
     let largest = (0..3)
         .filter(|k| !bound[*k])
         .map(|k| eta[k].abs())
         .fold(0.0, f64::max);
-    if largest > 0.7 {
-        delta *= 0.7 / largest;
-        eta *= 0.7 / largest;
+    let limited = largest > radius;
+    if limited {
+        delta *= radius / largest;
+        eta *= radius / largest;
     }
     let ds = Vector3::from_fn(|k, _| {
         if bound[k] {
@@ -1000,74 +1379,117 @@ fn step(
             sv[k] * eta[k].exp_m1()
         }
     });
-    Some((delta, ds))
+    Some((delta, ds, limited))
 }
 
-/// The Gauss–Newton/LM iteration from a start `(X, Y)`; the inputs are checked.
-fn solve(
+/// The variances' trust region ([`step`]): a factor e^0.7 = 2 per re-weighting, doubled (in
+/// `η = log s`) after each accepted re-weighting it limited, up to a factor e^2.8 = 16 (a
+/// robust fit starts from levels inflated by the outliers, hundreds of times too large), and
+/// reset when a re-weighting is rejected.
+const RADIUS: (f64, f64) = (0.7, 2.8);
+
+/// The engine's covariance over `[δX; δY]` (NaN if it has none: a singular information).
+fn covariance_of(report: Option<&LmReport>) -> Matrix12 {
+    report
+        .and_then(|r| r.covariance.as_ref())
+        .filter(|c| c.matrix.nrows() == 12 && c.matrix.ncols() == 12)
+        .map(|c| Matrix12::from_fn(|i, j| c.matrix[(i, j)]))
+        .unwrap_or_else(|| Matrix12::from_element(f64::NAN))
+}
+
+/// One engine solve of the poses with frozen weights, from `(X, Y)`.
+fn engine(
+    frozen: &Frozen<'_>,
+    (x, y): (Iso3, Iso3),
+    max_iterations: usize,
+    step_tolerance: f64,
+) -> Result<(LmReport, Iso3, Iso3), HandEyeError> {
+    let settings = LmSettings {
+        max_iterations,
+        step_tolerance,
+        ..LmSettings::default()
+    };
+    let lm = LevenbergMarquardt::new(settings)
+        .map_err(|e| HandEyeError::InvalidOption(e.to_string()))?;
+    let report = lm
+        .solve(frozen, blocks(&x, &y))
+        .map_err(|e| HandEyeError::Numerical(format!("the maximum likelihood's solve: {e}")))?;
+    let (Some(bx), Some(by)) = (report.blocks.first(), report.blocks.get(1)) else {
+        return Err(HandEyeError::Numerical(
+            "the engine returned no pose blocks".into(),
+        ));
+    };
+    let (x, y) = (Se3::load(&bx.value), Se3::load(&by.value));
+    Ok((report, x, y))
+}
+
+/// The outcome of the re-weighted solves on one set of stops.
+struct Fit {
+    x: Iso3,
+    y: Iso3,
+    s: Variances,
+    status: Status,
+    reweighting: Termination,
+    iterations: usize,
+    solves: usize,
+    cost_history: Vec<f64>,
+    /// The engine's report of the solve that gave the estimate.
+    last: Option<LmReport>,
+}
+
+/// The re-weighted engine solves on the stops `robot`, `camera` from `(X, Y)` and the
+/// variances `s0` (within their `floors`), with at most `budget` engine iterations (`used`
+/// already spent by earlier fits of the same solve).
+#[allow(clippy::too_many_arguments)]
+fn fit(
     robot: &[Iso3],
     camera: &[Iso3],
     (mut x, mut y): (Iso3, Iso3),
-    start: &'static str,
+    s0: Variances,
+    floors: [f64; 3],
+    length: f64,
     options: &Options,
-) -> MlReport {
+    (used, budget): (usize, usize),
+) -> Result<Fit, HandEyeError> {
     let n = robot.len() as f64;
     let side = options.robot_side;
-    let length = (robot
-        .iter()
-        .chain(camera)
-        .map(|t| t.translation.vector.norm_squared())
-        .sum::<f64>()
-        / (2.0 * n))
-        .sqrt()
-        .max(1e-3);
-    let dof = 6.0 * n - 12.0;
     let estimate = options.noise.is_none();
-    let s0 = match &options.noise {
-        Some(noise) => Variances::from_noise(noise),
-        None => moments(robot, camera, &x, &y, side),
+    let model = Model {
+        robot,
+        camera,
+        side,
+        loss: options.loss,
+        kappa: consistency_factor(options.loss),
     };
-    // Fixed floors (from the starting levels), so that a component held at its floor stays put.
-    let floors = s0.floors(length);
-    let mut s = s0.floored(&floors);
-    let c = dof / (6.0 * n);
-    // With the dof factor on the log det, the stationarity in s is Σ zᵀG_kz = c·Σ tr(S⁻¹G_k).
-    let objective = |p: &Pass| {
-        if estimate {
-            p.quadratic + c * p.log_det
-        } else {
-            p.quadratic
-        }
+    let likelihood = Likelihood {
+        estimate,
+        // With the dof factor on the log det, the stationarity in s is Σ zᵀG_kz = c·Σ tr(S⁻¹G_k).
+        c: (6.0 * n - 12.0) / (6.0 * n),
+        kappa: model.kappa,
+        floors,
     };
-    let mut current = pass(robot, camera, &x, &y, &s, side, estimate.then_some(c), None);
-    let mut cost = objective(&current);
+    let mut s = s0;
+    let mut current = model.pass(&x, &y, &s, estimate, None);
+    let mut cost = likelihood.objective(&current);
     let mut cost_history = vec![cost];
-    let mut lambda = 0.0;
-    let mut iterations = 0;
-    // Whether the last step was beyond one standard deviation (or there was none yet).
+    let mut frozen = Frozen::new(&model);
+    let (mut lambda, mut radius) = (0.0, RADIUS.0);
+    let (mut iterations, mut solves) = (0, 0);
+    // The engine's report of the solve that gave the current estimate.
+    let mut last: Option<LmReport> = None;
+    // Whether the last accepted move was beyond one standard deviation (or there was none yet).
     let mut far = true;
-    let (status, termination) = loop {
-        let (delta, ds) = match step(&current, &s, floors, c, lambda, estimate, far) {
-            Some(d) => d,
-            None => {
-                break (
-                    Status::NumericallySingular,
-                    Termination {
-                        reason: "singular_normal_equations".into(),
-                        value: 0.0,
-                        threshold: 0.0,
-                    },
-                );
-            }
+    let (status, reweighting) = loop {
+        let Some((delta, ds, limited)) = step(&current, &s, &likelihood, lambda, radius, far)
+        else {
+            break (
+                Status::NumericallySingular,
+                Termination::new("singular_normal_equations", 0.0, 0.0),
+            );
         };
-        let s_trial = Variances {
-            robot_rot: s.robot_rot + ds[0],
-            camera_rot: s.camera_rot + ds[1],
-            pos: s.pos + ds[2],
-        }
-        .floored(&floors);
+        let s_trial = s.plus(&ds).floored(&floors);
         let noise_change = s_trial.largest_relative_change(&s);
-        let step = (delta.transpose() * current.h * delta)[(0, 0)]
+        let step_sigma = (delta.transpose() * current.h * delta)[(0, 0)]
             .max(0.0)
             .sqrt();
         let rounding = (0..12)
@@ -1076,92 +1498,286 @@ fn solve(
                 delta[k].abs() / unit
             })
             .fold(0.0, f64::max);
-        if noise_change < options.noise_tolerance {
-            if step < options.step_tolerance {
-                break (
-                    Status::Converged,
-                    Termination {
-                        reason: "step_in_standard_deviations".into(),
-                        value: step,
-                        threshold: options.step_tolerance,
-                    },
-                );
-            }
-            if rounding < 1e-14 {
-                break (
-                    Status::Converged,
-                    Termination {
-                        reason: "step_at_rounding".into(),
-                        value: rounding,
-                        threshold: 1e-14,
-                    },
-                );
+        if let Some(report) = &last
+            && noise_change < options.noise_tolerance
+        {
+            let settled = if step_sigma < options.step_tolerance {
+                Some(Termination::new(
+                    "weights_settled",
+                    step_sigma,
+                    options.step_tolerance,
+                ))
+            } else if rounding < 1e-14 {
+                Some(Termination::new(
+                    "weights_settled_at_rounding",
+                    rounding,
+                    1e-14,
+                ))
+            } else {
+                None
+            };
+            if let Some(settled) = settled {
+                // The last step, below the tolerances, is taken without another solve: the
+                // estimate is then within its square of the fixed point instead of within the
+                // step (from any start the same to about 1e-6 standard deviations).
+                x *= se3::exp(&delta.fixed_rows::<6>(0).into_owned());
+                y *= se3::exp(&delta.fixed_rows::<6>(6).into_owned());
+                s = s_trial;
+                break (Status::from(report.status), settled);
             }
         }
-        if iterations == options.max_iterations {
+        if iterations >= budget {
             break (
                 Status::MaxIterations,
-                Termination {
-                    reason: "max_iterations".into(),
-                    value: iterations as f64,
-                    threshold: options.max_iterations as f64,
-                },
+                Termination::new(
+                    "max_iterations",
+                    (used + iterations) as f64,
+                    options.max_iterations as f64,
+                ),
             );
         }
-        iterations += 1;
-        let x_trial = x * se3::exp(&delta.fixed_rows::<6>(0).into_owned());
-        let y_trial = y * se3::exp(&delta.fixed_rows::<6>(6).into_owned());
-        let trial = pass(
-            robot,
-            camera,
-            &x_trial,
-            &y_trial,
-            &s_trial,
-            side,
-            estimate.then_some(c),
-            Some(&x),
+        // The poses at the trial variances, the lever arms frozen at X, warm-started by the
+        // joint step's pose part.
+        frozen.freeze(&x, &s_trial, side);
+        let warm = (
+            x * se3::exp(&delta.fixed_rows::<6>(0).into_owned()),
+            y * se3::exp(&delta.fixed_rows::<6>(6).into_owned()),
         );
-        // Accept what does not increase the objective of the lever arms the step was computed
+        // An inexact Newton iteration: each solve to a tenth of the outer step (between a
+        // tenth of the tolerance and one standard deviation), so that early solves at poor
+        // variances stop early and the last ones leave nothing the outer test would see.
+        let inner_tolerance = (0.1 * step_sigma).clamp(
+            0.1 * options.step_tolerance,
+            options.step_tolerance.max(1.0),
+        );
+        let (report, x_trial, y_trial) =
+            engine(&frozen, warm, budget - iterations, inner_tolerance)?;
+        iterations += report.iterations;
+        solves += 1;
+        let solved = report.status;
+        let trial = model.pass(&x_trial, &y_trial, &s_trial, estimate, Some(&x));
+        // Accept what does not increase the objective of the lever arms the solve was computed
         // with, beyond rounding.
-        if trial.test_objective <= cost + 1e-12 * cost.abs().max(1.0) {
+        let accepted = trial.test_quadratic.is_finite()
+            && likelihood.test_objective(&trial) <= cost + 1e-12 * cost.abs().max(1.0);
+        if accepted {
+            let moved = Vector12::from_fn(|k, _| {
+                let d = if k < 6 {
+                    se3::minus(&x_trial, &x)
+                } else {
+                    se3::minus(&y_trial, &y)
+                };
+                d[k % 6]
+            });
+            far = (moved.transpose() * current.h * moved)[(0, 0)] > 1.0;
             x = x_trial;
             y = y_trial;
             s = s_trial;
             current = trial;
-            far = step > 1.0;
-            cost = objective(&current);
+            cost = likelihood.objective(&current);
             cost_history.push(cost);
             lambda *= 0.1;
             if lambda < 1e-10 {
                 lambda = 0.0;
             }
+            if limited {
+                radius = (2.0 * radius).min(RADIUS.1);
+            }
         } else {
             lambda = if lambda > 0.0 { lambda * 10.0 } else { 1e-4 };
+            radius = RADIUS.0;
+        }
+        if solved != LmStatus::Converged {
+            let termination = Termination::new(
+                report.termination.0.clone(),
+                report.termination.1,
+                report.termination.2,
+            );
+            if accepted || last.is_none() {
+                last = Some(report);
+            }
+            break (Status::from(solved), termination);
+        }
+        if accepted {
+            last = Some(report);
         }
     };
-    let covariance = current
-        .h
-        .cholesky()
-        .map(|c| c.inverse())
-        .unwrap_or_else(|| Matrix12::from_element(f64::NAN));
+    Ok(Fit {
+        x,
+        y,
+        s,
+        status,
+        reweighting,
+        iterations,
+        solves,
+        cost_history,
+        last,
+    })
+}
+
+/// How often a robust fit with estimated noise is repeated without the stops it finds beyond
+/// [`Consistency`]'s χ²₆ quantile (at most; it stops when that set no longer changes).
+const MAX_REFITS: usize = 3;
+
+/// The re-weighted engine solves from a start `(X, Y)` ([`fit`]), with a robust loss and
+/// estimated noise refitted without the stops beyond 4.7σ; the inputs are checked.
+///
+/// Why the refit: the loss bounds a stop's pull on the poses, but not its share of the
+/// variances: each outlier adds up to the loss's `c²` to the weighted squares (a swapped pose
+/// pair, hundreds of σ off, raised the camera's rotation noise 2–4×, and its position noise
+/// 3–8×, with Cauchy at scale 5 and 3 of 28 stops swapped). A stop whose whitened residual
+/// after the robust fit is beyond the χ²₆ quantile at 1 − 10⁻³ (22.5, 4.7σ; one clean stop in
+/// a thousand) is left out and the fit repeated from its estimate; the loss still acts on the
+/// others, and every stop is reported ([`MlReport::stop_sigmas`], [`MlReport::downweighted`]).
+fn solve(
+    robot: &[Iso3],
+    camera: &[Iso3],
+    (x, y): (Iso3, Iso3),
+    start: &'static str,
+    options: &Options,
+) -> Result<MlReport, HandEyeError> {
+    let n = robot.len();
+    let nf = n as f64;
+    let side = options.robot_side;
+    let length = (robot
+        .iter()
+        .chain(camera)
+        .map(|t| t.translation.vector.norm_squared())
+        .sum::<f64>()
+        / (2.0 * nf))
+        .sqrt()
+        .max(1e-3);
+    let estimate = options.noise.is_none();
+    let s0 = match &options.noise {
+        Some(noise) => Variances::from_noise(noise),
+        None => moments(robot, camera, &x, &y, side),
+    };
+    // Fixed floors (from the starting levels), so that a component held at its floor stays put.
+    let floors = s0.floors(length);
+    let mut result = fit(
+        robot,
+        camera,
+        (x, y),
+        s0.floored(&floors),
+        floors,
+        length,
+        options,
+        (0, options.max_iterations),
+    )?;
+    let all = Model {
+        robot,
+        camera,
+        side,
+        loss: options.loss,
+        kappa: consistency_factor(options.loss),
+    };
+    let reject = Consistency::chi_square(0.0, 6, 0).threshold;
+    let mut excluded: Vec<usize> = Vec::new();
+    if estimate && options.loss != Loss::Trivial {
+        for _ in 0..MAX_REFITS {
+            if result.status != Status::Converged || result.iterations >= options.max_iterations {
+                break;
+            }
+            let squares = all.squares(&result.x, &result.y, &result.s);
+            let out: Vec<usize> = (0..n).filter(|i| squares[*i] > reject).collect();
+            if out == excluded {
+                break;
+            }
+            let kept: Vec<usize> = (0..n).filter(|i| squares[*i] <= reject).collect();
+            let (r, c): (Vec<Iso3>, Vec<Iso3>) =
+                kept.iter().map(|&i| (robot[i], camera[i])).unzip();
+            // Too few left, or the rest about one axis: keep the robust fit of all.
+            if 2 * kept.len() < n
+                || kept.len() < 3
+                || check_axes("kept", relative_rotations(&r)).is_err()
+            {
+                break;
+            }
+            let refit = fit(
+                &r,
+                &c,
+                (result.x, result.y),
+                result.s,
+                floors,
+                length,
+                options,
+                (
+                    result.iterations,
+                    options.max_iterations - result.iterations,
+                ),
+            )?;
+            let mut cost_history = std::mem::take(&mut result.cost_history);
+            cost_history.extend(refit.cost_history.iter().copied());
+            result = Fit {
+                iterations: result.iterations + refit.iterations,
+                solves: result.solves + refit.solves,
+                cost_history,
+                ..refit
+            };
+            excluded = out;
+        }
+    }
+    let Fit {
+        x,
+        y,
+        s,
+        status,
+        reweighting,
+        iterations,
+        solves,
+        cost_history,
+        last,
+    } = result;
+    let dof = 6.0 * nf - 12.0;
+    let termination = last.as_ref().map_or_else(
+        || reweighting.clone(),
+        |r| Termination::new(r.termination.0.clone(), r.termination.1, r.termination.2),
+    );
+    let squares = all.squares(&x, &y, &s);
+    let fits: Vec<RowFit> = squares
+        .iter()
+        .map(|&squared| RowFit {
+            squared,
+            dim: 6,
+            loss: options.loss,
+        })
+        .collect();
+    let consistency = Consistency::of_inliers(&fits, (0.0, 0), 12);
+    let status = if status == Status::Converged && !consistency.consistent {
+        Status::Inconsistent
+    } else {
+        status
+    };
     let noise = NoiseLevels {
         robot_rot: s.robot_rot.sqrt(),
         camera_rot: s.camera_rot.sqrt(),
         pos: s.pos.sqrt(),
         estimated: estimate,
     };
-    MlReport {
+    Ok(MlReport {
         x,
         y,
         start,
         status,
         termination,
+        reweighting,
         iterations,
+        solves,
         cost_history,
         noise,
-        rms_whitened: (current.quadratic / dof).sqrt(),
-        covariance,
-    }
+        loss: options.loss,
+        rms_whitened: (squares.iter().sum::<f64>() / dof).sqrt(),
+        stop_sigmas: squares.iter().map(|q| q.sqrt()).collect(),
+        downweighted: fits
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| f.is_outlier())
+            .map(|(i, _)| i)
+            .collect(),
+        excluded,
+        consistency,
+        covariance: covariance_of(last.as_ref()),
+    })
 }
 
 #[cfg(test)]
@@ -1187,6 +1803,101 @@ mod tests {
         }
     }
 
+    fn model<'a>(robot: &'a [Iso3], camera: &'a [Iso3], side: Side, loss: Loss) -> Model<'a> {
+        Model {
+            robot,
+            camera,
+            side,
+            loss,
+            kappa: consistency_factor(loss),
+        }
+    }
+
+    /// The straightforward pass (se3 Jacobians and adjoints, column-by-column whitening) that
+    /// [`Model::pass`] is tested against.
+    fn pass_reference(
+        m: &Model<'_>,
+        x: &Iso3,
+        y: &Iso3,
+        s: &Variances,
+        statistics: bool,
+        test: Option<&Iso3>,
+    ) -> Pass {
+        let y_inv = y.inverse();
+        let mut out = Pass::empty();
+        for (a, b) in m.robot.iter().zip(m.camera) {
+            let xb = x * b;
+            let axb = a * xb;
+            let e = se3::log(&(y_inv * axb));
+            let w = Weights::new(s).at(lever(m.side, &xb, &axb));
+            let (er, et) = w.apply(&e.fixed_rows::<3>(0).into(), &e.fixed_rows::<3>(3).into());
+            let ew = se3::join(&er, &et);
+            let (rho, d_rho) = m.loss.evaluate(ew.norm_squared());
+            if let Some(x_old) = test {
+                let xb_old = x_old * b;
+                let w_old = Weights::new(s).at(lever(m.side, &xb_old, &(a * xb_old)));
+                let (r, t) =
+                    w_old.apply(&e.fixed_rows::<3>(0).into(), &e.fixed_rows::<3>(3).into());
+                out.test_quadratic += m.loss.evaluate(r.norm_squared() + t.norm_squared()).0;
+                out.test_log_det += w_old.log_det();
+            }
+            // J = [J_r⁻¹(e)·Ad(B⁻¹), −J_l⁻¹(e)], J_l⁻¹(e) = J_r⁻¹(−e).
+            let mut j = SMatrix::<f64, 6, 12>::zeros();
+            j.fixed_view_mut::<6, 6>(0, 0)
+                .copy_from(&(se3::right_jacobian_inverse(&e) * se3::adjoint(&b.inverse())));
+            j.fixed_view_mut::<6, 6>(0, 6)
+                .copy_from(&-se3::right_jacobian_inverse(&-e));
+            let mut jw = SMatrix::<f64, 6, 12>::zeros();
+            for c in 0..12 {
+                let (r, t) = w.apply(
+                    &j.fixed_view::<3, 1>(0, c).into_owned(),
+                    &j.fixed_view::<3, 1>(3, c).into_owned(),
+                );
+                jw.fixed_view_mut::<3, 1>(0, c).copy_from(&r);
+                jw.fixed_view_mut::<3, 1>(3, c).copy_from(&t);
+            }
+            out.h += jw.transpose() * jw * d_rho;
+            out.g += jw.transpose() * ew * d_rho;
+            out.quadratic += rho;
+            out.raw += ew.norm_squared();
+            out.log_det += w.log_det();
+            // z = S⁻¹·e = Lᵀ·ẽ.
+            let zt = w.c_inv_sqrt(&et);
+            let zr = er * w.inv_sqrt_s_r + w.p.cross(&zt) * w.lambda;
+            let u1 = zr - w.p.cross(&zt);
+            let weight = d_rho / m.kappa;
+            out.fitted[0] += weight * u1.norm_squared();
+            out.fitted[1] += weight * zr.norm_squared();
+            out.fitted[2] += weight * zt.norm_squared();
+            if !statistics {
+                continue;
+            }
+            w.noise_statistics(&u1, &zr, &zt, weight, &mut out);
+            let d2_rho = loss_curvature(m.loss, ew.norm_squared());
+            let fit = Vector3::new(u1.norm_squared(), zr.norm_squared(), zt.norm_squared());
+            for k in 0..3 {
+                for l in 0..3 {
+                    out.observed[k][l] += d2_rho / m.kappa * fit[k] * fit[l];
+                }
+            }
+            out.coupling += jw.transpose() * ew * fit.transpose() * d2_rho;
+            // L·G_k·z = (L·U_k)·(U_kᵀ·z) with L·U_1 = [I/√s_r; (1 − λ)·C^{-1/2}·P],
+            // L·U_2 = [I/√s_r; −λ·C^{-1/2}·P], L·U_3 = [0; C^{-1/2}].
+            let mut v = SMatrix::<f64, 6, 3>::zeros();
+            v.fixed_view_mut::<3, 1>(0, 0)
+                .copy_from(&(u1 * w.inv_sqrt_s_r));
+            v.fixed_view_mut::<3, 1>(3, 0)
+                .copy_from(&(w.c_inv_sqrt(&w.p.cross(&u1)) * (1.0 - w.lambda)));
+            v.fixed_view_mut::<3, 1>(0, 1)
+                .copy_from(&(zr * w.inv_sqrt_s_r));
+            v.fixed_view_mut::<3, 1>(3, 1)
+                .copy_from(&(w.c_inv_sqrt(&w.p.cross(&zr)) * -w.lambda));
+            v.fixed_view_mut::<3, 1>(3, 2).copy_from(&w.c_inv_sqrt(&zt));
+            out.coupling += jw.transpose() * v * d_rho;
+        }
+        out
+    }
+
     #[test]
     fn jacobian_polynomial_is_the_se3_right_jacobian_inverse() {
         let rho = Vector3::new(0.3, -0.2, 0.5);
@@ -1197,14 +1908,21 @@ mod tests {
             let xi = se3::join(&(axis * t), &rho);
             let (theta, rho) = se3::split(&xi);
             let (c2, c4) = jacobian_coefficients(t, t.cos(), t.sin());
-            let eye = Matrix3::identity();
-            let a2 = theta * theta.transpose() - eye * (t * t);
-            let dot = theta.dot(&rho);
-            let k = theta * rho.transpose() + rho * theta.transpose() - eye * (2.0 * dot);
-            let kt = rho * (t * t) - theta * dot;
-            let ka = kt * theta.transpose() + theta * kt.transpose() - k * (2.0 * t * t);
-            let m = eye + a2 * (c2 - c4 * t * t) + theta.cross_matrix() * 0.5;
-            let n = k * c2 + ka * c4 + rho.cross_matrix() * 0.5;
+            let stop = Stop {
+                theta,
+                rho,
+                t,
+                c2,
+                c4,
+                c_so3: c2 - c4 * t * t,
+                rb_t: Matrix3::identity(),
+                p_b: Vector3::zeros(),
+                r_axb: Matrix3::identity(),
+                t_axb: Vector3::zeros(),
+            };
+            // With B = I, J_r⁻¹·Ad(B⁻¹) = J_r⁻¹: M_r and N_r are its blocks.
+            let j = stop.jacobian();
+            let (m, n) = (j.m_rb, j.n_rb);
             // An independent reference: J_r = Σ (−ad)ⁿ/(n+1)! summed to convergence, inverted.
             let mut ad = nalgebra::Matrix6::zeros();
             ad.fixed_view_mut::<3, 3>(0, 0)
@@ -1224,6 +1942,11 @@ mod tests {
                 + (reference.fixed_view::<3, 3>(3, 3) - m).norm()
                 + (reference.fixed_view::<3, 3>(3, 0) - n).norm();
             assert!(e < 1e-13, "t = {t}: {e:e}");
+            // J_l⁻¹(e) = J_r⁻¹(−e).
+            let left = se3::right_jacobian_inverse(&-xi);
+            let e = (left.fixed_view::<3, 3>(0, 0) - j.m_l).norm()
+                + (left.fixed_view::<3, 3>(3, 0) - j.n_l).norm();
+            assert!(e < 1e-12, "t = {t}: {e:e}");
         }
     }
 
@@ -1258,34 +1981,87 @@ mod tests {
         let s = variances();
         let x_old = x * se3::exp(&Vector6::new(0.01, 0.0, -0.01, 0.002, 0.0, 0.001));
         for side in [Side::Right, Side::Left] {
-            for estimate in [None, Some(0.9)] {
-                let f = pass(&robot, &camera, &x, &y, &s, side, estimate, Some(&x_old));
-                let r = pass_reference(&robot, &camera, &x, &y, &s, side, estimate, Some(&x_old));
-                let hs = r.h.amax();
-                for (a, b) in f.h.iter().zip(r.h.iter()) {
-                    assert!(close(*a, *b, hs), "H {a} vs {b} ({side:?})");
-                }
-                let gs = r.g.amax();
-                for (a, b) in f.g.iter().zip(r.g.iter()) {
-                    assert!(close(*a, *b, gs), "g {a} vs {b}");
-                }
-                for (a, b) in [
-                    (f.quadratic, r.quadratic),
-                    (f.log_det, r.log_det),
-                    (f.test_objective, r.test_objective),
-                ] {
-                    assert!(close(a, b, 1.0), "{a} vs {b}");
-                }
-                for k in 0..3 {
-                    assert!(close(f.fitted[k], r.fitted[k], 1.0));
-                    for m in 0..3 {
-                        assert!(close(f.fisher[k][m], r.fisher[k][m], 1.0));
-                        assert!(close(f.observed[k][m], r.observed[k][m], 1.0));
+            for loss in [Loss::Trivial, Loss::Cauchy { scale: 2.0 }] {
+                for statistics in [false, true] {
+                    let m = model(&robot, &camera, side, loss);
+                    let f = m.pass(&x, &y, &s, statistics, Some(&x_old));
+                    let r = pass_reference(&m, &x, &y, &s, statistics, Some(&x_old));
+                    let hs = r.h.amax();
+                    for (a, b) in f.h.iter().zip(r.h.iter()) {
+                        assert!(close(*a, *b, hs), "H {a} vs {b} ({side:?}, {loss:?})");
                     }
+                    let gs = r.g.amax();
+                    for (a, b) in f.g.iter().zip(r.g.iter()) {
+                        assert!(close(*a, *b, gs), "g {a} vs {b}");
+                    }
+                    for (a, b) in [
+                        (f.quadratic, r.quadratic),
+                        (f.raw, r.raw),
+                        (f.log_det, r.log_det),
+                        (f.test_quadratic, r.test_quadratic),
+                        (f.test_log_det, r.test_log_det),
+                    ] {
+                        assert!(close(a, b, 1.0), "{a} vs {b}");
+                    }
+                    for k in 0..3 {
+                        assert!(close(f.fitted[k], r.fitted[k], 1.0));
+                        for l in 0..3 {
+                            assert!(close(f.fisher[k][l], r.fisher[k][l], 1.0));
+                            assert!(close(f.observed[k][l], r.observed[k][l], 1.0));
+                        }
+                    }
+                    let cs = r.coupling.amax().max(1e-300);
+                    for (a, b) in f.coupling.iter().zip(r.coupling.iter()) {
+                        assert!(close(*a, *b, cs), "C {a} vs {b}");
+                    }
+                    let squares = m.squares(&x, &y, &s);
+                    assert!(close(squares.iter().sum(), r.raw, 1.0));
                 }
-                let cs = r.coupling.amax().max(1e-300);
-                for (a, b) in f.coupling.iter().zip(r.coupling.iter()) {
-                    assert!(close(*a, *b, cs), "C {a} vs {b}");
+            }
+        }
+    }
+
+    /// The engine's residual groups are the pass's whitened stops, and their Jacobians the
+    /// derivatives of those residuals under right perturbations of X and Y (weights frozen).
+    #[test]
+    fn engine_residuals_and_jacobians_match_the_pass_and_finite_differences() {
+        let (robot, camera, x, y) = noisy_scene(5, 4);
+        let s = variances();
+        for side in [Side::Right, Side::Left] {
+            let m = model(&robot, &camera, side, Loss::Trivial);
+            let mut frozen = Frozen::new(&m);
+            frozen.freeze(&x, &s, side);
+            let n = robot.len();
+            let evaluate = |x: &Iso3, y: &Iso3, jac: bool| {
+                let mut r = vec![0.0; 6 * n];
+                let mut j: Vec<Vec<DMatrix<f64>>> =
+                    (0..n).map(|_| vec![DMatrix::zeros(6, 6); 2]).collect();
+                frozen
+                    .evaluate(&blocks(x, y), &mut r, jac.then_some(j.as_mut_slice()))
+                    .unwrap();
+                (r, j)
+            };
+            let (r, j) = evaluate(&x, &y, true);
+            let pass = m.pass(&x, &y, &s, false, None);
+            assert!(close(r.iter().map(|v| v * v).sum(), pass.raw, 1.0));
+            let h = 1e-6;
+            for k in 0..12 {
+                let d = Vector6::from_fn(|i, _| if i == k % 6 { h } else { 0.0 });
+                let at = |sign: f64| {
+                    if k < 6 {
+                        evaluate(&(x * se3::exp(&(d * sign))), &y, false).0
+                    } else {
+                        evaluate(&x, &(y * se3::exp(&(d * sign))), false).0
+                    }
+                };
+                let (plus, minus) = (at(1.0), at(-1.0));
+                for i in 0..6 * n {
+                    let fd = (plus[i] - minus[i]) / (2.0 * h);
+                    let analytic = j[i / 6][k / 6][(i % 6, k % 6)];
+                    assert!(
+                        (fd - analytic).abs() < 1e-5 * analytic.abs().max(1.0),
+                        "{side:?} row {i} column {k}: {fd} vs {analytic}"
+                    );
                 }
             }
         }
@@ -1317,30 +2093,34 @@ mod tests {
         }
     }
 
-    /// `g = Σ J̃ᵀ·ẽ` is half the derivative of the whitened cost with the lever arms held.
+    /// `g = Σ ρ'·J̃ᵀ·ẽ` is half the derivative of the (robust) whitened cost with the lever
+    /// arms held.
     #[test]
     fn gradient_matches_finite_differences_of_the_cost() {
         let (robot, camera, x, y) = noisy_scene(6, 8);
         let s = variances();
         for side in [Side::Right, Side::Left] {
-            let p = pass(&robot, &camera, &x, &y, &s, side, None, None);
-            let h = 1e-6;
-            for k in 0..12 {
-                let d = Vector6::from_fn(|j, _| if j == k % 6 { h } else { 0.0 });
-                let cost = |sign: f64| {
-                    let (xt, yt) = if k < 6 {
-                        (x * se3::exp(&(d * sign)), y)
-                    } else {
-                        (x, y * se3::exp(&(d * sign)))
+            for loss in [Loss::Trivial, Loss::Huber { scale: 2.0 }] {
+                let m = model(&robot, &camera, side, loss);
+                let p = m.pass(&x, &y, &s, false, None);
+                let h = 1e-6;
+                for k in 0..12 {
+                    let d = Vector6::from_fn(|j, _| if j == k % 6 { h } else { 0.0 });
+                    let cost = |sign: f64| {
+                        let (xt, yt) = if k < 6 {
+                            (x * se3::exp(&(d * sign)), y)
+                        } else {
+                            (x, y * se3::exp(&(d * sign)))
+                        };
+                        m.pass(&xt, &yt, &s, false, Some(&x)).test_quadratic
                     };
-                    pass(&robot, &camera, &xt, &yt, &s, side, None, Some(&x)).test_objective
-                };
-                let fd = (cost(1.0) - cost(-1.0)) / (4.0 * h);
-                assert!(
-                    (fd - p.g[k]).abs() < 1e-6 * p.g.amax().max(1.0),
-                    "{side:?} {k}: {fd} vs {}",
-                    p.g[k]
-                );
+                    let fd = (cost(1.0) - cost(-1.0)) / (4.0 * h);
+                    assert!(
+                        (fd - p.g[k]).abs() < 1e-6 * p.g.amax().max(1.0),
+                        "{side:?} {loss:?} {k}: {fd} vs {}",
+                        p.g[k]
+                    );
+                }
             }
         }
     }
@@ -1351,35 +2131,78 @@ mod tests {
     fn noise_statistics_match_finite_differences() {
         let (robot, camera, x, y) = noisy_scene(6, 11);
         let s = variances();
-        let at = |s: &Variances| pass(&robot, &camera, &x, &y, s, Side::Right, Some(1.0), None);
-        let p = at(&s);
-        let sv = [s.robot_rot, s.camera_rot, s.pos];
-        let shifted = |l: usize, h: f64| {
-            let mut v = sv;
-            v[l] += h;
-            Variances {
-                robot_rot: v[0],
-                camera_rot: v[1],
-                pos: v[2],
-            }
-        };
-        for l in 0..3 {
-            let h = sv[l] * 1e-5;
-            let (plus, minus) = (at(&shifted(l, h)), at(&shifted(l, -h)));
-            let dg = (plus.g - minus.g) / (2.0 * h);
-            let c = p.coupling.column(l);
-            assert!((dg + c).norm() < 1e-5 * c.norm(), "C column {l}");
-            for k in 0..3 {
-                let dq = (plus.fitted[k] - minus.fitted[k]) / (2.0 * h);
+        for loss in [
+            Loss::Trivial,
+            Loss::Cauchy { scale: 2.0 },
+            Loss::Huber { scale: 1.5 },
+        ] {
+            let m = model(&robot, &camera, Side::Right, loss);
+            let at = |s: &Variances| m.pass(&x, &y, s, true, None);
+            let p = at(&s);
+            let sv = [s.robot_rot, s.camera_rot, s.pos];
+            let shifted = |l: usize, h: f64| {
+                let mut v = sv;
+                v[l] += h;
+                Variances {
+                    robot_rot: v[0],
+                    camera_rot: v[1],
+                    pos: v[2],
+                }
+            };
+            for l in 0..3 {
+                let h = sv[l] * 1e-5;
+                let (plus, minus) = (at(&shifted(l, h)), at(&shifted(l, -h)));
+                let dg = (plus.g - minus.g) / (2.0 * h);
+                let c = p.coupling.column(l);
+                assert!((dg + c).norm() < 1e-5 * c.norm(), "{loss:?} C column {l}");
+                for k in 0..3 {
+                    let dq = (plus.fitted[k] - minus.fitted[k]) / (2.0 * h);
+                    assert!(
+                        (dq + p.observed[k][l]).abs() < 1e-5 * p.observed[k][l].abs(),
+                        "{loss:?} O {k}{l}: {dq} vs {}",
+                        p.observed[k][l]
+                    );
+                }
+                let dl = (plus.log_det - minus.log_det) / (2.0 * h);
+                let fs: f64 = (0..3).map(|k| p.fisher[l][k] * sv[k]).sum();
+                assert!((dl - fs).abs() < 1e-6 * fs.abs(), "F·s {l}: {dl} vs {fs}");
+                // q_k = −∂(Σρ/κ)/∂s_k.
+                let dr = (plus.quadratic - minus.quadratic) / (2.0 * h) / m.kappa;
                 assert!(
-                    (dq + p.observed[k][l]).abs() < 1e-5 * p.observed[k][l].abs(),
-                    "O {k}{l}: {dq} vs {}",
-                    p.observed[k][l]
+                    (dr + p.fitted[l]).abs() < 1e-6 * p.fitted[l].abs(),
+                    "{loss:?} q {l}: {dr} vs {}",
+                    p.fitted[l]
                 );
             }
-            let dl = (plus.log_det - minus.log_det) / (2.0 * h);
-            let fs: f64 = (0..3).map(|m| p.fisher[l][m] * sv[m]).sum();
-            assert!((dl - fs).abs() < 1e-6 * fs.abs(), "F·s {l}: {dl} vs {fs}");
+        }
+    }
+
+    /// `κ = E[ρ'(|u|²)·|u|²]/6` makes the weighted squares of an isotropic 6-vector unbiased
+    /// per direction: `E[ρ'(|u|²)·uᵀMu] = κ·tr M` (Monte Carlo, 200,000 draws).
+    #[test]
+    fn the_consistency_factor_unbiases_weighted_squares() {
+        assert_eq!(consistency_factor(Loss::Trivial), 1.0);
+        assert!((consistency_factor(Loss::Cauchy { scale: 1e4 }) - 1.0).abs() < 1e-6);
+        let mut rng = armcal_sim::stream(1, "kappa");
+        let m = nalgebra::Matrix6::from_diagonal(&Vector6::new(3.0, 0.0, 1.0, 0.5, 0.0, 2.0));
+        for loss in [Loss::Cauchy { scale: 3.0 }, Loss::Huber { scale: 2.0 }] {
+            let kappa = consistency_factor(loss);
+            let draws = 200_000;
+            let mut sum = 0.0;
+            for _ in 0..draws {
+                let u = se3::join(
+                    &armcal_sim::normal3(&mut rng),
+                    &armcal_sim::normal3(&mut rng),
+                );
+                sum += loss.evaluate(u.norm_squared()).1 * (u.transpose() * m * u)[(0, 0)];
+            }
+            let mean = sum / draws as f64;
+            assert!(
+                (mean / (kappa * m.trace()) - 1.0).abs() < 0.01,
+                "{loss:?}: {mean} vs κ·tr M = {}",
+                kappa * m.trace()
+            );
+            assert!(kappa > 0.3 && kappa < 1.0, "{loss:?}: κ = {kappa}");
         }
     }
 }

@@ -127,6 +127,38 @@ pub fn noisy(
         .unzip()
 }
 
+/// Pose pairs mixed up in logging: the camera poses of `fraction` of the stops (rounded down
+/// to an even count) exchanged in pairs, each chosen stop getting another chosen stop's
+/// camera pose (seeded). Returns the camera poses and the swapped stops, ascending.
+///
+/// ```
+/// let (_, camera, _, _) = armcal_handeye::testing::random_scene(40, 1);
+/// let (swapped, stops) = armcal_handeye::testing::swap_pairs(&camera, 0.1, 7);
+/// assert_eq!(stops.len(), 4);
+/// for &i in &stops {
+///     assert_ne!(swapped[i], camera[i]);
+///     assert!(stops.iter().any(|&j| swapped[i] == camera[j]));
+/// }
+/// ```
+pub fn swap_pairs(camera: &[Iso3], fraction: f64, seed: u64) -> (Vec<Iso3>, Vec<usize>) {
+    let n = camera.len();
+    let count = ((fraction.clamp(0.0, 1.0) * n as f64).floor() as usize) / 2 * 2;
+    let mut rng = stream(seed, "handeye swaps");
+    let mut order: Vec<usize> = (0..n).collect();
+    // The first `count` of a partial Fisher–Yates shuffle, swapped in consecutive pairs.
+    for i in 0..count {
+        let j = i + ((uniform(&mut rng, 0.0, 1.0) * (n - i) as f64) as usize).min(n - i - 1);
+        order.swap(i, j);
+    }
+    let mut out = camera.to_vec();
+    for pair in order[..count].chunks_exact(2) {
+        out.swap(pair[0], pair[1]);
+    }
+    let mut stops = order[..count].to_vec();
+    stops.sort_unstable();
+    (out, stops)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

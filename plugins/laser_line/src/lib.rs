@@ -19,6 +19,8 @@
 //! which is what `lm` does with this constraint. Register it with [`LaserLinePlugin`]; the
 //! model, its keys and its limits are in `docs/constraints/laser_line.md`.
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 mod beam;
 mod constraint;
 pub mod simulate;

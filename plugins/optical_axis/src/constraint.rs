@@ -168,6 +168,53 @@ impl Constraint for OpticalAxis {
         Ok(())
     }
 
+    /// The residual sees the optical axis as an unoriented line, and the camera's position
+    /// along it is not determined: the same line with the camera turned half a turn (its axis
+    /// reversed) fits equally well. Only what is known besides the data tells them apart: a
+    /// camera sees what is in front of it, and its mounting is known to better than a
+    /// quarter turn. An estimate that puts most stops behind the camera, or whose optical axis
+    /// points more than 90° away from the nominal one (in the frame the camera is mounted on),
+    /// is the mirror solution.
+    fn implausible(&self, system: &System, values: &Values, rows: &[&Row]) -> Option<String> {
+        let depths: Vec<f64> = rows
+            .iter()
+            .filter_map(|row| {
+                let t = system
+                    .graph
+                    .transform(self.camera, self.point, values, &row.sample)
+                    .ok()?;
+                Some(t.translation.vector.z)
+            })
+            .collect();
+        let behind = depths.iter().filter(|z| **z <= 0.0).count();
+        if 2 * behind > depths.len() {
+            return Some(format!(
+                "the feature point lies behind the camera at {behind} of {} stops (depth ≤ 0 \
+                 along the optical axis): the camera's axis is reversed, a mirror solution the \
+                 line fit cannot tell apart; start from a camera orientation closer to the true one",
+                depths.len()
+            ));
+        }
+        let (mount, _) = system.graph.parent(self.camera)?;
+        let sample = &rows.first()?.sample;
+        let axis = |v: &Values| {
+            system
+                .graph
+                .transform(mount, self.camera, v, sample)
+                .ok()
+                .map(|t| t.rotation * nalgebra::Vector3::z())
+        };
+        let (estimate, nominal) = (axis(values)?, axis(&system.nominal)?);
+        let angle = estimate.angle(&nominal).to_degrees();
+        (angle > 90.0).then(|| {
+            format!(
+                "the camera's optical axis points {angle:.1}° away from the nominal one (more \
+                 than a quarter turn): the axis is reversed, a mirror solution the line fit \
+                 cannot tell apart; start from a camera orientation closer to the true one"
+            )
+        })
+    }
+
     fn mismatch_meaning(&self) -> String {
         "distance of the feature point from the camera's axis, eqs. 39–42".into()
     }

@@ -13,6 +13,8 @@
 //!
 //! Register it with [`OpticalAxisPlugin`].
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 mod constraint;
 mod line;
 pub mod simulate;

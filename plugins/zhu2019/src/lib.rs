@@ -11,6 +11,8 @@
 //!
 //! Register it with [`Zhu2019Plugin`].
 
+#![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
+
 mod layout;
 mod solver;
 

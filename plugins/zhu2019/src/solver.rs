@@ -121,7 +121,10 @@ impl Solver for Zhu2019 {
         let axis = constraint
             .as_any()
             .downcast_ref::<OpticalAxis>()
-            .expect("layout found an optical axis");
+            .ok_or_else(|| Unsupported {
+                solver: NAME.to_string(),
+                reason: "the block is not an optical-axis constraint".into(),
+            })?;
         let system = &problem.system;
 
         // Nominal T_A^P and T_E^H, oriented as the paper writes them.
