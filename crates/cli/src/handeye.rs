@@ -167,6 +167,7 @@ fn stops(list: &[usize], lines: &[usize], sigmas: Option<&[f64]>) -> String {
 
 pub fn print(run: &Run) {
     let r = &run.result;
+    println!("verdict ({}): {}", r.method.name(), r.summary().1);
     println!(
         "{:?} by {} from {} poses",
         r.problem,
@@ -335,7 +336,9 @@ pub fn to_json(run: &Run) -> Value {
         })
         .collect();
     let status = r.status();
+    let (kind, summary) = r.summary();
     let mut out = json!({
+        "verdict": { "kind": kind, "summary": summary },
         "solver": r.method.name(),
         "problem": r.problem.name(),
         "converged": status == armcal_problem::Status::Converged,

@@ -194,16 +194,20 @@ fn print_statuses(summary: &serde_json::Value) {
             continue;
         };
         for (name, solver) in solvers {
-            let counts: Vec<String> = solver["status"]
-                .as_object()
-                .into_iter()
-                .flatten()
-                .map(|(status, n)| format!("{status} {n}"))
-                .collect();
+            let counts = |key: &str| {
+                solver[key]
+                    .as_object()
+                    .into_iter()
+                    .flatten()
+                    .map(|(k, n)| format!("{k} {n}"))
+                    .collect::<Vec<String>>()
+                    .join(", ")
+            };
             println!(
-                "noise factor {}: {name}: {}",
+                "noise factor {}: {name}: {}; verdicts: {}",
                 level["noise"],
-                counts.join(", ")
+                counts("status"),
+                counts("verdict")
             );
         }
     }

@@ -121,6 +121,14 @@ fn a_hand_eye_rotation_near_180_degrees_gives_a_consistent_estimate() {
         assert_eq!(j["misfit"]["consistent"], true, "{method}");
         assert!(j["hint"].is_null(), "{method}");
         assert!(out.contains("misfit test: consistent"), "{method}: {out}");
+        // The verdict comes first, in the text and the JSON.
+        assert!(
+            out.starts_with(&format!("verdict ({method}): trustworthy: loop misfit")),
+            "{method}: {out}"
+        );
+        let first = j.as_object().unwrap().keys().next().unwrap().clone();
+        assert_eq!(first, "verdict", "{method}");
+        assert_eq!(j["verdict"]["kind"], "trustworthy", "{method}");
         let (rot, pos) = camera_error(&j, &x);
         assert!(rot < 2.5 && pos < 20.0, "{method}: {rot}°, {pos} mm");
     }
@@ -153,6 +161,13 @@ fn a_misfit_far_above_what_the_data_allow_is_inconsistent_with_a_hint() {
     assert!(err.contains("warning: `li` does not fit the data"), "{err}");
     assert_eq!(j["status"], "inconsistent");
     assert_eq!(j["converged"], false);
+    // The data are fine (lm fits them): the estimate falls short, and the verdict says so.
+    assert_eq!(j["verdict"]["kind"], "suboptimal");
+    assert!(
+        out.starts_with("verdict (li): suboptimal estimate: loop misfit")
+            && out.lines().next().unwrap().contains("use --method lm"),
+        "{out}"
+    );
     let misfit = &j["misfit"];
     assert_eq!(misfit["consistent"], false);
     assert_eq!(misfit["factor"], 2.0);
@@ -190,6 +205,15 @@ fn swapped_pose_pairs_are_named_by_the_robust_lm_and_condemn_the_closed_forms() 
     assert!(ok, "{err}");
     let j = j.unwrap();
     assert_eq!(j["status"], "converged", "{out}");
+    assert!(
+        out.starts_with("verdict (lm): trustworthy:")
+            && out
+                .lines()
+                .next()
+                .unwrap()
+                .contains("4 of 40 stops down-weighted"),
+        "{out}"
+    );
     let listed: Vec<u64> = j["lm"]["downweighted"]
         .as_array()
         .unwrap()
@@ -214,6 +238,11 @@ fn swapped_pose_pairs_are_named_by_the_robust_lm_and_condemn_the_closed_forms() 
     assert_eq!(j["status"], "inconsistent", "{out}");
     assert!(
         out.contains("outlier test:") && out.contains("INCONSISTENT"),
+        "{out}"
+    );
+    assert_eq!(j["verdict"]["kind"], "inconsistent_data", "{out}");
+    assert!(
+        out.starts_with("verdict (shah): inconsistent data: the estimate does not fit the stops the robust maximum likelihood keeps (4 stops"),
         "{out}"
     );
     assert!(err.contains("outliers drag it"), "{err}");

@@ -119,19 +119,26 @@ fn markdown(study: &StudyRun, summary: &Value, figures: &[Drawn]) -> String {
             "\nEfficiency: the bound's mean square over the solver's (1 is the best any \
              unbiased estimator can do). A bound of — : the data do not determine that quantity \
              on its own (it moves along a direction the analysis finds unobservable, e.g. with \
-             the kinematics free), so it has no bound and no efficiency. Status over the trials:\n"
+             the kinematics free), so it has no bound and no efficiency. Status and verdict over the trials:\n"
         );
-        for s in &spec.solvers {
-            let status = level["solvers"][s]["status"]
-                .as_object()
+        let counts = |v: &Value| {
+            v.as_object()
                 .map(|m| {
                     m.iter()
                         .map(|(k, v)| format!("{k} {v}"))
                         .collect::<Vec<_>>()
                         .join(", ")
                 })
-                .unwrap_or_default();
-            let _ = writeln!(md, "- `{s}`: {status}");
+                .unwrap_or_default()
+        };
+        for s in &spec.solvers {
+            let solver = &level["solvers"][s];
+            let _ = writeln!(
+                md,
+                "- `{s}`: {}; verdicts: {}",
+                counts(&solver["status"]),
+                counts(&solver["verdict"])
+            );
         }
         if let Some(check) = level["bound_check"].as_object() {
             let _ = writeln!(

@@ -101,7 +101,15 @@ pub fn summarise(spec: &StudySpec, scenario_name: &str, rows: &[ResultRow]) -> V
                     *status.entry(r.status.clone()).or_default() += 1;
                 }
             }
-            let values = collect(name);
+            let mut values = collect(name);
+            let verdicts: BTreeMap<String, usize> = values
+                .iter()
+                .filter_map(|(q, v)| {
+                    let kind = q.strip_prefix(crate::trial::VERDICT_PREFIX)?;
+                    Some((kind.to_string(), v.len()))
+                })
+                .collect();
+            values.retain(|q, _| !q.starts_with(crate::trial::VERDICT_PREFIX));
             let quantities: serde_json::Map<String, Value> = values
                 .iter()
                 .map(|(q, v)| (q.clone(), statistics(v)))
@@ -118,7 +126,12 @@ pub fn summarise(spec: &StudySpec, scenario_name: &str, rows: &[ResultRow]) -> V
                 .collect();
             solvers.insert(
                 name.clone(),
-                json!({ "status": status, "quantities": quantities, "efficiency": efficiency }),
+                json!({
+                    "status": status,
+                    "verdict": verdicts,
+                    "quantities": quantities,
+                    "efficiency": efficiency
+                }),
             );
         }
 

@@ -117,11 +117,29 @@ pub(crate) fn run_trial(
             "iterations".into(),
             report.iterations as f64,
         ));
+        rows.push(row(
+            name,
+            &status,
+            format!("{VERDICT_PREFIX}{}", verdict_name(calibration.verdict.kind)),
+            1.0,
+        ));
         if let Some(example) = &mut example {
             example.record(name, report, problem, validation);
         }
     }
     Ok(TrialOutput { rows, example })
+}
+
+/// The quantity of a trial's verdict row: `verdict.<kind>` with the value 1
+/// (`verdict.trustworthy`, `verdict.inconsistent_data`, …), counted per solver by the summary.
+pub(crate) const VERDICT_PREFIX: &str = "verdict.";
+
+/// A verdict's kind as the JSON writes it (`weakly_determined`).
+pub(crate) fn verdict_name(kind: armcal_pipeline::VerdictKind) -> String {
+    serde_json::to_value(kind)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_else(|| format!("{kind:?}"))
 }
 
 /// A status as `results.csv` writes it (`converged`, `max_iterations`, …).

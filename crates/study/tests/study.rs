@@ -129,6 +129,28 @@ fn the_bound_predicts_lms_spread() {
         .as_f64()
         .unwrap();
     assert!(zhu < 0.5, "{zhu}");
+    // Every trial has a verdict; the efficient `lm` is trustworthy in nearly all, and the
+    // paper's method is mostly short of the data's optimum ("suboptimal", refine with lm).
+    let verdicts = |s: &str| level["solvers"][s]["verdict"].as_object().unwrap().clone();
+    let count = |s: &str, k: &str| verdicts(s).get(k).and_then(|v| v.as_u64()).unwrap_or(0);
+    for s in ["lm", "zhu2019"] {
+        let total: u64 = verdicts(s).values().filter_map(|v| v.as_u64()).sum();
+        assert_eq!(total, 400, "{s}: {:?}", verdicts(s));
+    }
+    assert!(count("lm", "trustworthy") >= 390, "{:?}", verdicts("lm"));
+    assert!(
+        count("zhu2019", "suboptimal") > 200,
+        "{:?}",
+        verdicts("zhu2019")
+    );
+    assert!(
+        !level["solvers"]["lm"]["quantities"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .any(|q| q.starts_with("verdict.")),
+        "verdict rows are counted, not averaged"
+    );
 }
 
 #[test]

@@ -317,6 +317,76 @@ impl HandEye {
     pub fn hint(&self) -> Option<String> {
         self.verdict.hint()
     }
+
+    /// The one-line verdict a report starts with, in the words of a scenario calibration's
+    /// (`docs/robustness.md`, "The verdict"): its kind (`trustworthy`, `suboptimal`,
+    /// `inconsistent_data`, `failed`) and a sentence for a person.
+    ///
+    /// - `failed`: the maximum likelihood did not end at a solution;
+    /// - `inconsistent_data`: the misfit is above the stated noise (the χ² test with given
+    ///   noise levels), or the estimate fails on the stops a robust fit keeps (outliers);
+    /// - `suboptimal`: another method of the problem fits the same data much better (the
+    ///   misfit ratios), so the data are fine and this estimate falls short of them;
+    /// - `trustworthy` otherwise.
+    pub fn summary(&self) -> (&'static str, String) {
+        let v = &self.verdict;
+        let status = self.status();
+        if let Some(m) = &self.ml {
+            if !matches!(status, Status::Converged | Status::Inconsistent) {
+                return (
+                    "failed",
+                    format!(
+                        "failed: the maximum likelihood ended {status:?} ({}); its estimate is not usable",
+                        m.termination
+                    ),
+                );
+            }
+            if m.status == Status::Inconsistent {
+                let c = &m.consistency;
+                return (
+                    "inconsistent_data",
+                    format!(
+                        "inconsistent data: χ² = {:.4} over {} degrees of freedom, above the bound {:.4} of the given noise levels",
+                        c.statistic, c.dof, c.threshold
+                    ),
+                );
+            }
+        }
+        let hint = self.hint().map_or(String::new(), |h| format!("; {h}"));
+        if !v.ratios_consistent {
+            return (
+                "suboptimal",
+                format!(
+                    "suboptimal estimate: loop misfit {:.1}× (rotation) and {:.1}× (translation) the lowest any method reaches on these data{hint}",
+                    v.ratio_rot, v.ratio_pos
+                ),
+            );
+        }
+        if !v.consistent {
+            let stops = v.outliers.as_ref().map_or(0, |o| o.downweighted.len());
+            return (
+                "inconsistent_data",
+                format!(
+                    "inconsistent data: the estimate does not fit the stops the robust maximum likelihood keeps ({stops} stops down-weighted as outliers){hint}"
+                ),
+            );
+        }
+        let outliers = match &self.ml {
+            Some(m) if !m.downweighted.is_empty() => format!(
+                "; {} of {} stops down-weighted by the robust loss as outliers",
+                m.downweighted.len(),
+                self.poses
+            ),
+            _ => String::new(),
+        };
+        (
+            "trustworthy",
+            format!(
+                "trustworthy: loop misfit {:.4} deg, {:.3} mm, within {MISFIT_FACTOR}× the lowest any method reaches on these data{outliers}",
+                self.rms_rot_deg, self.rms_pos_mm
+            ),
+        )
+    }
 }
 
 /// One method's estimate.

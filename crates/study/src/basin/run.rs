@@ -12,7 +12,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::{BasinRow, BasinSolver, BasinSpec};
-use crate::trial::{bound_quantities, error_quantities, status_name};
+use crate::trial::{bound_quantities, error_quantities, status_name, verdict_name};
 use crate::{Progress, StudyError};
 
 /// A basin study's findings: its settings, the scenario and every run.
@@ -240,7 +240,7 @@ fn run_trial(
                 };
                 let report = &calibration.report;
                 let status = status_name(report.status);
-                let verdict = calibration.verdict.kind.words().replace(' ', "_");
+                let verdict = verdict_name(calibration.verdict.kind);
                 let errors = error_quantities(&calibration.truth_errors(&problem, truth));
                 // Totals only (`rot_deg`, `pos_mm`, `axis_deg`, `perp_mm`): the coordinates'
                 // signed errors are not kept in the error list.
