@@ -89,12 +89,12 @@ pub fn basin(args: BasinArgs, registry: &Registry) -> Result<()> {
         let grid = s["grid"].as_array().cloned().unwrap_or_default();
         let runs: u64 = grid.iter().filter_map(|c| c["runs"].as_u64()).sum();
         let ok: u64 = grid.iter().filter_map(|c| c["succeeded"].as_u64()).sum();
-        println!(
+        outln!(
             "{label}: {ok}/{runs} runs converged and correct, {} false convergences",
             s["false_convergence"]
         );
     }
-    println!(
+    outln!(
         "{} trials × {} initial errors × {} solvers in {:.1} s ({} threads); wrote {}",
         spec.trials,
         spec.rotations_deg.len() * spec.translations_mm.len(),

@@ -63,9 +63,9 @@ pub fn observe(args: &ObserveArgs, registry: &Registry) -> Result<()> {
         .transpose()?;
     let o = armcal_design::observe(&scenario, data.as_ref())?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&o)?);
+        outln!("{}", serde_json::to_string_pretty(&o)?);
     } else {
-        print!("{}", armcal_design::observability_text(&o));
+        out!("{}", armcal_design::observability_text(&o));
     }
     Ok(())
 }
@@ -104,11 +104,11 @@ pub fn design(args: &DesignArgs, registry: &Registry) -> Result<()> {
         let text = serde_json::to_string_pretty(&planned)?;
         std::fs::write(path, text + "\n").with_context(|| format!("writing {}", path.display()))?;
     }
-    print!(
+    out!(
         "{}",
         armcal_design::comparison_text(&planned, &args.criterion.to_string())
     );
-    println!(
+    outln!(
         "wrote {} ({} stops)",
         args.out.display(),
         planned.chosen.rows.len()

@@ -167,8 +167,8 @@ fn stops(list: &[usize], lines: &[usize], sigmas: Option<&[f64]>) -> String {
 
 pub fn print(run: &Run) {
     let r = &run.result;
-    println!("verdict ({}): {}", r.method.name(), r.summary().1);
-    println!(
+    outln!("verdict ({}): {}", r.method.name(), r.summary().1);
+    outln!(
         "{:?} by {} from {} poses",
         r.problem,
         r.method.name(),
@@ -177,7 +177,7 @@ pub fn print(run: &Run) {
     for (child, parent, t) in &r.transforms {
         let p = t.translation.vector * 1e3;
         let [roll, pitch, yaw] = pose::rpy(t);
-        println!(
+        outln!(
             "  {parent}_from_{child}: xyz = [{:.3}, {:.3}, {:.3}] mm, rpy = [{:.4}, {:.4}, {:.4}] deg",
             p.x,
             p.y,
@@ -187,9 +187,10 @@ pub fn print(run: &Run) {
             yaw.to_degrees()
         );
     }
-    println!(
+    outln!(
         "  loop misfit (RMS): {:.4} deg, {:.3} mm",
-        r.rms_rot_deg, r.rms_pos_mm
+        r.rms_rot_deg,
+        r.rms_pos_mm
     );
     let v = &r.verdict;
     let lowest = format!(
@@ -201,12 +202,12 @@ pub fn print(run: &Run) {
     );
     let ratios_pass = v.ratios_consistent;
     if let Some(o) = &v.outliers {
-        println!(
+        outln!(
             "  outliers: the robust maximum likelihood down-weights stop(s) {}",
             stops(&o.downweighted, &run.lines, None)
         );
         if let Some(t) = o.of(r.method) {
-            println!(
+            outln!(
                 "  outlier test: on the other stops, under its noise levels, this estimate's χ² is \
                  {:.1} over {} degrees of freedom (bound {:.1}): {}",
                 t.statistic,
@@ -221,20 +222,22 @@ pub fn print(run: &Run) {
         }
     }
     if v.consistent {
-        println!("  misfit test: consistent, within {MISFIT_FACTOR}× {lowest}");
+        outln!("  misfit test: consistent, within {MISFIT_FACTOR}× {lowest}");
     } else {
         if ratios_pass {
-            println!(
+            outln!(
                 "  status: INCONSISTENT: the estimate does not fit the stops the robust maximum \
                  likelihood keeps (its loop misfit is {:.1}× / {:.1}× {lowest})",
-                v.ratio_rot, v.ratio_pos
+                v.ratio_rot,
+                v.ratio_pos
             );
         } else {
-            println!(
+            outln!(
                 "  status: INCONSISTENT: the loop misfit is {:.1}× (rotation) and {:.1}× (translation) \
                  {lowest}; more than {MISFIT_FACTOR}× means that this estimate does not fit the data as \
                  well as their noise allows",
-                v.ratio_rot, v.ratio_pos
+                v.ratio_rot,
+                v.ratio_pos
             );
         }
         eprintln!(
@@ -250,16 +253,21 @@ pub fn print(run: &Run) {
             }
         );
         if let Some(hint) = r.hint() {
-            println!("  hint: {hint}");
+            outln!("  hint: {hint}");
             eprintln!("hint: {hint}");
         }
     }
     if let Some(m) = &r.ml {
-        println!(
+        outln!(
             "  maximum likelihood from {}: {:?} after {} iterations in {} solves ({}; {})",
-            m.start, m.status, m.iterations, m.solves, m.termination, m.reweighting
+            m.start,
+            m.status,
+            m.iterations,
+            m.solves,
+            m.termination,
+            m.reweighting
         );
-        println!(
+        outln!(
             "  noise ({}): robot {:.4} deg, camera {:.4} deg, position {:.3} mm per axis",
             if m.noise.estimated {
                 "estimated"
@@ -292,11 +300,11 @@ pub fn print(run: &Run) {
                     stops(&m.excluded, &run.lines, None)
                 )
             };
-            println!("  robust loss {name} (scale {scale}): {listed}{refit}");
+            outln!("  robust loss {name} (scale {scale}): {listed}{refit}");
         }
         for (child, _, _) in &r.transforms {
             let s = sigma(m, child);
-            println!(
+            outln!(
                 "  {child} standard deviations (own frame): rot [{:.4}, {:.4}, {:.4}] deg, pos [{:.3}, {:.3}, {:.3}] mm",
                 s[0].to_degrees(),
                 s[1].to_degrees(),

@@ -14,6 +14,10 @@ use armcal_problem::{Dataset, Registry, Solver};
 use armcal_scenario::Scenario;
 use clap::{Parser, Subcommand};
 
+// First: its macros are for the modules below.
+#[macro_use]
+mod stdout;
+
 mod basin;
 mod design;
 mod handeye;
@@ -178,19 +182,19 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::List => {
-            println!("constraint types:");
+            outln!("constraint types:");
             for name in registry.constraint_names() {
                 let kind = registry.constraint(name)?;
-                println!("  {name:<14} {}", kind.summary());
+                outln!("  {name:<14} {}", kind.summary());
             }
-            println!("solvers:");
+            outln!("solvers:");
             for name in registry.solver_names() {
                 let kind = registry.solver(name)?;
                 let accepts = match kind.accepts() {
                     [] => "any constraint type".to_string(),
                     kinds => kinds.join(", "),
                 };
-                println!("  {name:<14} {} (accepts: {accepts})", kind.summary());
+                outln!("  {name:<14} {} (accepts: {accepts})", kind.summary());
             }
             Ok(())
         }
@@ -338,7 +342,7 @@ fn write_run_figures(
         figure
             .write(dir, &stem)
             .with_context(|| format!("writing {stem} into {}", dir.display()))?;
-        println!("wrote {}", dir.join(format!("{stem}.svg")).display());
+        outln!("wrote {}", dir.join(format!("{stem}.svg")).display());
     }
     Ok(())
 }
@@ -349,7 +353,7 @@ fn simulate_command(scenario: &Scenario, out: &Path) -> Result<()> {
     let system = &scenario.problem.system;
     let measurements = out.join("measurements.csv");
     armcal_scenario::write_dataset(&measurements, &scenario.problem, &sim.measurements.dataset)?;
-    println!(
+    outln!(
         "wrote {} ({} rows, {} candidate poses rejected)",
         measurements.display(),
         sim.measurements.dataset.rows.len(),
@@ -358,14 +362,14 @@ fn simulate_command(scenario: &Scenario, out: &Path) -> Result<()> {
     if let Some(v) = &sim.validation {
         let path = out.join("validation.csv");
         armcal_scenario::write_dataset(&path, &scenario.problem, &v.dataset)?;
-        println!("wrote {} ({} rows)", path.display(), v.dataset.rows.len());
+        outln!("wrote {} ({} rows)", path.display(), v.dataset.rows.len());
     }
     let truth = out.join("truth.json");
     write_json(
         &truth,
         &armcal_scenario::truth_json(system, &sim.truth, &scenario.units),
     )?;
-    println!("wrote {}", truth.display());
+    outln!("wrote {}", truth.display());
     Ok(())
 }
 

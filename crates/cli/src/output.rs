@@ -19,11 +19,11 @@ pub fn print_run(
     let len = units.length_name();
     let system = &scenario.problem.system;
     let report = &result.report;
-    println!("scenario: {} ({})", scenario.name, scenario.path.display());
-    println!("verdict ({}): {}", report.solver, result.verdict.summary);
+    outln!("scenario: {} ({})", scenario.name, scenario.path.display());
+    outln!("verdict ({}): {}", report.solver, result.verdict.summary);
     if let Some(sim) = simulated {
         let blocks = scenario.problem.constraints.len();
-        println!(
+        outln!(
             "simulated: {}{} virtual constraints × {} points (seed {}), {} candidate poses rejected as unreachable",
             if blocks > 1 {
                 format!("{blocks} blocks, ")
@@ -36,13 +36,13 @@ pub fn print_run(
             sim.measurements.rejected
         );
     }
-    println!(
+    outln!(
         "data: {} rows in {} virtual constraints",
         data.rows.len(),
         data.line_count()
     );
-    println!();
-    println!(
+    outln!();
+    outln!(
         "solver `{}`: {} after {} iterations ({}), {:.3} ms",
         report.solver,
         status_name(report.status),
@@ -58,7 +58,7 @@ pub fn print_run(
         } else {
             "far above the stated noise: the model, the data or the stated σ is wrong"
         };
-        println!(
+        outln!(
             "misfit: χ² = {:.4} over {} degrees of freedom ({:.3} per degree; {:.1}% bound {:.4}): {verdict}",
             c.statistic,
             c.dof,
@@ -67,10 +67,10 @@ pub fn print_run(
             c.threshold
         );
     }
-    println!();
-    println!("Estimated errors (estimate − nominal), as in the paper's Tables 3 and 4:");
+    outln!();
+    outln!("Estimated errors (estimate − nominal), as in the paper's Tables 3 and 4:");
     let truth = simulated.map(|s| &s.truth);
-    println!(
+    outln!(
         "  {:<16} {:<28} {:>10} {:>10} {:>10}{}",
         "unknown",
         "quantity",
@@ -109,31 +109,36 @@ pub fn print_run(
             let truth_cols = t.map_or(String::new(), |t| {
                 format!("   | {:>9.4} {:>10.4} {:>10.4}", t.x, t.y, t.z)
             });
-            println!(
+            outln!(
                 "  {:<16} {:<28} {:>10.4} {:>10.4} {:>10.4}{}",
-                c.frame, label, v.x, v.y, v.z, truth_cols
+                c.frame,
+                label,
+                v.x,
+                v.y,
+                v.z,
+                truth_cols
             );
         }
     }
     if !report.provenance.is_empty() {
-        println!();
-        println!("Where the estimates come from:");
+        outln!();
+        outln!("Where the estimates come from:");
         for (what, from) in &report.provenance {
-            println!("  {what:<24} {from}");
+            outln!("  {what:<24} {from}");
         }
     }
     if !report.unobservable.is_empty() {
-        println!();
-        println!("Not determined by these data (kept at nominal):");
+        outln!();
+        outln!("Not determined by these data (kept at nominal):");
         for u in &report.unobservable {
             match u.direction {
-                Some(_) => println!("  {:<22} {}", u.parameter, u.description),
-                None => println!("  {}   (these parameters trade off)", u.parameter),
+                Some(_) => outln!("  {:<22} {}", u.parameter, u.description),
+                None => outln!("  {}   (these parameters trade off)", u.parameter),
             }
         }
     }
     if let Some(m) = &result.mismatch {
-        println!();
+        outln!();
         let line = |before: &armcal_metrics::Summary, after: &armcal_metrics::Summary| {
             format!(
                 "before: mean {:.3} {len}, max {:.3} {len}   after: mean {:.4} {len}, max {:.4} {len}   reduction of the mean: {:.2}%",
@@ -145,12 +150,12 @@ pub fn print_run(
             )
         };
         if let [only] = m.blocks.as_slice() {
-            println!("Validation mismatch ({}):", only.meaning);
-            println!("  {}", line(&m.before, &m.after));
+            outln!("Validation mismatch ({}):", only.meaning);
+            outln!("  {}", line(&m.before, &m.after));
         } else {
-            println!("Validation mismatch, per block:");
+            outln!("Validation mismatch, per block:");
             for b in &m.blocks {
-                println!(
+                outln!(
                     "  {:<16} {}   ({})",
                     b.block,
                     line(&b.before, &b.after),
@@ -160,8 +165,8 @@ pub fn print_run(
         }
     }
     if let Some(t) = truth {
-        println!();
-        println!("Errors against the truth:");
+        outln!();
+        outln!("Errors against the truth:");
         for e in result.truth_errors(&scenario.problem, t) {
             let mut parts = Vec::new();
             if let Some(r) = e.rot_rad {
@@ -179,19 +184,19 @@ pub fn print_run(
             if e.subject == Subject::HeldForGauge {
                 parts.push("held for the gauge: not an estimate".into());
             }
-            println!("  {:<16} {}", e.name(), parts.join(", "));
+            outln!("  {:<16} {}", e.name(), parts.join(", "));
         }
     }
-    println!();
+    outln!();
     let step = if report.termination.reason == "rotation_step" {
         "‖R(t+1)−R(t)‖"
     } else {
         "step"
     };
-    println!("Convergence of `{}`:", report.solver);
-    println!("  {:>4} {:>14} {:>14}", "t", step, "cost");
+    outln!("Convergence of `{}`:", report.solver);
+    outln!("  {:>4} {:>14} {:>14}", "t", step, "cost");
     for h in &report.history {
-        println!(
+        outln!(
             "  {:>4} {:>14.3e} {:>14.3e}",
             h.iteration,
             h.step,
@@ -226,8 +231,8 @@ pub fn print_comparison(
 ) {
     let units = &scenario.units;
     let len = units.length_name();
-    println!();
-    println!("Comparison of solvers on the same data:");
+    outln!();
+    outln!("Comparison of solvers on the same data:");
     let mut header = format!(
         "  {:<16} {:<18} {:<10} {:>5} {:>10}",
         "solver", "verdict", "status", "iter", "time (ms)"
@@ -245,7 +250,7 @@ pub fn print_comparison(
             header += &format!("  {:>28}", format!("{} error", e.name()));
         }
     }
-    println!("{header}");
+    outln!("{header}");
     for r in results {
         let report = &r.report;
         let mut line = format!(
@@ -276,6 +281,6 @@ pub fn print_comparison(
                 line += &format!("  {:>28}", format!("{rot} {pos}"));
             }
         }
-        println!("{line}");
+        outln!("{line}");
     }
 }

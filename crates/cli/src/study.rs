@@ -176,7 +176,7 @@ pub fn study(args: StudyArgs, registry: &Registry) -> Result<()> {
         &run.scenario_name,
         &run.rows,
     ));
-    println!(
+    outln!(
         "{} trials × {} noise levels × {} solvers in {elapsed:.1} s ({} threads); wrote {}",
         spec.my_trials().len(),
         spec.noise.len(),
@@ -203,7 +203,7 @@ fn print_statuses(summary: &serde_json::Value) {
                     .collect::<Vec<String>>()
                     .join(", ")
             };
-            println!(
+            outln!(
                 "noise factor {}: {name}: {}; verdicts: {}",
                 level["noise"],
                 counts("status"),
@@ -217,7 +217,7 @@ fn print_statuses(summary: &serde_json::Value) {
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<()> {
     let study = armcal_study::merge(dirs, &command_line())?;
     armcal_study::write_outputs(out, &study)?;
-    println!(
+    outln!(
         "merged {} shards ({} rows); wrote {}",
         dirs.len(),
         study.rows.len(),

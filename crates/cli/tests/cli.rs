@@ -668,3 +668,22 @@ fn run_json_is_the_same_on_any_thread_count() {
         assert_eq!(json("1"), json("7"), "{name} with {solver}");
     }
 }
+
+/// `armcal run … | head -1`: the reader closes the pipe before the report is written. Before,
+/// `println!` panicked ("failed printing to stdout: Broken pipe", exit 101); now the program
+/// ends quietly with success, as `head` and `grep -q` expect.
+#[test]
+fn a_closed_stdout_pipe_ends_quietly_not_in_a_panic() {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_armcal"))
+        .args(["run", &reference()])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Closed at once: the program is still loading the scenario when it starts to write.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    let err = stderr(&out);
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(out.status.success(), "{:?}: {err}", out.status);
+}

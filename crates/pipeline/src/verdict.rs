@@ -333,38 +333,30 @@ fn describe_weak(w: &WeakParameter) -> String {
 /// Each row's whitened residual norm and whitened residuals, at `values` (data order).
 fn row_misfits(problem: &Problem, data: &Dataset, values: &Values) -> Vec<(WorstRow, Vec<f64>)> {
     let names = problem.block_names();
-    let mut out = Vec::with_capacity(data.rows.len());
-    for (index, row) in data.rows.iter().enumerate() {
-        let Some(constraint) = problem.constraints.get(row.block) else {
-            continue;
-        };
-        let sigma = constraint.weighting().sigma;
-        let mut r = vec![0.0; constraint.residual_dim()];
-        let sigmas = match constraint.residual(&problem.system, values, row, &mut r) {
-            Ok(()) => {
-                r.iter_mut().for_each(|v| *v /= sigma);
-                r.iter().map(|x| x * x).sum::<f64>().sqrt()
-            }
-            Err(_) => f64::INFINITY,
-        };
-        out.push((
-            WorstRow {
+    data.rows
+        .iter()
+        .zip(armcal_problem::row_fits(problem, data, values))
+        .enumerate()
+        .map(|(index, (row, fit))| {
+            let worst = WorstRow {
                 block: names
                     .get(row.block)
                     .map_or_else(|| row.block.to_string(), |n| n.to_string()),
                 constraint: row.line,
                 source_line: row.source_line,
                 row: index,
-                sigmas: if sigmas.is_nan() {
-                    f64::INFINITY
-                } else {
-                    sigmas
-                },
-            },
-            r,
-        ));
-    }
-    out
+                sigmas: fit.squared.sqrt(),
+            };
+            // A row that could not be evaluated keeps its place in the Jacobian's order (its
+            // misfit is infinite above).
+            let whitened = if fit.whitened.is_empty() {
+                vec![0.0; fit.dim]
+            } else {
+                fit.whitened
+            };
+            (worst, whitened)
+        })
+        .collect()
 }
 
 /// Whether the estimate moved the robots' kinematics (a solver that calibrates them).

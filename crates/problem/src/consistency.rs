@@ -43,10 +43,14 @@ pub struct Consistency {
 /// A row whose robust weight `ρ'(‖r/σ‖²)` falls below this is an outlier of the fit.
 pub const OUTLIER_WEIGHT: f64 = 0.5;
 
-/// One data row's contribution: `‖r/σ‖²`, its residual dimension and its block's loss.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// One data row's contribution: its whitened residual `r/σ`, `‖r/σ‖²`, its residual
+/// dimension and its block's loss.
+#[derive(Debug, Clone, PartialEq)]
 pub struct RowFit {
-    /// The squared whitened residual norm.
+    /// The whitened residual `r/σ` (empty when it could not be evaluated, or when only its
+    /// square is known).
+    pub whitened: Vec<f64>,
+    /// The squared whitened residual norm (infinite when it could not be evaluated).
     pub squared: f64,
     /// The residual dimension.
     pub dim: usize,
@@ -106,8 +110,9 @@ impl Consistency {
     /// ```
     /// use armcal_problem::{Consistency, Loss, RowFit};
     /// let cauchy = Loss::Cauchy { scale: 3.0 };
-    /// let mut rows: Vec<RowFit> = (0..50).map(|_| RowFit { squared: 2.0, dim: 2, loss: cauchy }).collect();
-    /// rows[7].squared = 1200.0f64.powi(2);
+    /// let fit = |squared: f64| RowFit { whitened: vec![squared.sqrt(), 0.0], squared, dim: 2, loss: cauchy };
+    /// let mut rows: Vec<RowFit> = (0..50).map(|_| fit(2.0)).collect();
+    /// rows[7] = fit(1200.0f64.powi(2));
     /// let fit = Consistency::of_inliers(&rows, (0.0, 0), 10);
     /// assert!(fit.consistent && fit.outliers == 1 && fit.dof == 98 - 10);
     /// ```
@@ -140,10 +145,17 @@ pub fn row_fits(
                 let w = c.weighting();
                 let mut r = vec![0.0; c.residual_dim()];
                 let squared = match c.residual(&problem.system, values, row, &mut r) {
-                    Ok(()) => r.iter().map(|x| (x / w.sigma).powi(2)).sum::<f64>(),
-                    Err(_) => f64::INFINITY,
+                    Ok(()) => {
+                        r.iter_mut().for_each(|x| *x /= w.sigma);
+                        r.iter().map(|x| x * x).sum::<f64>()
+                    }
+                    Err(_) => {
+                        r.clear();
+                        f64::INFINITY
+                    }
                 };
                 RowFit {
+                    whitened: r,
                     squared: if squared.is_nan() {
                         f64::INFINITY
                     } else {
@@ -154,6 +166,7 @@ pub fn row_fits(
                 }
             }
             None => RowFit {
+                whitened: Vec::new(),
                 squared: f64::INFINITY,
                 dim: 0,
                 loss: crate::Loss::Trivial,

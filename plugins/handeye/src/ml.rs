@@ -1737,6 +1737,8 @@ fn solve(
     let fits: Vec<RowFit> = squares
         .iter()
         .map(|&squared| RowFit {
+            // Only the squares enter the test.
+            whitened: Vec::new(),
             squared,
             dim: 6,
             loss: options.loss,
