@@ -2,7 +2,7 @@
 //! the conditioning and the parameters the data leave weak — each kind reproduced.
 
 use armcal::pipeline::{VerdictKind, WEAK_CONDITION, calibrate, calibrate_json, verdict};
-use armcal::problem::{Dataset, Status};
+use armcal::problem::{Dataset, SimPlan, Status};
 use armcal::scenario::Scenario;
 
 use crate::common::*;
@@ -192,4 +192,69 @@ fn directions_held_because_the_axes_are_parallel_make_the_result_weakly_determin
             v.summary
         );
     }
+}
+
+/// Optical axes nearly parallel (issue 11's catalogue): three lines whose active-arm poses
+/// differ only by `delta` in two wrist joints, the feature point re-aligned on each true axis
+/// at the same depths (`simulate_design`). The data fix everything in principle, but the
+/// rotation about the common direction and the base's translation along it only through the
+/// small angle between the axes: the verdict is weakly determined, with a condition number
+/// above `WEAK_CONDITION`, naming the base-base coordinates — never trustworthy.
+#[test]
+fn nearly_parallel_axes_make_the_result_weakly_determined() {
+    let scenario = scenario_from(&reference_table());
+    let plan = SimPlan {
+        constraints: 1,
+        ..scenario.simulation.as_ref().unwrap().plan.clone()
+    };
+    let one = simulate(&scenario, &plan, "measurements", 3).dataset;
+    let active = scenario.problem.system.robot("active").unwrap().id.0;
+    let verdict_at = |delta: f64| {
+        let rows = [(0.0, 0.0), (delta, 0.0), (0.0, delta)]
+            .iter()
+            .enumerate()
+            .flat_map(|(k, (d4, d5))| {
+                one.rows.iter().cloned().map(move |mut r| {
+                    r.line = k as u32 + 1;
+                    r.sample.joints[active][3] += d4;
+                    r.sample.joints[active][4] += d5;
+                    r
+                })
+            })
+            .collect();
+        let design = Dataset { rows, source: None };
+        let truth = truth(&scenario).clone();
+        let data = armcal::pipeline::simulate_design(&scenario, &truth, &design)
+            .unwrap()
+            .measurements
+            .dataset;
+        let report = lm(&scenario)
+            .as_solver()
+            .solve(&scenario.problem, &data, &scenario.problem.system.nominal)
+            .unwrap();
+        verdict(&scenario.problem, &data, &report)
+    };
+    let near = verdict_at(0.2f64.to_radians());
+    assert_eq!(near.kind, VerdictKind::WeaklyDetermined, "{}", near.summary);
+    assert!(
+        near.condition_number.unwrap() > WEAK_CONDITION,
+        "{:?}",
+        near.condition_number
+    );
+    assert!(
+        near.weak
+            .iter()
+            .any(|w| w.parameter.starts_with("active.base") && w.reason == "ill-conditioned"),
+        "{}",
+        near.summary
+    );
+    // Spread the axes and the same construction is well conditioned (κ ≈ 450 at 20°,
+    // ≈ 3.8·10⁴ at 0.2°).
+    let apart = verdict_at(20f64.to_radians());
+    assert!(
+        apart.condition_number.unwrap() < WEAK_CONDITION / 10.0,
+        "{:?} vs {:?}",
+        apart.condition_number,
+        near.condition_number
+    );
 }
