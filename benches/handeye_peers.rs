@@ -1,5 +1,5 @@
-//! armcal's hand-eye solvers on the peers' datasets (`shared/peers/gen_axyb.py`), with the same
-//! measures as `shared/peers/opencv_peer.py`: geodesic rotation error (deg), translation error
+//! armcal's hand-eye solvers on the peers' datasets (`benches/peers/gen_axyb.py`), with the same
+//! measures as `benches/peers/opencv_peer.py`: geodesic rotation error (deg), translation error
 //! (mm) against the ground truth, on the same targets (AX = XB: `cam2gripper`; AX = YB:
 //! `base2world` and `gripper2cam`), and the median solve time (µs, one thread, input
 //! conversion outside the timing).

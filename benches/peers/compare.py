@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Regenerates the hand-eye comparison of docs/performance.md in one run on one machine:
 armcal (benches/handeye_peers.rs, release build) beside OpenCV and SciPy
-(shared/peers/opencv_peer.py) on the same datasets from shared/peers/gen_axyb.py.
+(benches/peers/opencv_peer.py) on the same datasets from benches/peers/gen_axyb.py.
 
   (a) agreement at zero noise: the largest difference between armcal's and OpenCV's estimate
       of the same method (TSAI, PARK, DANIILIDIS, SHAH, LI) over several seeds, N = 28;
@@ -11,10 +11,10 @@ armcal (benches/handeye_peers.rs, release build) beside OpenCV and SciPy
       180°), mean and largest error of the AX = XB methods;
   (c) time per solve (median) at N = 28, 1000 and 10,000 for both, in the same run.
 
-Needs a Python with opencv-python-headless, numpy and scipy (see shared/peers/README.md):
+Needs a Python with opencv-python-headless, numpy and scipy (benches/peers/SOURCE.txt):
 
     python3 -m venv ~/.venvs/peers && ~/.venvs/peers/bin/pip install opencv-python-headless numpy scipy
-    ~/.venvs/peers/bin/python benches/peers/compare.py [--peers ../shared/peers] [--seeds 100]
+    ~/.venvs/peers/bin/python benches/peers/compare.py [--peers benches/peers] [--seeds 100]
 
 Prints markdown tables (and the machine) on stdout; takes a few minutes (the O(N²) OpenCV
 AX = XB methods at N = 1000 take seconds each).
@@ -35,7 +35,7 @@ here = os.path.dirname(os.path.abspath(__file__))
 root = os.path.dirname(os.path.dirname(here))
 
 ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-ap.add_argument("--peers", default=os.path.join(root, "..", "shared", "peers"))
+ap.add_argument("--peers", default=os.path.join(root, "benches", "peers"))
 ap.add_argument("--seeds", type=int, default=100, help="seeds of the accuracy table")
 ap.add_argument("--agreement-seeds", type=int, default=5)
 ap.add_argument("--hard-seeds", type=int, default=20, help="seeds of the near-180° table")

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Converts a shared/peers/gen_axyb.py dataset to armcal's pose-pair CSV (docs/data-format.md).
+"""Converts a benches/peers/gen_axyb.py dataset to armcal's pose-pair CSV (docs/data-format.md).
 
     to_pose_csv.py DATA.json OUT.csv
 

@@ -286,7 +286,7 @@ fn wxyz(q: &UnitQuaternion<f64>) -> Vector4<f64> {
 ///    `Σ [u]×ᵀ·d = Σ d × u` follow from these 6×6 traces.
 /// 2. **Conditioning.** `P′_X` is unbounded as X turns towards 180° (`cos(θ_X/2) → 0`), and
 ///    the least squares degrades well before: X near 180° gave errors of 140–170° with noise
-///    (one of 20 of the peers' sets, `shared/peers/gen_axyb.py --max-roll-deg 180`; OpenCV
+///    (one of 20 of the peers' sets, `benches/peers/gen_axyb.py --max-roll-deg 180`; OpenCV
 ///    fails the same way). The camera side is therefore rotated by the first estimate `X₀`
 ///    (Shah's, module doc): `A·X′ = X′·B′` with `B′ = R₀·B·R₀ᵀ`, `X = X′·R₀`, so the unknown
 ///    `X′` is within the first estimate's error of the identity and `P′` is small. The signs

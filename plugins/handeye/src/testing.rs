@@ -1,5 +1,5 @@
 //! Eye-in-hand scenes for tests and benchmarks: a fixed one, random ones like
-//! `shared/peers/gen_axyb.py`, and the peers' noise model.
+//! `benches/peers/gen_axyb.py`, and the peers' noise model.
 
 use armcal_geometry::{Iso3, Vector3, Vector6, se3};
 use armcal_sim::{noisy_pose, stream, uniform, unit_vector};

@@ -1,6 +1,6 @@
 //! The paper's solver (Zhu, Xie & Li 2019, section 5): iterative estimation of the rotations
 //! (section 5.1, eqs. 24–33), then SVD estimation of the translations (section 5.2, eqs.
-//! 34–36), with the printed equations corrected per `shared/paper/ERRATA.md` (see
+//! 34–36), with the printed equations corrected per `docs/paper/ERRATA.md` (see
 //! `docs/deviations.md`).
 //!
 //! The solver accepts a problem with one `optical_axis` constraint whose path from the feature
