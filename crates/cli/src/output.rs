@@ -17,6 +17,7 @@ pub fn print_run(
 ) {
     let units = &scenario.units;
     let len = units.length_name();
+    let digits = length_digits(units);
     let system = &scenario.problem.system;
     let report = &result.report;
     outln!("scenario: {} ({})", scenario.name, scenario.path.display());
@@ -67,8 +68,30 @@ pub fn print_run(
             c.threshold
         );
     }
+    if let Some(r) = &report.residuals {
+        outln!(
+            "residuals: RMS {:.4} of the whitened data rows (≈ 1 when the stated noise is right), over {} rows",
+            r.rms,
+            r.rows
+        );
+    }
     outln!();
-    outln!("Estimated errors (estimate − nominal), as in the paper's Tables 3 and 4:");
+    print_transforms(scenario, report);
+    outln!();
+    // The paper's tables report these quantities for its optical-axis cell only.
+    let paper = scenario
+        .problem
+        .constraints
+        .iter()
+        .any(|b| b.kind() == "optical_axis");
+    outln!(
+        "Estimated errors (estimate − nominal){}:",
+        if paper {
+            ", as in the paper's Tables 3 and 4"
+        } else {
+            ""
+        }
+    );
     let truth = simulated.map(|s| &s.truth);
     outln!(
         "  {:<16} {:<28} {:>10} {:>10} {:>10}{}",
@@ -107,16 +130,18 @@ pub fn print_run(
         ));
         for (label, v, t) in rows {
             let truth_cols = t.map_or(String::new(), |t| {
-                format!("   | {:>9.4} {:>10.4} {:>10.4}", t.x, t.y, t.z)
+                let prec = if label.starts_with("Δp") { digits } else { 4 };
+                format!("   | {:>9.prec$} {:>10.prec$} {:>10.prec$}", t.x, t.y, t.z)
             });
             outln!(
-                "  {:<16} {:<28} {:>10.4} {:>10.4} {:>10.4}{}",
+                "  {:<16} {:<28} {:>10.prec$} {:>10.prec$} {:>10.prec$}{}",
                 c.frame,
                 label,
                 v.x,
                 v.y,
                 v.z,
-                truth_cols
+                truth_cols,
+                prec = if label.starts_with("Δp") { digits } else { 4 }
             );
         }
     }
@@ -141,12 +166,14 @@ pub fn print_run(
         outln!();
         let line = |before: &armcal_metrics::Summary, after: &armcal_metrics::Summary| {
             format!(
-                "before: mean {:.3} {len}, max {:.3} {len}   after: mean {:.4} {len}, max {:.4} {len}   reduction of the mean: {:.2}%",
+                "before: mean {:.d3$} {len}, max {:.d3$} {len}   after: mean {:.d4$} {len}, max {:.d4$} {len}   reduction of the mean: {:.2}%",
                 units.length_from_si(before.mean),
                 units.length_from_si(before.max),
                 units.length_from_si(after.mean),
                 units.length_from_si(after.max),
-                100.0 * (1.0 - after.mean / before.mean)
+                100.0 * (1.0 - after.mean / before.mean),
+                d3 = digits - 1,
+                d4 = digits
             )
         };
         if let [only] = m.blocks.as_slice() {
@@ -206,6 +233,46 @@ pub fn print_run(
 }
 
 /// The status as the JSON writes it (`max_iterations`).
+/// Decimals that show a length to 0.1 µm in the scenario's unit: 4 in mm, 7 in m (a
+/// sub-millimetre mismatch in metres must not print as 0.000).
+fn length_digits(units: &armcal_problem::Units) -> usize {
+    let per_unit = units.length_to_si(1.0);
+    (per_unit / 1e-7).log10().round().max(0.0) as usize
+}
+
+/// Each calibrated transform itself, `parent_from_child`: the translation in the scenario's
+/// length unit, the rotation as a unit quaternion (w, x, y, z) and as roll, pitch, yaw in its
+/// angle unit.
+fn print_transforms(scenario: &Scenario, report: &armcal_problem::SolveReport) {
+    let units = &scenario.units;
+    let (len, ang) = (units.length_name(), units.angle_name());
+    let digits = length_digits(units);
+    outln!(
+        "Calibrated transforms (parent_from_child; xyz in {len}, quaternion w x y z, rpy in {ang}):"
+    );
+    for u in &scenario.problem.system.unknowns {
+        let t = &report.values.unknowns[u.id.0];
+        let p = t.translation.vector.map(|x| units.length_from_si(x));
+        let q = t.rotation.quaternion();
+        let [roll, pitch, yaw] = armcal_geometry::pose::rpy(t);
+        outln!(
+            "  {}_from_{}: xyz = [{:.digits$}, {:.digits$}, {:.digits$}], q = [{:.8}, {:.8}, {:.8}, {:.8}], rpy = [{:.6}, {:.6}, {:.6}]",
+            u.parent_name,
+            u.name,
+            p.x,
+            p.y,
+            p.z,
+            q.w,
+            q.i,
+            q.j,
+            q.k,
+            units.angle_from_si(roll),
+            units.angle_from_si(pitch),
+            units.angle_from_si(yaw)
+        );
+    }
+}
+
 fn status_key(s: Status) -> String {
     serde_json::to_value(s)
         .ok()
@@ -282,5 +349,20 @@ pub fn print_comparison(
             }
         }
         outln!("{line}");
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use armcal_problem::{AngleUnit, LengthUnit, Units};
+
+    #[test]
+    fn lengths_keep_a_tenth_of_a_micrometre_in_either_unit() {
+        let units = |length| Units {
+            length,
+            angle: AngleUnit::Deg,
+        };
+        assert_eq!(super::length_digits(&units(LengthUnit::Mm)), 4);
+        assert_eq!(super::length_digits(&units(LengthUnit::M)), 7);
     }
 }

@@ -29,6 +29,10 @@ fn run_prints_the_comparison_and_writes_json() {
     let text = stdout(&o);
     for expected in [
         "Tables 3 and 4",
+        "residuals: RMS",
+        "Calibrated transforms (parent_from_child; xyz in mm, quaternion w x y z, rpy in deg):",
+        "  passive.base_from_active.base: xyz = [",
+        "  active.flange_from_camera: xyz = [",
         "Validation mismatch",
         "reduction of the mean",
         "Convergence",
@@ -686,4 +690,22 @@ fn a_closed_stdout_pipe_ends_quietly_not_in_a_panic() {
     let err = stderr(&out);
     assert!(!err.contains("panicked"), "{err}");
     assert!(out.status.success(), "{:?}: {err}", out.status);
+}
+
+/// The paper's tables are named only where the scenario is the paper's kind of cell.
+#[test]
+fn other_cells_print_their_own_headings() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios/axxb_dual_reinovo.toml");
+    let o = armcal(&["run", path.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("Estimated errors (estimate − nominal):"),
+        "{text}"
+    );
+    assert!(!text.contains("Tables 3 and 4"), "{text}");
+    assert!(
+        text.contains("Calibrated transforms (parent_from_child"),
+        "{text}"
+    );
 }
