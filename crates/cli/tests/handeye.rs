@@ -2,11 +2,13 @@
 //! written as CSV, and on bad files.
 
 use std::path::Path;
-use std::process::{Command, Output};
 
 use armcal_geometry::Iso3;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde_json::Value;
+
+mod common;
+use common::{armcal, write_pairs};
 
 /// Every `(--problem, --method)` pair the front door takes.
 const METHODS: [(&str, &str); 7] = [
@@ -18,13 +20,6 @@ const METHODS: [(&str, &str); 7] = [
     ("axyb", "li"),
     ("axyb", "lm"),
 ];
-
-fn armcal(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_armcal"))
-        .args(args)
-        .output()
-        .expect("armcal runs")
-}
 
 fn moveit() -> String {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -154,23 +149,6 @@ fn bad_pose_files_name_file_line_and_column() {
         !o.status.success() && err.contains("daniilidis or lm"),
         "{err}"
     );
-}
-
-/// A pose-pair CSV of `A_i·X·B_i = Y`, positions in mm.
-fn write_pairs(path: &Path, robot: &[Iso3], camera: &[Iso3]) {
-    let mut text = armcal_scenario::pose_columns().join(",") + "\n";
-    for (a, b) in robot.iter().zip(camera) {
-        let cells: Vec<String> = [a, b]
-            .iter()
-            .flat_map(|t| {
-                let mut v = armcal_problem::measured_pose::encode(t);
-                v[..3].iter_mut().for_each(|x| *x *= 1e3);
-                v.map(|x| format!("{x:.12}"))
-            })
-            .collect();
-        text += &(cells.join(",") + "\n");
-    }
-    std::fs::write(path, text).unwrap();
 }
 
 /// Every method recovers the truth from exact eye-in-hand pairs written as CSV (to the

@@ -10,26 +10,9 @@ use std::path::Path;
 
 use armcal_geometry::Iso3;
 use armcal_handeye::testing::{Sigma, noisy, random_scene, random_scene_rolled, swap_pairs};
-use common::{armcal, stderr, stdout};
+use common::{armcal, stderr, stdout, write_pairs};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
 use serde_json::Value;
-
-/// A pose-pair CSV of `A_i·X·B_i = Y`, positions in mm.
-fn write_pairs(path: &Path, robot: &[Iso3], camera: &[Iso3]) {
-    let mut text = armcal_scenario::pose_columns().join(",") + "\n";
-    for (a, b) in robot.iter().zip(camera) {
-        let cells: Vec<String> = [a, b]
-            .iter()
-            .flat_map(|t| {
-                let mut v = armcal_problem::measured_pose::encode(t);
-                v[..3].iter_mut().for_each(|x| *x *= 1e3);
-                v.map(|x| format!("{x:.12}"))
-            })
-            .collect();
-        text += &(cells.join(",") + "\n");
-    }
-    std::fs::write(path, text).unwrap();
-}
 
 /// Replaces the cell of `column` on the 1-based `line` of a CSV file.
 fn set_cell(path: &Path, line: usize, column: &str, f: impl Fn(&str) -> String) {

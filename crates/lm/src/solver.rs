@@ -160,7 +160,7 @@ impl Solver for Lm {
             from_seed("the estimate of"),
             started,
         )?;
-        if settled(problem, data, &first) {
+        if settled(&first) {
             return Ok(first);
         }
         // The seed led nowhere (a seed whose solver did not end at a solution can be anywhere;
@@ -174,19 +174,18 @@ impl Solver for Lm {
         ));
         let second = self.solve_from(problem, data, init, provenance, started)?;
         let cost = |r: &SolveReport| r.residuals.map_or(f64::INFINITY, |s| s.final_cost);
-        Ok(
-            if settled(problem, data, &second) || cost(&second) < cost(&first) {
-                second
-            } else {
-                first
-            },
-        )
+        Ok(if settled(&second) || cost(&second) < cost(&first) {
+            second
+        } else {
+            first
+        })
     }
 }
 
-/// A solve that converged to an estimate no constraint rules out.
-fn settled(problem: &Problem, data: &Dataset, report: &SolveReport) -> bool {
-    report.status == Status::Converged && problem.implausible(data, &report.values).is_empty()
+/// A solve that converged to an estimate no constraint rules out (`ruled_out` has made an
+/// implausible one inconsistent).
+fn settled(report: &SolveReport) -> bool {
+    report.status == Status::Converged
 }
 
 impl Lm {
@@ -303,7 +302,7 @@ impl Lm {
             consistency: None,
             provenance,
         };
-        Ok(solved.assessed(consistency))
+        Ok(solved.assessed(consistency).ruled_out(problem, data))
     }
 }
 

@@ -1,7 +1,7 @@
 //! Calibrating from a dataset and validating on another.
 
 use armcal_metrics::{MismatchComparison, TransformError, truth_errors};
-use armcal_problem::{Dataset, Problem, SolveReport, Solver, Status, Termination, Values};
+use armcal_problem::{Dataset, Problem, SolveReport, Solver, Values};
 
 use crate::PipelineError;
 use crate::verdict::{Verdict, verdict};
@@ -51,22 +51,15 @@ pub fn calibrate(
     solver
         .supports(problem)
         .map_err(|e| solve_error(e.into()))?;
-    let mut report = solver
+    // Every solver's estimate is checked against what the residuals cannot see.
+    let report = solver
         .solve(problem, data, &problem.system.nominal)
-        .map_err(solve_error)?;
+        .map_err(solve_error)?
+        .ruled_out(problem, data);
     let mismatch = validation
         .map(|v| MismatchComparison::compute(problem, &report.values, v))
         .transpose()?;
     let verdict = verdict(problem, data, &report);
-    if !verdict.implausible.is_empty() && report.status == Status::Converged {
-        // A fit the residuals cannot tell from the truth's mirror is not an answer.
-        report.status = Status::Inconsistent;
-        report.termination = Termination::new(
-            "implausible_estimate",
-            verdict.implausible.len() as f64,
-            0.0,
-        );
-    }
     Ok(Calibration {
         report,
         mismatch,

@@ -394,6 +394,22 @@ impl SolveReport {
         self
     }
 
+    /// Rules out an estimate no system could have measured `data` with
+    /// ([`Problem::implausible`](crate::Problem::implausible): a mirrored camera): a converged
+    /// solve whose values a block finds implausible becomes [`Status::Inconsistent`], with the
+    /// termination `implausible_estimate` (value: how many blocks object).
+    pub fn ruled_out(mut self, problem: &crate::Problem, data: &crate::Dataset) -> Self {
+        if self.status != Status::Converged {
+            return self;
+        }
+        let reasons = problem.implausible(data, &self.values);
+        if !reasons.is_empty() {
+            self.status = Status::Inconsistent;
+            self.termination = Termination::new("implausible_estimate", reasons.len() as f64, 0.0);
+        }
+        self
+    }
+
     /// Tests the misfit in [`SolveReport::residuals`] — `Σρ(‖r/σ‖²)`, twice its final cost,
     /// over its rows — against `parameters` estimated coordinates. For solvers that minimise
     /// something else (closed forms, algebraic costs); a report without residual statistics

@@ -3,6 +3,8 @@
 #![allow(dead_code)] // each test binary uses its own part
 
 use std::path::Path;
+
+use armcal_geometry::Iso3;
 use std::process::{Command, Output};
 
 /// Runs `armcal` with `args`.
@@ -27,4 +29,21 @@ pub fn stdout(o: &Output) -> String {
 
 pub fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A pose-pair CSV of `A_i·X·B_i = Y`, positions in mm.
+pub fn write_pairs(path: &Path, robot: &[Iso3], camera: &[Iso3]) {
+    let mut text = armcal_scenario::pose_columns().join(",") + "\n";
+    for (a, b) in robot.iter().zip(camera) {
+        let cells: Vec<String> = [a, b]
+            .iter()
+            .flat_map(|t| {
+                let mut v = armcal_problem::measured_pose::encode(t);
+                v[..3].iter_mut().for_each(|x| *x *= 1e3);
+                v.map(|x| format!("{x:.12}"))
+            })
+            .collect();
+        text += &(cells.join(",") + "\n");
+    }
+    std::fs::write(path, text).unwrap();
 }
