@@ -45,6 +45,7 @@ pub use armcal_posegraph as posegraph;
 pub use armcal_problem as problem;
 pub use armcal_scenario as scenario;
 pub use armcal_sim as sim;
+pub use armcal_urdf as urdf;
 pub use armcal_zhu2019 as zhu2019;
 
 /// The registry of the plugins this workspace ships, registered explicitly in this order: the

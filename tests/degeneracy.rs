@@ -179,7 +179,7 @@ prior = { angle = 0.1 }"#,
     let err = load_error(&table);
     for expected in [
         "robots[1].calibrate[0].prior.angle",
-        "no parameter selected by this entry is an angle (alpha, theta, beta)",
+        "no parameter selected by this entry is an angle (alpha, theta, beta;",
     ] {
         assert!(err.contains(expected), "`{expected}` missing from: {err}");
     }

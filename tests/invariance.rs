@@ -125,10 +125,10 @@ fn difference(problem: &Problem, a: &SolveReport, b: &SolveReport) -> (f64, Stri
             .zip(cb.parameter_values())
             .enumerate()
         {
-            use armcal::kinematics::Param;
-            let floor = match kinds[k].1 {
-                Param::A | Param::D => LENGTH_FLOOR,
-                Param::Alpha | Param::Theta | Param::Beta => ANGLE_FLOOR,
+            let floor = if kinds[k].1.is_length() {
+                LENGTH_FLOOR
+            } else {
+                ANGLE_FLOOR
             };
             note(
                 (pa - pb).abs() / pa.abs().max(pb.abs()).max(floor),

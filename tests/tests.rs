@@ -14,4 +14,5 @@ mod outliers;
 mod pose_noise_scaling;
 mod reference;
 mod simulation;
+mod urdf;
 mod verdict;

@@ -22,6 +22,7 @@ pub fn print_run(
     let report = &result.report;
     outln!("scenario: {} ({})", scenario.name, scenario.path.display());
     outln!("verdict ({}): {}", report.solver, result.verdict.summary);
+    print_reduced(scenario);
     if let Some(sim) = simulated {
         let blocks = scenario.problem.constraints.len();
         outln!(
@@ -350,6 +351,31 @@ pub fn print_comparison(
         }
         outln!("{line}");
     }
+}
+
+/// The selected kinematic parameters left at their file values because they repeat others.
+fn print_reduced(scenario: &Scenario) {
+    const SHOWN: usize = 3;
+    let reduced = &scenario.reduced_parameters;
+    if reduced.is_empty() || scenario.problem.system.kinematic_unknowns.is_empty() {
+        return;
+    }
+    let shown: Vec<String> = reduced
+        .iter()
+        .take(SHOWN)
+        .map(|r| format!("{} ≡ {}", r.name, r.same_as))
+        .collect();
+    let more = reduced.len().saturating_sub(SHOWN);
+    outln!(
+        "kinematics: {} selected parameters left at the file's values, each repeating others: {}{}",
+        reduced.len(),
+        shown.join("; "),
+        if more > 0 {
+            format!("; and {more} more (JSON `kinematics.<robot>.reduced`)")
+        } else {
+            String::new()
+        }
+    );
 }
 
 #[cfg(test)]

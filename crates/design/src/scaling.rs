@@ -9,7 +9,6 @@
 //! robots: a rotation error of 1 mrad then weighs as much as the ~1 mm it moves the robot's
 //! far end. Lengths keep their metres. The whitened residuals are already dimensionless.
 
-use armcal_kinematics::Param;
 use armcal_problem::Problem;
 
 /// The scale of each coordinate (see the [module documentation](self)).
@@ -23,10 +22,15 @@ pub struct Scaling {
 }
 
 /// Whether the identification coordinate `name` is an angle (radians): an unknown's `rot_*`,
-/// a link's `alpha`, `theta` or `beta`.
+/// a link's `alpha`, `theta` or `beta`, a URDF joint's `droll`, `dpitch`, `dyaw` or `offset`
+/// (read as a revolute joint's: a prismatic URDF joint's offset is shown as an angle too).
 pub fn is_angle(name: &str) -> bool {
     let last = name.rsplit('.').next().unwrap_or(name);
-    last.starts_with("rot_") || matches!(last, "alpha" | "theta" | "beta")
+    last.starts_with("rot")
+        || matches!(
+            last,
+            "alpha" | "theta" | "beta" | "gamma" | "droll" | "dpitch" | "dyaw" | "offset"
+        )
 }
 
 impl Scaling {
@@ -37,15 +41,7 @@ impl Scaling {
             .nominal
             .chains
             .iter()
-            .map(|chain| {
-                chain
-                    .parameters()
-                    .into_iter()
-                    .zip(chain.parameter_values())
-                    .filter(|((_, p), _)| matches!(p, Param::A | Param::D))
-                    .map(|(_, v)| v.abs())
-                    .sum::<f64>()
-            })
+            .map(|chain| chain.links.iter().map(|l| l.length_bound()).sum::<f64>())
             .fold(0.0, f64::max);
         let length_m = if reach > 0.0 { reach } else { 1.0 };
         let scale = names

@@ -16,7 +16,7 @@ use armcal_geometry::{Iso3, Matrix4, Vector3, Vector6, se3};
 use armcal_graph::{
     FrameGraph, FrameId, GraphError, Link, RobotId, Sample, SeriesId, UnknownId, Values,
 };
-use armcal_kinematics::{Chain, JointKind, Link as Row, LinkModel};
+use armcal_kinematics::{Chain, JointKind, Link as Row};
 
 /// The seed of every property below (change it to explore other cases).
 const SEED: u64 = 0x11_0002;
@@ -131,18 +131,21 @@ fn random_chain(rng: &mut Rng) -> (Chain, Vec<f64>) {
     let rows = 1 + rng.index(3);
     let links: Vec<Row> = (0..rows)
         .map(|_| {
-            let model = [LinkModel::Dh, LinkModel::ModifiedDh, LinkModel::Hayati][rng.index(3)];
+            let which = rng.index(3);
             let joint = [JointKind::Revolute, JointKind::Prismatic, JointKind::Fixed][rng.index(3)];
-            Row {
-                model,
-                joint,
-                alpha: rng.uniform(-3.0, 3.0),
-                a: rng.uniform(-0.5, 0.5),
-                d: rng.uniform(-0.5, 0.5),
-                theta: rng.uniform(-3.0, 3.0),
-                beta: rng.uniform(-0.5, 0.5),
-                limits: None,
-            }
+            let (alpha, a, d) = (
+                rng.uniform(-3.0, 3.0),
+                rng.uniform(-0.5, 0.5),
+                rng.uniform(-0.5, 0.5),
+            );
+            let (theta, beta) = (rng.uniform(-3.0, 3.0), rng.uniform(-0.5, 0.5));
+            let mut row = match which {
+                0 => Row::dh(alpha, a, d, theta),
+                1 => Row::modified_dh(alpha, a, d, theta),
+                _ => Row::hayati(alpha, a, theta, beta),
+            };
+            row.joint = joint;
+            row
         })
         .collect();
     let chain = Chain::new(links);

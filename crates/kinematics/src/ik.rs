@@ -426,8 +426,8 @@ impl Chain {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Link;
     use crate::testing::reinovo_table1;
-    use crate::{Link, LinkModel};
 
     /// SplitMix64: a deterministic seed source without a rand dependency.
     struct SplitMix(u64);
@@ -491,7 +491,7 @@ mod tests {
     fn converges_from_a_nearby_seed() {
         let robot = reinovo_table1();
         // The wrist is singular where θ5 + q5 ≡ 0 (mod π); stay 0.3 rad clear of it.
-        let wrist_offset = robot.links[4].theta;
+        let wrist_offset = robot.links[4].get(crate::Param::THETA).unwrap();
         let mut rng = SplitMix(1);
         let mut tried = 0;
         while tried < 300 {
@@ -682,7 +682,7 @@ mod tests {
             Link::dh(-1.3, 0.05, 0.1, 0.0),
             Link::modified_dh(0.9, 0.0, 0.12, 0.0),
         ]);
-        assert_eq!(chain.links[0].model, LinkModel::ModifiedDh);
+        assert_eq!(chain.links[0].model.name(), "modified_dh");
         chain.links.push(Link::dh(0.0, 0.0, 0.05, 0.0).fixed());
         let mut rng = SplitMix(11);
         for _ in 0..10 {

@@ -1,7 +1,7 @@
 //! Jacobians of the flange pose with respect to the joints and to the kinematic parameters.
 //!
-//! Every link is a product of four elementary factors, each the exponential of a fixed unit
-//! generator times one scalar: `Rz(θ + q)`, `Tz(d)`, `Tx(a)`, `Rx(α)`, `Ry(β)`. Write the flange
+//! Every link is its model's fixed origin times a product of elementary factors, each the
+//! exponential of a fixed unit generator times one scalar ([`crate::Factor`]). Write the flange
 //! pose as `T = F·Exp(g·v)·P`, with `F·Exp(g·v)` the base-from-frame just after the factor and
 //! `P` the rest of the chain. Then
 //!
@@ -9,94 +9,46 @@
 //!
 //! so the body-frame (flange-frame) column for `v` is `Ad(T⁻¹·F·Exp(g·v))·g`: the generator
 //! transported to the flange. A joint is just the factor whose value it shifts (`θ` for a
-//! revolute joint, `d` for a prismatic one), so one routine serves both Jacobians.
+//! revolute DH joint, `d` for a prismatic one, `offset` for a URDF joint), so one routine
+//! serves both Jacobians, for every link model.
 
-use armcal_geometry::{Iso3, Vector3, Vector6};
+use armcal_geometry::{Iso3, Vector6};
 use nalgebra::Matrix6xX;
 
-use nalgebra::{Translation3, Unit, UnitQuaternion};
-
-use crate::{Chain, JointKind, Link, LinkModel, Param};
-
-impl Param {
-    /// The unit generator of the elementary factor this parameter scales, as
-    /// `(is_rotation, axis)`: `α ↦ Rx`, `a ↦ Tx`, `d ↦ Tz`, `θ ↦ Rz`, `β ↦ Ry`.
-    fn generator(self) -> (bool, Vector3<f64>) {
-        match self {
-            Param::Alpha => (true, Vector3::x()),
-            Param::A => (false, Vector3::x()),
-            Param::D => (false, Vector3::z()),
-            Param::Theta => (true, Vector3::z()),
-            Param::Beta => (true, Vector3::y()),
-        }
-    }
-}
-
-impl LinkModel {
-    /// The elementary factors of the link transform, in product order.
-    fn factor_order(self) -> [Param; 4] {
-        match self {
-            LinkModel::Dh => [Param::Theta, Param::D, Param::A, Param::Alpha],
-            LinkModel::ModifiedDh => [Param::Alpha, Param::A, Param::Theta, Param::D],
-            LinkModel::Hayati => [Param::Theta, Param::A, Param::Alpha, Param::Beta],
-        }
-    }
-}
-
-impl Link {
-    /// The parameter whose factor the joint shifts, if the link has a joint.
-    ///
-    /// A prismatic joint on a Hayati link returns `D`, which that model has no factor for: the
-    /// joint then has no effect, consistently with [`Link::transform`].
-    fn joint_param(&self) -> Option<Param> {
-        match self.joint {
-            JointKind::Revolute => Some(Param::Theta),
-            JointKind::Prismatic => Some(Param::D),
-            JointKind::Fixed => None,
-        }
-    }
-
-    /// The elementary factors `(parameter, value)` in product order at joint value `q`.
-    fn factors(&self, q: f64) -> [(Param, f64); 4] {
-        let joint = self.joint_param();
-        self.model.factor_order().map(|p| {
-            let shift = if Some(p) == joint { q } else { 0.0 };
-            (p, self.get(p) + shift)
-        })
-    }
-}
-
-/// `Exp(g·value)` for the generator of `p`.
-fn factor_transform(p: Param, value: f64) -> Iso3 {
-    match p.generator() {
-        (true, axis) => Iso3::from_parts(
-            Translation3::identity(),
-            UnitQuaternion::from_axis_angle(&Unit::new_unchecked(axis), value),
-        ),
-        (false, axis) => Iso3::translation(axis.x * value, axis.y * value, axis.z * value),
-    }
-}
+use crate::{Chain, Factor, Link, Motion};
 
 /// `Ad(flange_from_frame)·g`, built directly rather than through the 6×6 adjoint:
 /// `[R·ω; p × R·ω]` for a rotation generator `ω`, `[0; R·v]` for a translation generator `v`.
-fn transported_generator(flange_from_frame: &Iso3, p: Param) -> Vector6<f64> {
-    let (is_rotation, axis) = p.generator();
-    let axis = flange_from_frame.rotation * axis;
+fn transported_generator(flange_from_frame: &Iso3, factor: &Factor) -> Vector6<f64> {
+    let axis = flange_from_frame.rotation * factor.axis();
     let mut column = Vector6::zeros();
-    if is_rotation {
-        column.fixed_rows_mut::<3>(0).copy_from(&axis);
-        column
-            .fixed_rows_mut::<3>(3)
-            .copy_from(&flange_from_frame.translation.vector.cross(&axis));
-    } else {
-        column.fixed_rows_mut::<3>(3).copy_from(&axis);
+    match factor.motion {
+        Motion::Rotation => {
+            column.fixed_rows_mut::<3>(0).copy_from(&axis);
+            column
+                .fixed_rows_mut::<3>(3)
+                .copy_from(&flange_from_frame.translation.vector.cross(&axis));
+        }
+        Motion::Translation => column.fixed_rows_mut::<3>(3).copy_from(&axis),
     }
     column
 }
 
+impl Link {
+    /// The value of each factor at joint value `q`, in product order.
+    fn factor_values(&self, q: f64) -> Vec<(Factor, f64)> {
+        self.with_joint_values(q, |values| {
+            self.model
+                .factors()
+                .iter()
+                .map(|f| (*f, values.get(f.parameter).copied().unwrap_or(f64::NAN)))
+                .collect()
+        })
+    }
+}
+
 impl Chain {
-    /// The flange-frame column of every elementary factor, per link, in factor order.
-    fn factor_columns(&self, q: &[f64]) -> Vec<[(Param, Vector6<f64>); 4]> {
+    fn assert_joint_count(&self, q: &[f64]) {
         assert_eq!(
             q.len(),
             self.dof(),
@@ -104,17 +56,29 @@ impl Chain {
             q.len(),
             self.dof()
         );
+    }
+
+    /// Per link, the flange-frame column of every factor with the parameter it scales.
+    fn factor_columns(&self, q: &[f64]) -> Vec<Vec<(usize, Vector6<f64>)>> {
+        self.assert_joint_count(q);
         let flange_from_base = self.forward_unchecked(q).inverse();
-        let mut base_from_frame = Iso3::identity();
+        let mut base_from_parent = Iso3::identity();
         self.links_with_joints(q)
             .map(|(link, qi)| {
-                link.factors(qi).map(|(p, value)| {
-                    base_from_frame *= factor_transform(p, value);
-                    (
-                        p,
-                        transported_generator(&(flange_from_base * base_from_frame), p),
-                    )
-                })
+                let mut base_from_frame = base_from_parent * link.model.origin();
+                let columns = link
+                    .factor_values(qi)
+                    .into_iter()
+                    .map(|(factor, value)| {
+                        base_from_frame *= factor.transform(value);
+                        (
+                            factor.parameter,
+                            transported_generator(&(flange_from_base * base_from_frame), &factor),
+                        )
+                    })
+                    .collect();
+                base_from_parent *= link.transform(qi);
+                columns
             })
             .collect()
     }
@@ -143,38 +107,34 @@ impl Chain {
     /// # Ok::<(), armcal_kinematics::KinematicsError>(())
     /// ```
     pub fn joint_jacobian(&self, q: &[f64]) -> Matrix6xX<f64> {
-        assert_eq!(
-            q.len(),
-            self.dof(),
-            "joint vector has {} values, the chain has {} joints",
-            q.len(),
-            self.dof()
-        );
-        // Only the joints' own factors: the inner loop of IK, so the frames come from the
-        // links' closed forms rather than from every elementary factor.
+        self.assert_joint_count(q);
+        // Only the joints' own factors: the inner loop of IK, so the frames between joints
+        // come from the links' closed forms, and only the factors up to a joint's are
+        // multiplied out (none for DH and Hayati, whose joint factor comes first).
         let flange_from_base = self.forward_unchecked(q).inverse();
         let mut jacobian = Matrix6xX::zeros(self.dof());
         let mut base_from_parent = Iso3::identity();
         let mut j = 0;
         for (link, qi) in self.links_with_joints(q) {
-            if let Some(p) = link.joint_param() {
-                // The frame the joint moves about (or along) its z axis: the parent's for
-                // DH and Hayati (Rz or Tz comes first), after Rx(α)·Tx(a) for modified DH.
-                let joint_frame = match link.model {
-                    LinkModel::ModifiedDh => {
-                        base_from_parent
-                            * Iso3::from_parts(
-                                Translation3::new(link.a, 0.0, 0.0),
-                                UnitQuaternion::from_axis_angle(&Vector3::x_axis(), link.alpha),
+            if link.is_joint() {
+                if let Some(p) = link.joint_parameter() {
+                    let factors = link.model.factors();
+                    if let Some(at) = factors.iter().position(|f| f.parameter == p) {
+                        let joint_frame = link.with_joint_values(qi, |values| {
+                            factors[..at].iter().fold(
+                                base_from_parent * link.model.origin(),
+                                |t, f| {
+                                    t * f.transform(
+                                        values.get(f.parameter).copied().unwrap_or(f64::NAN),
+                                    )
+                                },
                             )
+                        });
+                        jacobian.set_column(
+                            j,
+                            &transported_generator(&(flange_from_base * joint_frame), &factors[at]),
+                        );
                     }
-                    LinkModel::Dh | LinkModel::Hayati => base_from_parent,
-                };
-                if link.model.parameters().contains(&p) {
-                    jacobian.set_column(
-                        j,
-                        &transported_generator(&(flange_from_base * joint_frame), p),
-                    );
                 }
                 j += 1;
             }
@@ -188,7 +148,8 @@ impl Chain {
     ///
     /// Column `k` is the body-frame twist `[θ; ρ]` per unit of parameter `k`, so that with `p`
     /// the [`Chain::parameter_values`], `forward_p(p + dp) ≈ forward_p(p)·Exp(J·dp)`.
-    /// Computed analytically: each parameter scales one elementary factor.
+    /// Computed analytically: each parameter scales one or more elementary factors (the
+    /// columns add).
     ///
     /// # Panics
     /// If `q.len() != self.dof()`.
@@ -205,25 +166,25 @@ impl Chain {
     /// ```
     pub fn parameter_jacobian(&self, q: &[f64]) -> Matrix6xX<f64> {
         let columns = self.factor_columns(q);
-        let params = self.parameters();
-        let mut jacobian = Matrix6xX::zeros(params.len());
-        for (k, (i, p)) in params.into_iter().enumerate() {
-            // Every model parameter scales a factor; a missing one would be a column of NaN.
-            let column = lookup(&columns[i], p).unwrap_or_else(|| Vector6::repeat(f64::NAN));
-            jacobian.set_column(k, &column);
+        let mut jacobian = Matrix6xX::zeros(self.parameters().len());
+        let mut first = 0;
+        for (link, link_columns) in self.links.iter().zip(columns) {
+            for (p, column) in link_columns {
+                let mut target = jacobian.column_mut(first + p);
+                target += column;
+            }
+            first += link.values.len();
         }
         jacobian
     }
 }
 
-fn lookup(factors: &[(Param, Vector6<f64>); 4], p: Param) -> Option<Vector6<f64>> {
-    factors.iter().find(|(fp, _)| *fp == p).map(|(_, c)| *c)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::JointKind;
     use crate::testing::reinovo_table1;
+    use armcal_geometry::Vector3;
     use armcal_geometry::se3;
     use proptest::prelude::*;
 
@@ -276,12 +237,37 @@ mod tests {
         assert_columns_close(&chain.parameter_jacobian(q), &numeric);
     }
 
+    /// A link of a model picked by `which` (DH, modified DH, Hayati, URDF), from raw draws.
+    fn any_link(
+        which: usize,
+        joint: JointKind,
+        [alpha, a, d, theta, beta]: [f64; 5],
+        axis: Vector3<f64>,
+    ) -> Link {
+        let with_joint = |mut l: Link| {
+            l.joint = joint;
+            l
+        };
+        match which {
+            0 => with_joint(Link::dh(alpha, a, d, theta)),
+            1 => with_joint(Link::modified_dh(alpha, a, d, theta)),
+            2 => with_joint(Link::hayati(alpha, a, theta, beta)),
+            _ => {
+                let origin = Iso3::from_parts(
+                    nalgebra::Translation3::new(a, d, 0.5 * a),
+                    nalgebra::UnitQuaternion::from_euler_angles(alpha, beta, theta),
+                );
+                let mut l = Link::urdf(crate::UrdfJoint::new("j", origin, axis, joint), joint);
+                // Corrections away from zero, so that every factor is exercised.
+                for (i, v) in l.values.iter_mut().enumerate() {
+                    *v = 0.05 * (i as f64 + 1.0) * if i % 2 == 0 { 1.0 } else { -1.0 };
+                }
+                l
+            }
+        }
+    }
+
     fn link() -> impl Strategy<Value = Link> {
-        let model = prop_oneof![
-            Just(LinkModel::Dh),
-            Just(LinkModel::ModifiedDh),
-            Just(LinkModel::Hayati)
-        ];
         let joint = prop_oneof![
             Just(JointKind::Revolute),
             Just(JointKind::Prismatic),
@@ -290,27 +276,13 @@ mod tests {
         let angle = -3.0..3.0f64;
         let length = -0.5..0.5f64;
         (
-            model,
+            0..4usize,
             joint,
-            angle.clone(),
-            length.clone(),
-            length,
-            angle.clone(),
-            angle,
+            [angle.clone(), length.clone(), length, angle.clone(), angle],
+            [-1.0..1.0f64, -1.0..1.0f64, 0.1..1.0f64],
         )
-            .prop_map(|(model, joint, alpha, a, d, theta, beta)| Link {
-                model,
-                joint,
-                alpha,
-                a,
-                d,
-                theta,
-                beta: if model == LinkModel::Hayati {
-                    beta
-                } else {
-                    0.0
-                },
-                limits: None,
+            .prop_map(|(which, joint, values, axis)| {
+                any_link(which, joint, values, Vector3::from(axis))
             })
     }
 
@@ -341,7 +313,8 @@ mod tests {
 
         #[test]
         fn factors_multiply_to_the_link_transform(l in link(), q in -3.0..3.0f64) {
-            let product = l.factors(q).iter().fold(Iso3::identity(), |acc, (p, v)| acc * factor_transform(*p, *v));
+            // Holds each model's closed form to its factor description.
+            let product = l.factor_values(q).iter().fold(l.model.origin(), |acc, (f, v)| acc * f.transform(*v));
             prop_assert!((product.to_homogeneous() - l.transform(q).to_homogeneous()).norm() < 1e-12);
         }
 
@@ -363,10 +336,14 @@ mod tests {
             let mut frame = Iso3::identity();
             for (link, columns) in chain.links.iter().zip(chain.factor_columns(&q)) {
                 let qi = if link.is_joint() { *joints.next().unwrap() } else { 0.0 };
-                for ((p, v), (_, column)) in link.factors(qi).into_iter().zip(columns) {
-                    frame *= factor_transform(p, v);
-                    let (is_rotation, axis) = p.generator();
-                    let g = if is_rotation { se3::join(&axis, &Vector3::zeros()) } else { se3::join(&Vector3::zeros(), &axis) };
+                frame *= link.model.origin();
+                for ((f, v), (_, column)) in link.factor_values(qi).into_iter().zip(columns) {
+                    frame *= f.transform(v);
+                    let axis = f.axis();
+                    let g = match f.motion {
+                        Motion::Rotation => se3::join(&axis, &Vector3::zeros()),
+                        Motion::Translation => se3::join(&Vector3::zeros(), &axis),
+                    };
                     let expected = se3::adjoint(&(flange_from_base * frame)) * g;
                     prop_assert!((expected - column).norm() < 1e-12);
                 }
@@ -377,20 +354,15 @@ mod tests {
     #[test]
     fn every_model_and_joint_kind_matches_central_differences() {
         // Explicit coverage of each combination, on top of the random chains above.
-        let models = [LinkModel::Dh, LinkModel::ModifiedDh, LinkModel::Hayati];
         let kinds = [JointKind::Revolute, JointKind::Prismatic, JointKind::Fixed];
-        for model in models {
+        for which in 0..4 {
             for joint in kinds {
-                let link = Link {
-                    model,
+                let link = any_link(
+                    which,
                     joint,
-                    alpha: 0.7,
-                    a: 0.3,
-                    d: -0.2,
-                    theta: 0.4,
-                    beta: 0.1,
-                    limits: None,
-                };
+                    [0.7, 0.3, -0.2, 0.4, 0.1],
+                    Vector3::new(0.3, -0.5, 0.8),
+                );
                 // The link between two DH joints, so that it is neither first nor last.
                 let chain = Chain::new(vec![
                     Link::dh(1.1, 0.2, 0.3, -0.5),
@@ -435,7 +407,7 @@ mod tests {
         let (jq, jp) = (robot.joint_jacobian(&q), robot.parameter_jacobian(&q));
         let params = robot.parameters();
         let thetas: Vec<usize> = (0..params.len())
-            .filter(|&k| params[k].1 == Param::Theta && robot.links[params[k].0].is_joint())
+            .filter(|&k| params[k].1 == crate::Param::THETA && robot.links[params[k].0].is_joint())
             .collect();
         assert_eq!(thetas.len(), 6);
         for (j, k) in thetas.into_iter().enumerate() {

@@ -1,11 +1,14 @@
 //! Serial-chain kinematics for armcal.
 //!
 //! A [`Chain`] is a list of [`Link`]s from the robot base to its flange. Each link follows one
-//! [`LinkModel`]:
+//! [`LinkModel`], an open extension point (a fixed origin and a product of elementary factors,
+//! see [`LinkModel`]); the built-in models are:
 //! - standard DH: `Rz(θ + q)·Tz(d)·Tx(a)·Rx(α)`;
 //! - modified DH (Craig): `Rx(α)·Tx(a)·Rz(θ + q)·Tz(d)`;
 //! - Hayati (the paper's Appendix, corrected per ERRATA 1): `Rz(θ + q)·Tx(a)·Rx(α)·Ry(β)`,
-//!   for a joint nearly parallel to the previous one.
+//!   for a joint nearly parallel to the previous one;
+//! - URDF joints ([`UrdfJoint`]): the file's origin, corrections `dx…dyaw`, then the joint
+//!   about its axis with an `offset`.
 //!
 //! `θ` is the joint offset and `q` the logged joint angle; a [`JointKind::Fixed`] link has no
 //! joint (the paper's row 7). A prismatic joint adds `q` to `d` instead.
@@ -27,142 +30,119 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 use armcal_geometry::Iso3;
-use nalgebra::{Quaternion, Translation3, UnitQuaternion, Vector3};
+use std::sync::Arc;
+
 use serde::{Deserialize, Serialize};
 
+mod identifiability;
 mod ik;
 mod jacobian;
+mod model;
 pub mod reach;
 pub mod testing;
+
+pub use identifiability::{Reduction, Redundancy};
+pub use model::{Dh, Factor, Hayati, LinkModel, ModifiedDh, Motion, Param, ParamKind, UrdfJoint};
 
 pub use ik::{IkError, IkOptions, IkSolution};
 pub use reach::ReachBound;
 
-/// The link parameterisation of one row of a kinematic table.
+/// What drives a link.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub enum LinkModel {
-    /// Standard Denavit–Hartenberg: `Rz(θ + q)·Tz(d)·Tx(a)·Rx(α)`.
-    Dh,
-    /// Modified DH (Craig): `Rx(α)·Tx(a)·Rz(θ + q)·Tz(d)`.
-    ModifiedDh,
-    /// Hayati: `Rz(θ + q)·Tx(a)·Rx(α)·Ry(β)` (no `d`).
-    Hayati,
-}
-
-impl LinkModel {
-    /// The kinematic parameters this model uses, in the order of [`Chain::parameters`].
-    pub fn parameters(self) -> &'static [Param] {
-        match self {
-            LinkModel::Dh | LinkModel::ModifiedDh => {
-                &[Param::Alpha, Param::A, Param::D, Param::Theta]
-            }
-            LinkModel::Hayati => &[Param::Alpha, Param::A, Param::Theta, Param::Beta],
-        }
-    }
-}
-
-/// A kinematic parameter of one link.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Param {
-    /// Link twist α (rad).
-    Alpha,
-    /// Link length a (m).
-    A,
-    /// Link offset d (m).
-    D,
-    /// Joint offset θ (rad).
-    Theta,
-    /// Hayati's rotation β about y (rad).
-    Beta,
-}
-
-impl Param {
-    /// The name used in tables, reports and parameter names (`alpha`, `a`, `d`, `theta`, `beta`).
-    pub fn name(self) -> &'static str {
-        match self {
-            Param::Alpha => "alpha",
-            Param::A => "a",
-            Param::D => "d",
-            Param::Theta => "theta",
-            Param::Beta => "beta",
-        }
-    }
-}
-
-/// What drives a link.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
 pub enum JointKind {
-    /// A revolute joint: the logged angle adds to θ.
+    /// A revolute joint: the logged angle adds to the model's joint angle (θ).
     Revolute,
-    /// A prismatic joint: the logged displacement adds to d.
+    /// A prismatic joint: the logged displacement adds to the model's joint length (d).
     Prismatic,
     /// No joint: a fixed link (e.g. the flange offset in the paper's row 7).
     Fixed,
 }
 
-/// One row of a kinematic table. Lengths in metres, angles in radians.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// One row of a kinematic table: a [`LinkModel`] with its parameter values (metres and
+/// radians, in the order of the model's [`LinkModel::parameters`]), what drives it, and its
+/// joint limits.
+#[derive(Debug, Clone)]
 pub struct Link {
     /// The parameterisation.
-    pub model: LinkModel,
+    pub model: Arc<dyn LinkModel>,
     /// What drives the link.
     pub joint: JointKind,
-    /// Link twist α.
-    pub alpha: f64,
-    /// Link length a.
-    pub a: f64,
-    /// Link offset d (unused by Hayati links).
-    pub d: f64,
-    /// Joint offset θ.
-    pub theta: f64,
-    /// Hayati's β (unused by DH and modified-DH links).
-    pub beta: f64,
+    /// The parameter values, ordered as `model.parameters()`.
+    pub values: Vec<f64>,
     /// Joint limits `[min, max]` (rad or m), if any.
     pub limits: Option<[f64; 2]>,
 }
 
+impl PartialEq for Link {
+    fn eq(&self, other: &Self) -> bool {
+        self.joint == other.joint
+            && self.values == other.values
+            && self.limits == other.limits
+            && self.model.name() == other.model.name()
+            && self.model.parameters() == other.model.parameters()
+            && self.model.factors() == other.model.factors()
+            && self.model.origin() == other.model.origin()
+            && self.model.label() == other.model.label()
+    }
+}
+
 impl Link {
-    /// A revolute standard-DH link without limits.
-    pub fn dh(alpha: f64, a: f64, d: f64, theta: f64) -> Self {
+    /// A link of any model; `values` ordered as `model.parameters()`.
+    ///
+    /// # Errors
+    /// [`KinematicsError::WrongParameterCount`] when `values` does not match the model.
+    pub fn new(
+        model: Arc<dyn LinkModel>,
+        joint: JointKind,
+        values: Vec<f64>,
+    ) -> Result<Self, KinematicsError> {
+        let expected = model.parameters().len();
+        if values.len() != expected {
+            return Err(KinematicsError::WrongParameterCount {
+                expected,
+                got: values.len(),
+            });
+        }
+        Ok(Link {
+            model,
+            joint,
+            values,
+            limits: None,
+        })
+    }
+
+    fn builtin(model: Arc<dyn LinkModel>, values: [f64; 4]) -> Self {
         Link {
-            model: LinkModel::Dh,
+            model,
             joint: JointKind::Revolute,
-            alpha,
-            a,
-            d,
-            theta,
-            beta: 0.0,
+            values: values.to_vec(),
             limits: None,
         }
+    }
+
+    /// A revolute standard-DH link without limits.
+    pub fn dh(alpha: f64, a: f64, d: f64, theta: f64) -> Self {
+        Link::builtin(Arc::new(Dh), [alpha, a, d, theta])
     }
 
     /// A revolute Hayati link without limits.
     pub fn hayati(alpha: f64, a: f64, theta: f64, beta: f64) -> Self {
-        Link {
-            model: LinkModel::Hayati,
-            joint: JointKind::Revolute,
-            alpha,
-            a,
-            d: 0.0,
-            theta,
-            beta,
-            limits: None,
-        }
+        Link::builtin(Arc::new(Hayati), [alpha, a, theta, beta])
     }
 
     /// A revolute modified-DH (Craig) link without limits.
     pub fn modified_dh(alpha: f64, a: f64, d: f64, theta: f64) -> Self {
+        Link::builtin(Arc::new(ModifiedDh), [alpha, a, d, theta])
+    }
+
+    /// A URDF joint at its file's values (every correction zero), without limits.
+    pub fn urdf(joint: UrdfJoint, kind: JointKind) -> Self {
+        let n = joint.parameters().len();
         Link {
-            model: LinkModel::ModifiedDh,
-            joint: JointKind::Revolute,
-            alpha,
-            a,
-            d,
-            theta,
-            beta: 0.0,
+            model: Arc::new(joint),
+            joint: kind,
+            values: vec![0.0; n],
             limits: None,
         }
     }
@@ -184,67 +164,79 @@ impl Link {
         self.joint != JointKind::Fixed
     }
 
-    /// The value of one parameter.
-    pub fn get(&self, p: Param) -> f64 {
-        match p {
-            Param::Alpha => self.alpha,
-            Param::A => self.a,
-            Param::D => self.d,
-            Param::Theta => self.theta,
-            Param::Beta => self.beta,
+    /// The parameters of the link's model.
+    pub fn parameters(&self) -> &[Param] {
+        self.model.parameters()
+    }
+
+    /// Whether the link's model has parameter `p`.
+    pub fn has(&self, p: Param) -> bool {
+        self.parameters().contains(&p)
+    }
+
+    /// The value of parameter `p`, if the model has it.
+    pub fn get(&self, p: Param) -> Option<f64> {
+        let i = self.parameters().iter().position(|&q| q == p)?;
+        self.values.get(i).copied()
+    }
+
+    /// Sets parameter `p`; `false` (and nothing set) when the model has no such parameter.
+    pub fn set(&mut self, p: Param, value: f64) -> bool {
+        let Some(i) = self.parameters().iter().position(|&q| q == p) else {
+            return false;
+        };
+        match self.values.get_mut(i) {
+            Some(v) => {
+                *v = value;
+                true
+            }
+            None => false,
         }
     }
 
-    /// Sets one parameter.
-    pub fn set(&mut self, p: Param, value: f64) {
-        match p {
-            Param::Alpha => self.alpha = value,
-            Param::A => self.a = value,
-            Param::D => self.d = value,
-            Param::Theta => self.theta = value,
-            Param::Beta => self.beta = value,
+    /// The index of the parameter the joint shifts, if the link has a joint its model drives.
+    pub fn joint_parameter(&self) -> Option<usize> {
+        self.model.joint_parameter(self.joint)
+    }
+
+    /// The values with the joint value `q` added to the joint's parameter, passed to `f`.
+    pub(crate) fn with_joint_values<R>(&self, q: f64, f: impl FnOnce(&[f64]) -> R) -> R {
+        const STACK: usize = 8;
+        let n = self.values.len();
+        let joint = self.joint_parameter();
+        if n <= STACK {
+            let mut buffer = [0.0; STACK];
+            buffer[..n].copy_from_slice(&self.values);
+            if let Some(v) = joint.and_then(|j| buffer[..n].get_mut(j)) {
+                *v += q;
+            }
+            f(&buffer[..n])
+        } else {
+            let mut values = self.values.clone();
+            if let Some(v) = joint.and_then(|j| values.get_mut(j)) {
+                *v += q;
+            }
+            f(&values)
         }
+    }
+
+    /// An upper bound on how far the link moves its child's origin at a fixed joint value:
+    /// the sum of its length parameters' magnitudes (`|a| + |d|` for a DH row) and its
+    /// origin's offset (a URDF joint's `|xyz|`).
+    pub fn length_bound(&self) -> f64 {
+        let lengths: f64 = self
+            .parameters()
+            .iter()
+            .zip(&self.values)
+            .filter(|(p, _)| p.is_length())
+            .map(|(_, v)| v.abs())
+            .sum();
+        lengths + self.model.origin().translation.vector.norm()
     }
 
     /// `parent_from_child` of this link at joint value `q` (ignored for fixed links).
     pub fn transform(&self, q: f64) -> Iso3 {
-        let (theta, d) = match self.joint {
-            JointKind::Revolute => (self.theta + q, self.d),
-            JointKind::Prismatic => (self.theta, self.d + q),
-            JointKind::Fixed => (self.theta, self.d),
-        };
-        // Closed forms of the products below, from half-angle quaternions: the forward
-        // kinematics is the inner loop of every solver (two half-angle sincos per link
-        // instead of three rotations and four products). Any finite angle gives a finite
-        // pose (a scaled axis's norm would overflow beyond 1e154).
-        let (sz, cz) = (0.5 * theta).sin_cos();
-        let (sx, cx) = (0.5 * self.alpha).sin_cos();
-        let qz = Quaternion::new(cz, 0.0, 0.0, sz);
-        let qx = Quaternion::new(cx, sx, 0.0, 0.0);
-        // cos θ and sin θ from the half angle.
-        let (cos_t, sin_t) = (cz * cz - sz * sz, 2.0 * sz * cz);
-        let (rotation, t) = match self.model {
-            // Rz(θ)·Tz(d)·Tx(a)·Rx(α)
-            LinkModel::Dh => (qz * qx, Vector3::new(self.a * cos_t, self.a * sin_t, d)),
-            // Rx(α)·Tx(a)·Rz(θ)·Tz(d)
-            LinkModel::ModifiedDh => {
-                let (cos_a, sin_a) = (cx * cx - sx * sx, 2.0 * sx * cx);
-                (qx * qz, Vector3::new(self.a, -d * sin_a, d * cos_a))
-            }
-            // Rz(θ)·Tx(a)·Rx(α)·Ry(β)
-            LinkModel::Hayati => {
-                let (sy, cy) = (0.5 * self.beta).sin_cos();
-                let qy = Quaternion::new(cy, 0.0, sy, 0.0);
-                (
-                    qz * qx * qy,
-                    Vector3::new(self.a * cos_t, self.a * sin_t, 0.0),
-                )
-            }
-        };
-        Iso3::from_parts(
-            Translation3::from(t),
-            UnitQuaternion::new_unchecked(rotation),
-        )
+        self.with_joint_values(q, |values| self.model.transform(values))
     }
 }
 
@@ -279,7 +271,7 @@ pub enum KinematicsError {
 }
 
 /// A serial chain `base → flange`.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct Chain {
     /// The links from the base to the flange.
     pub links: Vec<Link>,
@@ -367,7 +359,7 @@ impl Chain {
         self.links
             .iter()
             .enumerate()
-            .flat_map(|(i, l)| l.model.parameters().iter().map(move |p| (i, *p)))
+            .flat_map(|(i, l)| l.parameters().iter().map(move |p| (i, *p)))
             .collect()
     }
 
@@ -381,9 +373,9 @@ impl Chain {
 
     /// The current values of all kinematic parameters.
     pub fn parameter_values(&self) -> Vec<f64> {
-        self.parameters()
-            .into_iter()
-            .map(|(i, p)| self.links[i].get(p))
+        self.links
+            .iter()
+            .flat_map(|l| l.values.iter().copied())
             .collect()
     }
 
@@ -396,8 +388,11 @@ impl Chain {
                 got: values.len(),
             });
         }
-        for ((i, p), v) in params.into_iter().zip(values) {
-            self.links[i].set(p, *v);
+        let mut values = values.iter();
+        for link in &mut self.links {
+            for (v, new) in link.values.iter_mut().zip(values.by_ref()) {
+                *v = *new;
+            }
         }
         Ok(())
     }

@@ -20,7 +20,7 @@
 
 use armcal_geometry::{Iso3, Vector3};
 
-use crate::{Chain, JointKind, Link, LinkModel};
+use crate::{Chain, JointKind, Link, Motion};
 
 /// Samples per full turn when a pair's longest span is found by scanning one joint.
 const SCAN_STEPS: usize = 720;
@@ -202,6 +202,22 @@ fn single_span(link: &Link) -> f64 {
     }
 }
 
+impl Link {
+    /// Whether the joint's rotation is about an axis through the parent's origin: the origin
+    /// does not translate and only rotations come before the joint's factor (DH and Hayati).
+    fn joint_turns_about_parent_origin(&self) -> bool {
+        let Some(p) = self.joint_parameter() else {
+            return false;
+        };
+        let factors = self.model.factors();
+        let Some(at) = factors.iter().position(|f| f.parameter == p) else {
+            return false;
+        };
+        self.model.origin().translation.vector == Vector3::zeros()
+            && factors[..=at].iter().all(|f| f.motion == Motion::Rotation)
+    }
+}
+
 /// The longest span of two adjacent links, `max |L₁(q₁)·L₂(q₂)·0|`, when it can be found by
 /// scanning the second joint alone; otherwise the sum of the single spans.
 fn pair_span(first: &Link, second: &Link) -> f64 {
@@ -210,7 +226,7 @@ fn pair_span(first: &Link, second: &Link) -> f64 {
     // lengths measured from its parent origin, when that rotation comes first in the link.
     let leading_rotation = match first.joint {
         JointKind::Fixed => true,
-        JointKind::Revolute => matches!(first.model, LinkModel::Dh | LinkModel::Hayati),
+        JointKind::Revolute => first.joint_turns_about_parent_origin(),
         JointKind::Prismatic => false,
     };
     if !leading_rotation {

@@ -77,26 +77,28 @@ pub fn reinovo_table2() -> Chain {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{JointKind, LinkModel};
+    use crate::{JointKind, Param};
 
     #[test]
     fn table1_is_converted_to_si() {
         let robot = reinovo_table1();
         assert_eq!(robot.links.len(), 7);
         let l2 = &robot.links[1];
-        assert_eq!(l2.model, LinkModel::Hayati);
-        assert!((l2.a - 0.2878).abs() < 1e-15);
-        assert!((l2.beta - 0.05f64.to_radians()).abs() < 1e-15);
-        assert!((robot.links[3].d - 0.3123).abs() < 1e-15);
-        assert!((robot.links[0].alpha - 89.97f64.to_radians()).abs() < 1e-15);
+        assert_eq!(l2.model.name(), "hayati");
+        assert!((l2.get(Param::A).unwrap() - 0.2878).abs() < 1e-15);
+        assert!((l2.get(Param::BETA).unwrap() - 0.05f64.to_radians()).abs() < 1e-15);
+        assert!((robot.links[3].get(Param::D).unwrap() - 0.3123).abs() < 1e-15);
+        assert!((robot.links[0].get(Param::ALPHA).unwrap() - 89.97f64.to_radians()).abs() < 1e-15);
         assert_eq!(robot.links[6].joint, JointKind::Fixed);
-        assert!((robot.links[6].theta + std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+        assert!(
+            (robot.links[6].get(Param::THETA).unwrap() + std::f64::consts::FRAC_PI_2).abs() < 1e-15
+        );
         assert!(
             robot
                 .links
                 .iter()
                 .take(6)
-                .all(|l| l.model != LinkModel::ModifiedDh)
+                .all(|l| l.model.name() != "modified_dh")
         );
         let limit = 170f64.to_radians();
         assert_eq!(robot.joint_limits(), vec![Some([-limit, limit]); 6]);

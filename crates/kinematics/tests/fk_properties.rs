@@ -16,7 +16,7 @@
 use std::f64::consts::PI;
 
 use armcal_kinematics::testing::{reinovo_table1, reinovo_table2};
-use armcal_kinematics::{Chain, JointKind, KinematicsError, Link, LinkModel};
+use armcal_kinematics::{Chain, JointKind, KinematicsError, Link, Param};
 use nalgebra::Matrix4;
 use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, RngSeed};
@@ -87,17 +87,38 @@ fn trans_z(d: f64) -> Matrix4<f64> {
 
 /// `parent_from_child` of one row at joint value `q`, as `docs/scenario-format.md` defines it.
 fn reference_link(link: &Link, q: f64) -> Matrix4<f64> {
+    let v = |p: Param| link.get(p).unwrap_or(0.0);
+    let (alpha, a, beta) = (v(Param::ALPHA), v(Param::A), v(Param::BETA));
     let (theta, d) = match link.joint {
-        JointKind::Revolute => (link.theta + q, link.d),
-        JointKind::Prismatic => (link.theta, link.d + q),
-        JointKind::Fixed => (link.theta, link.d),
+        JointKind::Revolute => (v(Param::THETA) + q, v(Param::D)),
+        JointKind::Prismatic => (v(Param::THETA), v(Param::D) + q),
+        JointKind::Fixed => (v(Param::THETA), v(Param::D)),
     };
-    match link.model {
-        LinkModel::Dh => rot_z(theta) * trans_z(d) * trans_x(link.a) * rot_x(link.alpha),
-        LinkModel::ModifiedDh => rot_x(link.alpha) * trans_x(link.a) * rot_z(theta) * trans_z(d),
+    match link.model.name() {
+        "dh" => rot_z(theta) * trans_z(d) * trans_x(a) * rot_x(alpha),
+        "modified_dh" => rot_x(alpha) * trans_x(a) * rot_z(theta) * trans_z(d),
         // Hayati rows have no `d`: a prismatic joint on one has nothing to move.
-        LinkModel::Hayati => rot_z(theta) * trans_x(link.a) * rot_x(link.alpha) * rot_y(link.beta),
+        "hayati" => rot_z(theta) * trans_x(a) * rot_x(alpha) * rot_y(beta),
+        other => panic!("no reference for model {other}"),
     }
+}
+
+/// A row of model `which` (0 DH, 1 modified DH, 2 Hayati) with every parameter given; a
+/// Hayati row ignores `d`.
+fn make_link(
+    which: usize,
+    joint: JointKind,
+    [alpha, a, d, theta, beta]: [f64; 5],
+    limits: Option<[f64; 2]>,
+) -> Link {
+    let mut link = match which {
+        0 => Link::dh(alpha, a, d, theta),
+        1 => Link::modified_dh(alpha, a, d, theta),
+        _ => Link::hayati(alpha, a, theta, beta),
+    };
+    link.joint = joint;
+    link.limits = limits;
+    link
 }
 
 /// The product of the rows' reference matrices, the joint values consumed in order by the
@@ -139,7 +160,7 @@ fn length_scale(chain: &Chain, q: &[f64]) -> f64 {
     chain
         .links
         .iter()
-        .map(|l| l.a.abs() + l.d.abs())
+        .map(|l| l.get(Param::A).unwrap_or(0.0).abs() + l.get(Param::D).unwrap_or(0.0).abs())
         .sum::<f64>()
         + prismatic
 }
@@ -147,12 +168,8 @@ fn length_scale(chain: &Chain, q: &[f64]) -> f64 {
 // ---------------------------------------------------------------------------------------
 // Strategies.
 
-fn model() -> impl Strategy<Value = LinkModel> {
-    prop_oneof![
-        Just(LinkModel::Dh),
-        Just(LinkModel::ModifiedDh),
-        Just(LinkModel::Hayati)
-    ]
+fn model() -> impl Strategy<Value = usize> {
+    0..3usize
 }
 
 fn joint_kind() -> impl Strategy<Value = JointKind> {
@@ -189,16 +206,8 @@ fn link() -> impl Strategy<Value = Link> {
         (angle.clone(), length.clone(), length, angle.clone(), angle),
     )
         .prop_flat_map(|(model, joint, (alpha, a, d, theta, beta))| {
-            limits(joint).prop_map(move |limits| Link {
-                model,
-                joint,
-                alpha,
-                a,
-                d,
-                theta,
-                beta,
-                limits,
-            })
+            limits(joint)
+                .prop_map(move |limits| make_link(model, joint, [alpha, a, d, theta, beta], limits))
         })
 }
 
@@ -327,16 +336,14 @@ proptest! {
         shifted_q[j] += delta;
         let mut shifted_offset = chain.clone();
         let link = &mut shifted_offset.links[row];
-        match link.joint {
-            JointKind::Revolute => link.theta += delta,
-            JointKind::Prismatic => link.d += delta,
-            JointKind::Fixed => unreachable!("row {row} has a joint"),
+        if let Some(p) = link.joint_parameter() {
+            link.values[p] += delta;
         }
         let by_q = chain.forward(&shifted_q).unwrap().to_homogeneous();
         let by_offset = shifted_offset.forward(&q).unwrap().to_homogeneous();
         prop_assert!(pose_error(&by_q, &by_offset, scale) < 1e-12);
         let link = &chain.links[row];
-        if link.joint == JointKind::Prismatic && link.model == LinkModel::Hayati {
+        if link.joint == JointKind::Prismatic && link.model.name() == "hayati" {
             let unmoved = chain.forward(&q).unwrap().to_homogeneous();
             prop_assert!(pose_error(&by_q, &unmoved, scale) < 1e-12);
         }
@@ -386,23 +393,14 @@ proptest! {
 /// other rows, at joint values spread over ±2π (ends of limits included).
 #[test]
 fn every_model_and_joint_kind_is_the_product_of_elementary_transforms() {
-    let models = [LinkModel::Dh, LinkModel::ModifiedDh, LinkModel::Hayati];
     let kinds = [JointKind::Revolute, JointKind::Prismatic, JointKind::Fixed];
-    for model in models {
+    for model in 0..3 {
         for joint in kinds {
-            let link = Link {
-                model,
-                joint,
-                alpha: 0.7,
-                a: 0.3,
-                d: -0.2,
-                theta: 0.4,
-                beta: -0.15,
-                limits: match joint {
-                    JointKind::Fixed => None,
-                    _ => Some([-1.2, 2.5]),
-                },
+            let limits = match joint {
+                JointKind::Fixed => None,
+                _ => Some([-1.2, 2.5]),
             };
+            let link = make_link(model, joint, [0.7, 0.3, -0.2, 0.4, -0.15], limits);
             let chain = Chain::new(vec![
                 Link::modified_dh(-0.4, 0.1, 0.2, 0.3),
                 link,

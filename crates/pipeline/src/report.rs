@@ -93,18 +93,28 @@ fn kinematics_json(scenario: &Scenario, report: &SolveReport) -> Value {
         for (link, param) in chain.parameters() {
             let name = format!("{}.link{}.{}", robot.name, link + 1, param.name());
             if let Some((_, s)) = report.standard_deviations.iter().find(|(n, _)| *n == name) {
-                let s = match param {
-                    armcal_kinematics::Param::A | armcal_kinematics::Param::D => {
-                        units.length_from_si(*s)
-                    }
-                    _ => units.angle_from_si(*s),
+                let s = if param.is_length() {
+                    units.length_from_si(*s)
+                } else {
+                    units.angle_from_si(*s)
                 };
                 sigma[link].insert(param.name().into(), json!(s));
             }
         }
+        let prefix = format!("{}.", robot.name);
+        let reduced: Vec<Value> = scenario
+            .reduced_parameters
+            .iter()
+            .filter(|r| r.name.starts_with(&prefix))
+            .map(|r| json!({ "parameter": r.name, "same_as": r.same_as }))
+            .collect();
         out.insert(
             robot.name.clone(),
-            json!({ "links": armcal_scenario::chain_json(chain, units), "sigma": sigma }),
+            json!({
+                "links": armcal_scenario::chain_json(chain, units),
+                "sigma": sigma,
+                "reduced": reduced,
+            }),
         );
     }
     Value::Object(out)

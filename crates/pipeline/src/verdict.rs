@@ -393,10 +393,15 @@ impl Conditioning {
     }
 }
 
-/// Rotation coordinates and angular kinematic parameters (`rot_x`, `theta`, `alpha`, `beta`).
+/// Rotation coordinates and angular kinematic parameters (`rot_x`, `theta`, `alpha`, `beta`,
+/// a URDF joint's `droll`, `dpitch`, `dyaw` and the `offset` of a revolute one).
 fn is_angle(name: &str) -> bool {
     let last = name.rsplit('.').next().unwrap_or(name);
-    last.starts_with("rot") || matches!(last, "theta" | "alpha" | "beta" | "gamma")
+    last.starts_with("rot")
+        || matches!(
+            last,
+            "theta" | "alpha" | "beta" | "gamma" | "droll" | "dpitch" | "dyaw" | "offset"
+        )
 }
 
 fn conditioning(

@@ -6,7 +6,7 @@ use std::ops::Range;
 use std::path::Path;
 
 use armcal_geometry::{Iso3, Matrix4, Vector3, pose, s2};
-use armcal_kinematics::{Chain, JointKind, Link as KinLink, LinkModel, Param};
+use armcal_kinematics::{Chain, JointKind, Link as KinLink, Param};
 use std::sync::Arc;
 
 use armcal_problem::{
@@ -25,11 +25,12 @@ use crate::limits::{
 };
 use crate::raw::{
     LinkIndex, RawCalibrate, RawFrame, RawFramePrior, RawJoint, RawKinematicError, RawLink,
-    RawModel, RawPose, RawRobot, RawScenario, RawSimulation, RawTruth, Selection,
+    RawModel, RawParam, RawPose, RawRobot, RawScenario, RawSimulation, RawTruth, Selection,
 };
 use crate::span::{SpanIndex, quote_key};
 use crate::{
-    BlockPlans, DataFiles, KinematicError, RandomTruth, Scenario, Simulation, SolverEntry,
+    BlockPlans, DataFiles, KinematicError, RandomTruth, ReducedParameter, Scenario, Simulation,
+    SolverEntry,
 };
 
 /// The only schema this version reads.
@@ -293,7 +294,7 @@ impl Cx<'_> {
             return Err(self.invalid("name", "expected a non-empty name"));
         }
         self.check_counts(&raw)?;
-        let system = self.system(&raw.robots, &raw.frames, &units)?;
+        let (system, reduced_parameters) = self.system(&raw.robots, &raw.frames, &units)?;
 
         let ctx = BuildContext {
             system: &system,
@@ -404,6 +405,7 @@ impl Cx<'_> {
             data,
             simulation,
             solvers,
+            reduced_parameters,
             text: String::new(), // set by `scenario`, which has the text
         })
     }
@@ -423,14 +425,14 @@ impl Cx<'_> {
         };
         at_most("robots", raw.robots.len(), MAX_ROBOTS, "robots")?;
         for (i, robot) in raw.robots.iter().enumerate() {
-            if robot.links.len() > MAX_LINKS {
+            let rows = robot.links.as_ref().map_or(0, Vec::len);
+            if rows > MAX_LINKS {
                 return Err(self.invalid(
                     format!("robots[{i}].links[{MAX_LINKS}]"),
                     format!(
                         "too many links: a robot has at most {MAX_LINKS} (rows base → flange), \
                          `{}` has {}",
-                        robot.name,
-                        robot.links.len()
+                        robot.name, rows
                     ),
                 ));
             }
@@ -561,27 +563,103 @@ impl Cx<'_> {
                     format!("robot `{}` is declared twice", robot.name),
                 ));
             }
-            if robot.links.is_empty() {
+            let chain = match (&robot.links, &robot.urdf) {
+                (Some(_), Some(_)) => {
+                    return Err(self.invalid(
+                        format!("{key}.urdf"),
+                        "a robot takes either `links` (a kinematic table) or `urdf` (a file), not both",
+                    ));
+                }
+                (None, None) => {
+                    return Err(self.invalid(
+                        key,
+                        "missing field `links`: a robot takes `links` (rows base → flange) or `urdf` with `base_link` and `tip_link`",
+                    ));
+                }
+                (None, Some(file)) => self.urdf_chain(&key, robot, file)?,
+                (Some(rows), None) => {
+                    for field in ["base_link", "tip_link"] {
+                        let given = match field {
+                            "base_link" => robot.base_link.is_some(),
+                            _ => robot.tip_link.is_some(),
+                        };
+                        if given {
+                            return Err(self.invalid(
+                                format!("{key}.{field}"),
+                                format!(
+                                    "`{field}` belongs with `urdf`: this robot has a `links` table"
+                                ),
+                            ));
+                        }
+                    }
+                    if rows.is_empty() {
+                        return Err(self.invalid(
+                            format!("{key}.links"),
+                            "expected at least one link (rows base → flange)",
+                        ));
+                    }
+                    let links = rows
+                        .iter()
+                        .enumerate()
+                        .map(|(j, l)| self.link(&format!("{key}.links[{j}]"), l, units))
+                        .collect::<Result<Vec<_>>>()?;
+                    Chain::new(links)
+                }
+            };
+            if chain.links.len() > MAX_LINKS {
                 return Err(self.invalid(
-                    format!("{key}.links"),
-                    "expected at least one link (rows base → flange)",
+                    format!("{key}.tip_link"),
+                    format!(
+                        "too many links: a robot has at most {MAX_LINKS}, the URDF chain of `{}` has {}",
+                        robot.name,
+                        chain.links.len()
+                    ),
                 ));
             }
-            let links = robot
-                .links
-                .iter()
-                .enumerate()
-                .map(|(j, l)| self.link(&format!("{key}.links[{j}]"), l, units))
-                .collect::<Result<Vec<_>>>()?;
-            chains.push(Chain::new(links));
+            chains.push(chain);
         }
         Ok(chains)
     }
 
+    /// A robot's chain from its URDF file (relative to the scenario's folder), from
+    /// `base_link` to `tip_link`.
+    fn urdf_chain(&self, key: &str, robot: &RawRobot, file: &str) -> Result<Chain> {
+        let link_name = |field: &str, v: &Option<String>| -> Result<String> {
+            match v {
+                Some(name) if !name.trim().is_empty() => Ok(name.clone()),
+                _ => Err(self.invalid(
+                    format!("{key}.{field}"),
+                    format!("missing field `{field}`: a robot from a URDF names the links its chain runs between (`base_link`, `tip_link`)"),
+                )),
+            }
+        };
+        let base = link_name("base_link", &robot.base_link)?;
+        let tip = link_name("tip_link", &robot.tip_link)?;
+        let path = self
+            .file
+            .parent()
+            .unwrap_or_else(|| Path::new("."))
+            .join(file);
+        armcal_urdf::load_chain(&path, &base, &tip).map_err(|e| {
+            let field = match e {
+                armcal_urdf::UrdfError::NoSuchLink { ref name, .. } if *name == base => "base_link",
+                armcal_urdf::UrdfError::NoSuchLink { .. }
+                | armcal_urdf::UrdfError::NotBelow { .. } => "tip_link",
+                _ => "urdf",
+            };
+            self.invalid(format!("{key}.{field}"), format!("{}: {e}", path.display()))
+        })
+    }
+
     /// The frame graph, robots and unknowns with their nominal values.
-    fn system(&self, robots: &[RawRobot], frames: &[RawFrame], units: &Units) -> Result<System> {
+    fn system(
+        &self,
+        robots: &[RawRobot],
+        frames: &[RawFrame],
+        units: &Units,
+    ) -> Result<(System, Vec<ReducedParameter>)> {
         let chains = self.chains(robots, units)?;
-        let kinematic_unknowns = self.kinematic_unknowns(robots, &chains, units)?;
+        let (kinematic_unknowns, reduced) = self.kinematic_unknowns(robots, &chains, units)?;
 
         // `<robot>.base` and `<robot>.flange` exist without a [[frames]] entry; an entry for one
         // of them only adds its parent.
@@ -697,16 +775,19 @@ impl Cx<'_> {
                 })
             })
             .collect::<Result<Vec<_>>>()?;
-        Ok(System {
-            graph,
-            robots,
-            unknowns,
-            nominal: Values {
-                unknowns: nominal_unknowns,
-                chains,
+        Ok((
+            System {
+                graph,
+                robots,
+                unknowns,
+                nominal: Values {
+                    unknowns: nominal_unknowns,
+                    chains,
+                },
+                kinematic_unknowns,
             },
-            kinematic_unknowns,
-        })
+            reduced,
+        ))
     }
 
     /// `frames[i].prior`: `[θx, θy, θz, ρx, ρy, ρz]` in SI, infinite where no key is given.
@@ -739,8 +820,9 @@ impl Cx<'_> {
         robots: &[RawRobot],
         chains: &[Chain],
         units: &Units,
-    ) -> Result<Vec<KinematicUnknown>> {
+    ) -> Result<(Vec<KinematicUnknown>, Vec<ReducedParameter>)> {
         let mut out = Vec::new();
+        let mut reduced = Vec::new();
         for (r, (robot, chain)) in robots.iter().zip(chains).enumerate() {
             let params = chain.parameters();
             // Per chain parameter: the entry that selected it and its prior (SI).
@@ -761,6 +843,34 @@ impl Cx<'_> {
                     selected[k] = Some((c, prior));
                 }
             }
+            // A URDF-native parameterisation repeats motions (a joint's offset and the yaw
+            // about its axis, corrections along parallel axes): keep an identifiable set, and
+            // name what is left at the file's values and why.
+            if chain.links.iter().any(|l| l.model.name() == "urdf") {
+                let candidates: Vec<usize> = (0..selected.len())
+                    .filter(|&k| selected[k].is_some())
+                    .collect();
+                for removed in chain.reduce_parameters(&candidates).removed {
+                    if let Some(s) = selected.get_mut(removed.parameter) {
+                        *s = None;
+                    }
+                    let name_of = |k: usize| {
+                        params
+                            .get(k)
+                            .map(|&(link, param)| kinematic_name(&robot.name, link, param))
+                            .unwrap_or_default()
+                    };
+                    let terms: Vec<String> = removed
+                        .combination
+                        .iter()
+                        .map(|&(k, c)| format!("{:+.4}·{}", c, name_of(k)))
+                        .collect();
+                    reduced.push(ReducedParameter {
+                        name: name_of(removed.parameter),
+                        same_as: terms.join(" "),
+                    });
+                }
+            }
             for (k, s) in selected.into_iter().enumerate() {
                 if let Some((_, prior_sigma)) = s {
                     let (link, param) = params[k];
@@ -773,7 +883,7 @@ impl Cx<'_> {
                 }
             }
         }
-        Ok(out)
+        Ok((out, reduced))
     }
 
     /// The chain parameters (indices into `Chain::parameters()`) one entry selects, with their
@@ -813,8 +923,17 @@ impl Cx<'_> {
                 links
             }
         };
+        // The parameters the selected links' models have, in first-seen order.
+        let mut offered: Vec<Param> = Vec::new();
+        for &l in &links {
+            for p in chain.links[l].parameters() {
+                if !offered.contains(p) {
+                    offered.push(*p);
+                }
+            }
+        }
         let wanted: Vec<Param> = match &entry.parameters {
-            Selection::All => vec![Param::Alpha, Param::A, Param::D, Param::Theta, Param::Beta],
+            Selection::All => offered.clone(),
             Selection::List(list) => {
                 if list.is_empty() {
                     return Err(self.invalid(
@@ -823,26 +942,25 @@ impl Cx<'_> {
                     ));
                 }
                 let mut wanted = Vec::with_capacity(list.len());
-                for (j, p) in list.iter().enumerate() {
-                    let p = p.param();
+                for (j, RawParam(name)) in list.iter().enumerate() {
                     let k = format!("{key}.parameters[{j}]");
+                    let Some(p) = offered.iter().find(|p| p.name() == name).copied() else {
+                        let names: Vec<&str> = offered.iter().map(|p| p.name()).collect();
+                        let message = match models_with(name) {
+                            Some(models) => {
+                                format!("no selected link has a `{name}`: only {models} links do")
+                            }
+                            None => format!(
+                                "no selected link has a `{name}`: the selected links have {}",
+                                names.join(", ")
+                            ),
+                        };
+                        return Err(self.invalid(k, message));
+                    };
                     if wanted.contains(&p) {
                         return Err(
                             self.invalid(k, format!("parameter `{}` is listed twice", p.name()))
                         );
-                    }
-                    if !links
-                        .iter()
-                        .any(|&l| chain.links[l].model.parameters().contains(&p))
-                    {
-                        return Err(self.invalid(
-                            k,
-                            format!(
-                                "no selected link has a `{}`: only {} links do",
-                                p.name(),
-                                models_with(p)
-                            ),
-                        ));
                     }
                     wanted.push(p);
                 }
@@ -864,7 +982,7 @@ impl Cx<'_> {
                 if !chosen.iter().any(|(_, p)| !is_length(*p)) {
                     return Err(self.invalid(
                         k,
-                        "no parameter selected by this entry is an angle (alpha, theta, beta)",
+                        "no parameter selected by this entry is an angle (alpha, theta, beta; a URDF joint's offset, droll, dpitch, dyaw)",
                     ));
                 }
                 angle = Some(units.angle_to_si(self.sigma(&k, v)?));
@@ -873,7 +991,7 @@ impl Cx<'_> {
                 let k = format!("{pkey}.length");
                 if !chosen.iter().any(|(_, p)| is_length(*p)) {
                     return Err(
-                        self.invalid(k, "no parameter selected by this entry is a length (a, d)")
+                        self.invalid(k, "no parameter selected by this entry is a length (a, d; a URDF joint's dx, dy, dz)")
                     );
                 }
                 length = Some(units.length_to_si(self.sigma(&k, v)?));
@@ -1318,6 +1436,8 @@ impl Cx<'_> {
             }
         };
         Ok(KinematicError {
+            angle: units.angle_to_si(angle),
+            length: units.length_to_si(length),
             alpha: angle_of("alpha", raw.alpha)?,
             a: length_of("a", raw.a)?,
             d: length_of("d", raw.d)?,
@@ -1424,7 +1544,9 @@ fn apply_kinematic_error(k: &KinematicError, seed: u64, chains: &mut [Chain]) {
         for (link, param) in chain.parameters() {
             let n: f64 = StandardNormal.sample(&mut rng);
             let l = &mut chain.links[link];
-            l.set(param, l.get(param) + k.sigma(param) * n);
+            if let Some(v) = l.get(param) {
+                l.set(param, v + k.sigma(param) * n);
+            }
         }
     }
 }
@@ -1434,35 +1556,29 @@ fn kinematic_name(robot: &str, link: usize, param: Param) -> String {
     format!("{robot}.link{}.{}", link + 1, param.name())
 }
 
-/// Whether a parameter is a length (a, d); the others are angles.
-fn is_length(param: Param) -> bool {
-    matches!(param, Param::A | Param::D)
+/// The built-in link models that have a parameter of this name, for messages.
+fn models_with(name: &str) -> Option<String> {
+    use armcal_kinematics::{Dh, Hayati, LinkModel, ModifiedDh, UrdfJoint};
+    let urdf = UrdfJoint::new("", Iso3::identity(), Vector3::z(), JointKind::Revolute);
+    let models: [&dyn LinkModel; 4] = [&Dh, &ModifiedDh, &Hayati, &urdf];
+    let names: Vec<String> = models
+        .iter()
+        .filter(|m| m.parameters().iter().any(|p| p.name() == name))
+        .map(|m| format!("`{}`", m.name()))
+        .collect();
+    (!names.is_empty()).then(|| names.join(" and "))
 }
 
-/// The link models that have a parameter, for messages.
-fn models_with(param: Param) -> String {
-    let names: Vec<String> = [LinkModel::Dh, LinkModel::ModifiedDh, LinkModel::Hayati]
-        .into_iter()
-        .filter(|m| m.parameters().contains(&param))
-        .map(|m| {
-            format!(
-                "`{}`",
-                match m {
-                    LinkModel::Dh => "dh",
-                    LinkModel::ModifiedDh => "modified_dh",
-                    LinkModel::Hayati => "hayati",
-                }
-            )
-        })
-        .collect();
-    names.join(" and ")
+/// Whether a parameter is a length; the others are angles.
+fn is_length(param: Param) -> bool {
+    param.is_length()
 }
 
 /// The most precise key of a `[[robots.calibrate]]` entry that selects `(link, param)` again:
 /// the parameter in its `parameters` list, else the link in its `links` list, else the entry.
 fn overlap_key(key: &str, entry: &RawCalibrate, link: usize, param: Param) -> String {
     let in_parameters = match &entry.parameters {
-        Selection::List(list) => list.iter().position(|p| p.param() == param),
+        Selection::List(list) => list.iter().position(|p| p.0 == param.name()),
         Selection::All => None,
     };
     let in_links = match &entry.links {

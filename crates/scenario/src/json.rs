@@ -2,7 +2,7 @@
 //! (`docs/data-format.md`).
 
 use armcal_geometry::{Iso3, pose};
-use armcal_kinematics::{Chain, JointKind, LinkModel};
+use armcal_kinematics::{Chain, JointKind};
 use armcal_problem::{AngleUnit, System, Units, Values};
 use serde_json::{Map, Value, json};
 
@@ -56,12 +56,10 @@ pub fn chain_json(chain: &Chain, units: &Units) -> Value {
         .iter()
         .map(|link| {
             let mut row = Map::new();
-            let model = match link.model {
-                LinkModel::Dh => "dh",
-                LinkModel::ModifiedDh => "modified_dh",
-                LinkModel::Hayati => "hayati",
-            };
-            row.insert("model".into(), model.into());
+            row.insert("model".into(), link.model.name().into());
+            if let Some(label) = link.model.label() {
+                row.insert("name".into(), label.into());
+            }
             match link.joint {
                 JointKind::Revolute => {}
                 JointKind::Prismatic => {
@@ -71,14 +69,30 @@ pub fn chain_json(chain: &Chain, units: &Units) -> Value {
                     row.insert("joint".into(), "fixed".into());
                 }
             }
-            row.insert("alpha".into(), units.angle_from_si(link.alpha).into());
-            row.insert("a".into(), units.length_from_si(link.a).into());
-            if link.model != LinkModel::Hayati {
-                row.insert("d".into(), units.length_from_si(link.d).into());
+            for (p, v) in link.parameters().iter().zip(&link.values) {
+                let v = if p.is_length() {
+                    units.length_from_si(*v)
+                } else {
+                    units.angle_from_si(*v)
+                };
+                row.insert(p.name().into(), v.into());
             }
-            row.insert("theta".into(), units.angle_from_si(link.theta).into());
-            if link.model == LinkModel::Hayati {
-                row.insert("beta".into(), units.angle_from_si(link.beta).into());
+            if link.model.name() == "urdf" {
+                // What a URDF can hold: the corrected `<origin>` (joint offset folded in), in
+                // the file's units, and the axis.
+                let origin = link.transform(0.0);
+                let (roll, pitch, yaw) = origin.rotation.euler_angles();
+                let t = origin.translation.vector;
+                let xyz = [t.x, t.y, t.z].map(|v| units.length_from_si(v));
+                let rpy = [roll, pitch, yaw].map(|v| units.angle_from_si(v));
+                row.insert("origin".into(), json!({ "xyz": xyz, "rpy": rpy }));
+                if let Some(axis) = link
+                    .is_joint()
+                    .then(|| link.model.factors().last().map(|f| f.axis))
+                    .flatten()
+                {
+                    row.insert("axis".into(), json!(axis));
+                }
             }
             if let Some(limits) = link.limits {
                 let from_si = |v: f64| match link.joint {

@@ -76,6 +76,10 @@ pub struct Scenario {
     pub simulation: Option<Simulation>,
     /// The solvers in file order; the first is the default.
     pub solvers: Vec<SolverEntry>,
+    /// Kinematic parameters `[[robots.calibrate]]` selected but left at their file values,
+    /// because they repeat a combination of others (a URDF robot's joint offset and the yaw
+    /// about its axis, …): each named with that combination.
+    pub reduced_parameters: Vec<ReducedParameter>,
     /// The TOML text it was built from (by [`from_str`] or [`load`]; for a scenario made by
     /// [`Scenario::with_noise_factor`], the edited text). A seed set by [`Scenario::reseed`]
     /// is not written into it.
@@ -229,6 +233,16 @@ pub struct BlockPlans {
     pub validation: Option<SimPlan>,
 }
 
+/// A selected kinematic parameter left out of the solve because it moves the flange exactly
+/// as a combination of kept ones does ([`armcal_kinematics::Chain::reduce_parameters`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReducedParameter {
+    /// `<robot>.link<i>.<param>`.
+    pub name: String,
+    /// The combination of kept parameters it repeats: `+1.0000·active.link3.offset`.
+    pub same_as: String,
+}
+
 /// `[simulation.kinematic_error]` in SI units: the true robots differ from their nominal
 /// tables by Gaussian errors.
 ///
@@ -238,6 +252,10 @@ pub struct BlockPlans {
 /// in `Chain::parameters()` order, one draw per parameter (also where the sigma is 0).
 #[derive(Debug, Clone, PartialEq)]
 pub struct KinematicError {
+    /// Standard deviation of the angle parameters without a key of their own (rad).
+    pub angle: f64,
+    /// Standard deviation of the length parameters without a key of their own (m).
+    pub length: f64,
     /// Standard deviation of the link twists α (rad).
     pub alpha: f64,
     /// Standard deviation of the link lengths a (m).
@@ -256,11 +274,13 @@ impl KinematicError {
     /// The standard deviation of one kind of parameter (rad or m).
     pub fn sigma(&self, param: Param) -> f64 {
         match param {
-            Param::Alpha => self.alpha,
+            Param::ALPHA => self.alpha,
             Param::A => self.a,
             Param::D => self.d,
-            Param::Theta => self.theta,
-            Param::Beta => self.beta,
+            Param::THETA => self.theta,
+            Param::BETA => self.beta,
+            p if p.is_length() => self.length,
+            _ => self.angle,
         }
     }
 }
@@ -329,7 +349,7 @@ pub fn load(path: &Path, registry: &Registry) -> Result<Scenario, ScenarioError>
 /// let scenario = armcal_scenario::from_str(text, Path::new("scenarios/arm.toml"), &registry)?;
 /// let system = &scenario.problem.system;
 /// assert_eq!(system.robots[0].name, "arm");
-/// assert_eq!(system.nominal.chains[0].links[0].a, 0.1); // mm → m
+/// assert_eq!(system.nominal.chains[0].links[0].get(armcal_kinematics::Param::A), Some(0.1)); // mm → m
 /// assert_eq!(system.unknowns[0].parent_name, "arm.flange");
 /// assert_eq!(system.nominal.unknowns[0].translation.vector.z, 0.05);
 /// # Ok::<(), Box<dyn std::error::Error>>(())

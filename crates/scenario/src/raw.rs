@@ -8,7 +8,6 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::marker::PhantomData;
 
-use armcal_kinematics::Param;
 use armcal_problem::{AngleUnit, Units};
 use serde::Deserialize;
 use serde::de::{self, Deserializer, SeqAccess, Unexpected, Visitor};
@@ -37,7 +36,12 @@ pub(crate) struct RawScenario {
 #[serde(deny_unknown_fields)]
 pub(crate) struct RawRobot {
     pub name: String,
-    pub links: Vec<RawLink>,
+    /// The kinematic table; or else `urdf` with `base_link` and `tip_link`.
+    pub links: Option<Vec<RawLink>>,
+    /// A URDF file, relative to the scenario's folder.
+    pub urdf: Option<String>,
+    pub base_link: Option<String>,
+    pub tip_link: Option<String>,
     /// `[[robots.calibrate]]`: kinematic parameters to estimate.
     #[serde(default)]
     pub calibrate: Vec<RawCalibrate>,
@@ -138,28 +142,11 @@ impl<'de, T: Deserialize<'de> + Listed> Deserialize<'de> for Selection<T> {
     }
 }
 
-/// A kinematic parameter as named in the file.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub(crate) enum RawParam {
-    Alpha,
-    A,
-    D,
-    Theta,
-    Beta,
-}
-
-impl RawParam {
-    pub fn param(self) -> Param {
-        match self {
-            RawParam::Alpha => Param::Alpha,
-            RawParam::A => Param::A,
-            RawParam::D => Param::D,
-            RawParam::Theta => Param::Theta,
-            RawParam::Beta => Param::Beta,
-        }
-    }
-}
+/// A kinematic parameter as named in the file (`alpha`, `theta`, `dx`, …): checked against
+/// the selected links' models in `build`, since a model of any kind may declare its own.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(transparent)]
+pub(crate) struct RawParam(pub String);
 
 /// Prior standard deviations of kinematic parameters, in the file's units.
 #[derive(Debug, Deserialize)]

@@ -57,22 +57,23 @@ fn full_scenario_builds_in_si() {
     assert_eq!(active.dof(), 6);
     let l1 = &active.links[0];
     assert!(
-        close(l1.alpha, 89.97 * DEG)
-            && close(l1.a, 0.1059)
-            && close(l1.d, 0.1365)
-            && close(l1.theta, -0.15 * DEG)
+        close(l1.get(Param::ALPHA).unwrap_or(0.0), 89.97 * DEG)
+            && close(l1.get(Param::A).unwrap_or(0.0), 0.1059)
+            && close(l1.get(Param::D).unwrap_or(0.0), 0.1365)
+            && close(l1.get(Param::THETA).unwrap_or(0.0), -0.15 * DEG)
     );
     let [lo, hi] = l1.limits.unwrap();
     assert!(close(lo, -170.0 * DEG) && close(hi, 170.0 * DEG));
     let l2 = &active.links[1];
-    assert_eq!(l2.model, armcal_kinematics::LinkModel::Hayati);
-    assert!(close(l2.beta, 0.05 * DEG) && close(l2.a, 0.2878) && l2.d == 0.0);
+    assert_eq!(l2.model.name(), "hayati");
+    assert!(
+        close(l2.get(Param::BETA).unwrap_or(0.0), 0.05 * DEG)
+            && close(l2.get(Param::A).unwrap_or(0.0), 0.2878)
+            && l2.get(Param::D).unwrap_or(0.0) == 0.0
+    );
     assert_eq!(active.links[6].joint, JointKind::Fixed);
     let slider = &sys.nominal.chains[2];
-    assert_eq!(
-        slider.links[0].model,
-        armcal_kinematics::LinkModel::ModifiedDh
-    );
+    assert_eq!(slider.links[0].model.name(), "modified_dh");
     assert_eq!(slider.links[0].joint, JointKind::Prismatic);
     assert_eq!(slider.links[0].limits, Some([0.0, 0.5])); // length unit for a prismatic joint
     assert!(close(slider.links[1].limits.unwrap()[1], PI / 2.0));
@@ -226,7 +227,9 @@ fn truth_json_reports_unknowns_in_file_units() {
         );
     }
     let beta = json["kinematics"]["active"][1]["beta"].as_f64().unwrap();
-    assert!((beta - sim.truth.chains[0].links[1].beta / DEG).abs() < 1e-9);
+    assert!(
+        (beta - sim.truth.chains[0].links[1].get(Param::BETA).unwrap_or(0.0) / DEG).abs() < 1e-9
+    );
     assert_ne!(sim.truth.chains[0], s.problem.system.nominal.chains[0]);
 }
 
@@ -312,7 +315,7 @@ fn kinematic_error_is_the_documented_gaussian_draw() {
     assert!(close(k.alpha, 0.05 * DEG) && close(k.theta, 0.05 * DEG));
     assert!(close(k.beta, 0.01 * DEG));
     assert!(close(k.a, 0.0001) && close(k.d, 0.0001));
-    assert_eq!(k.sigma(Param::Beta), k.beta);
+    assert_eq!(k.sigma(Param::BETA), k.beta);
 
     // One stream, robots in id order, parameters in Chain::parameters() order.
     let mut rng = armcal_sim::stream(sim.seed, "kinematic_error");
@@ -321,15 +324,18 @@ fn kinematic_error_is_the_documented_gaussian_draw() {
         let (nominal, truth) = (&sys.nominal.chains[r], &sim.truth.chains[r]);
         for (i, (link, p)) in nominal.parameters().into_iter().enumerate() {
             let n: f64 = StandardNormal.sample(&mut rng);
-            let want = nominal.links[link].get(p) + k.sigma(p) * n;
+            let want = nominal.links[link].get(p).unwrap() + k.sigma(p) * n;
             assert_eq!(truth.parameter_values()[i], want, "robot {r} {p:?}");
-            let delta = truth.links[link].get(p) - nominal.links[link].get(p);
+            let delta = truth.links[link].get(p).unwrap() - nominal.links[link].get(p).unwrap();
             assert!(delta != 0.0 && delta.abs() < 6.0 * k.sigma(p), "{delta}");
             z.push(delta / k.sigma(p));
         }
         // Only parameters change: models, joints and limits are kept.
         for (t, n) in truth.links.iter().zip(&nominal.links) {
-            assert_eq!((t.model, t.joint, t.limits), (n.model, n.joint, n.limits));
+            assert_eq!(
+                (t.model.name(), t.joint, t.limits),
+                (n.model.name(), n.joint, n.limits)
+            );
         }
     }
     // 2 robots × 28 parameters of N(0, 1): a plausible spread.
@@ -387,7 +393,7 @@ fn kinematic_error_is_deterministic_per_seed_and_only_on_listed_robots() {
     for (r, chain) in no_theta.iter().enumerate() {
         for (link, p) in chain.parameters() {
             let v = chain.links[link].get(p);
-            if p == Param::Theta {
+            if p == Param::THETA {
                 assert_eq!(v, nominal[r].links[link].get(p));
             } else {
                 assert_eq!(v, a[r].links[link].get(p));
@@ -457,14 +463,10 @@ fn chain_json_rows_read_back_as_the_same_chain() {
             }
             assert_eq!(back.links.len(), chain.links.len());
             for (b, c) in back.links.iter().zip(&chain.links) {
-                assert_eq!((b.model, b.joint), (c.model, c.joint));
-                for p in [Param::Alpha, Param::A, Param::D, Param::Theta, Param::Beta] {
-                    assert!(
-                        close(b.get(p), c.get(p)),
-                        "{p:?}: {} vs {}",
-                        b.get(p),
-                        c.get(p)
-                    );
+                assert_eq!((b.model.name(), b.joint), (c.model.name(), c.joint));
+                for p in [Param::ALPHA, Param::A, Param::D, Param::THETA, Param::BETA] {
+                    let (bp, cp) = (b.get(p).unwrap_or(0.0), c.get(p).unwrap_or(0.0));
+                    assert!(close(bp, cp), "{p:?}: {bp} vs {cp}");
                 }
                 match (b.limits, c.limits) {
                     (Some(x), Some(y)) => assert!(close(x[0], y[0]) && close(x[1], y[1])),
@@ -1217,7 +1219,7 @@ fn calibrate_priors_are_checked() {
     );
     assert!(
         e.to_string()
-            .contains("no parameter selected by this entry is a length (a, d)"),
+            .contains("no parameter selected by this entry is a length (a, d;"),
         "{e}"
     );
 }

@@ -362,8 +362,8 @@ impl PnpViews {
 
 /// Where a robot's reach is measured from and how far it goes: the origin of the first
 /// link's frame at zero joint angle (the first joint turns about the base z axis, so it does
-/// not move), and an upper bound on the flange's distance from it, the sum of `|a| + |d|` of
-/// the links after the first.
+/// not move), and an upper bound on the flange's distance from it, the sum of the links'
+/// [`length_bound`](armcal_kinematics::Link::length_bound)s after the first.
 ///
 /// ```
 /// let chain = armcal_kinematics::testing::reinovo_table1();
@@ -375,12 +375,7 @@ pub fn shoulder_and_reach(chain: &Chain) -> (Vector3<f64>, f64) {
         .links
         .first()
         .map_or_else(Vector3::zeros, |l| l.transform(0.0).translation.vector);
-    let reach = chain
-        .links
-        .iter()
-        .skip(1)
-        .map(|l| l.a.abs() + l.d.abs())
-        .sum();
+    let reach = chain.links.iter().skip(1).map(|l| l.length_bound()).sum();
     (shoulder, reach)
 }
 

@@ -259,7 +259,12 @@ fn reach(chain: &Chain) -> f64 {
     if chain.links.iter().any(|l| l.joint == JointKind::Prismatic) {
         return f64::INFINITY;
     }
-    chain.links.iter().map(|l| l.a.hypot(l.d)).sum()
+    chain
+        .links
+        .iter()
+        // √(a² + d²) for a DH row: its translation's length, whatever θ.
+        .map(|l| l.transform(0.0).translation.vector.norm())
+        .sum()
 }
 
 fn gaussian(rng: &mut dyn RngCore) -> f64 {
