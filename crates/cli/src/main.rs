@@ -38,7 +38,8 @@ enum Command {
     Run {
         /// The scenario file (TOML).
         scenario: PathBuf,
-        /// The solver to use (a registered name); by default the scenario's first.
+        /// Run only this solver: a `[[solvers]]` entry's label or name, or a registered solver
+        /// (default settings); by default every solver the scenario lists, compared.
         #[arg(long)]
         solver: Option<String>,
         /// Write the result as JSON to this file.
@@ -89,7 +90,8 @@ enum Command {
         #[arg(long, value_name = "S")]
         seed: Option<u64>,
     },
-    /// Calibrate from logged joint angles (the scenario's [simulation] table is ignored).
+    /// Calibrate from logged joint angles with every solver the scenario lists, compared (the
+    /// scenario's [simulation] table is ignored).
     Calibrate {
         /// The scenario file (TOML).
         scenario: PathBuf,
@@ -99,7 +101,8 @@ enum Command {
         /// A validation CSV (same format) to compute the mismatch before and after.
         #[arg(long, value_name = "FILE")]
         validation: Option<PathBuf>,
-        /// The solver to use (a registered name); by default the scenario's first.
+        /// Run only this solver: a `[[solvers]]` entry's label or name, or a registered solver
+        /// (default settings); by default every solver the scenario lists, compared.
         #[arg(long)]
         solver: Option<String>,
         /// Write the result as JSON to this file.
@@ -212,22 +215,7 @@ fn run(cli: Cli) -> Result<()> {
             out,
         } => {
             let scenario = load_seeded(&scenario, &registry, seed)?;
-            // With --solver, that one; otherwise every solver the scenario lists, compared.
-            let solvers: Vec<armcal_pipeline::SolverRef<'_>> = match solver.as_deref() {
-                Some(name) => vec![armcal_pipeline::solver_for(
-                    &scenario,
-                    &registry,
-                    Some(name),
-                )?],
-                None if scenario.solvers.is_empty() => {
-                    vec![armcal_pipeline::solver_for(&scenario, &registry, None)?]
-                }
-                None => scenario
-                    .solvers
-                    .iter()
-                    .map(|e| armcal_pipeline::SolverRef::Listed(e.solver.as_ref()))
-                    .collect(),
-            };
+            let solvers = armcal_pipeline::solvers_for(&scenario, &registry, solver.as_deref())?;
             let (data, validation, simulated) = match &scenario.data {
                 Some(files) => {
                     let data = read(&scenario, &files.measurements)?;
@@ -247,24 +235,18 @@ fn run(cli: Cli) -> Result<()> {
                     )
                 }
             };
-            let mut results = Vec::with_capacity(solvers.len());
-            for solver in &solvers {
-                let result = calibrate(&scenario, solver.as_solver(), &data, validation.as_ref())?;
-                output::print_run(&scenario, simulated.as_ref(), &data, &result);
-                results.push(result);
-            }
-            if results.len() > 1 {
-                output::print_comparison(&scenario, simulated.as_ref(), &results);
-            }
+            let results = compare(
+                &scenario,
+                &solvers,
+                simulated.as_ref(),
+                &data,
+                validation.as_ref(),
+            )?;
             if let Some(dir) = out {
                 write_run_figures(&dir, &scenario, validation.as_ref(), &results)?;
             }
             if let Some(path) = json {
-                let mut report = armcal_pipeline::run_json(&scenario, simulated.as_ref(), &results);
-                if no_timings {
-                    armcal_pipeline::without_timings(&mut report);
-                }
-                write_json(&path, &report)?;
+                write_report(&path, &scenario, simulated.as_ref(), &results, no_timings)?;
             }
             Ok(())
         }
@@ -277,24 +259,55 @@ fn run(cli: Cli) -> Result<()> {
             no_timings,
         } => {
             let scenario = load(&scenario, &registry)?;
-            let solver = armcal_pipeline::solver_for(&scenario, &registry, solver.as_deref())?;
+            let solvers = armcal_pipeline::solvers_for(&scenario, &registry, solver.as_deref())?;
             let data = read(&scenario, &data)?;
             let validation = validation
                 .as_deref()
                 .map(|v| read(&scenario, v))
                 .transpose()?;
-            let result = calibrate(&scenario, solver.as_solver(), &data, validation.as_ref())?;
-            output::print_run(&scenario, None, &data, &result);
+            let results = compare(&scenario, &solvers, None, &data, validation.as_ref())?;
             if let Some(path) = json {
-                let mut report = armcal_pipeline::calibrate_json(&scenario, &result);
-                if no_timings {
-                    armcal_pipeline::without_timings(&mut report);
-                }
-                write_json(&path, &report)?;
+                write_report(&path, &scenario, None, &results, no_timings)?;
             }
             Ok(())
         }
     }
+}
+
+/// Every solver on the same data, each one's report printed, then the side-by-side table when
+/// there are several (`run` and `calibrate` alike).
+fn compare(
+    scenario: &Scenario,
+    solvers: &[armcal_pipeline::SolverRef<'_>],
+    simulated: Option<&armcal_pipeline::Simulated>,
+    data: &Dataset,
+    validation: Option<&Dataset>,
+) -> Result<Vec<Calibration>> {
+    let mut results = Vec::with_capacity(solvers.len());
+    for solver in solvers {
+        let result = calibrate(scenario, solver.as_solver(), data, validation)?;
+        output::print_run(scenario, simulated, data, &result);
+        results.push(result);
+    }
+    if results.len() > 1 {
+        output::print_comparison(scenario, simulated, &results);
+    }
+    Ok(results)
+}
+
+/// The JSON report: the first solver's keys at the top, `comparison` with several.
+fn write_report(
+    path: &Path,
+    scenario: &Scenario,
+    simulated: Option<&armcal_pipeline::Simulated>,
+    results: &[Calibration],
+    no_timings: bool,
+) -> Result<()> {
+    let mut report = armcal_pipeline::run_json(scenario, simulated, results);
+    if no_timings {
+        armcal_pipeline::without_timings(&mut report);
+    }
+    write_json(path, &report)
 }
 
 fn load(path: &Path, registry: &Registry) -> Result<Scenario> {

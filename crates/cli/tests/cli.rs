@@ -709,3 +709,120 @@ fn other_cells_print_their_own_headings() {
         "{text}"
     );
 }
+
+/// `calibrate` runs every solver the scenario lists on the logged data, as `run` does on its
+/// simulation: each one's report, the side-by-side table, `comparison` in the JSON with the
+/// first one's keys at the top. `--solver` picks one entry by label or name; an unknown one is
+/// an error listing the entries.
+#[test]
+fn calibrate_compares_every_listed_solver_and_solver_picks_one_entry() {
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string(reference()).unwrap()
+        + "\n[[solvers]]\nname = \"lm\"\ninit = \"zhu2019\"\nlabel = \"lm (from zhu2019)\"\n";
+    let two = dir.path().join("two.toml");
+    std::fs::write(&two, text).unwrap();
+    let two = two.to_str().unwrap();
+    let sim = dir.path().join("sim");
+    assert!(
+        armcal(&["simulate", two, "--out", sim.to_str().unwrap()])
+            .status
+            .success()
+    );
+    let (data, validation) = (sim.join("measurements.csv"), sim.join("validation.csv"));
+    let calibrate = |extra: &[&str]| {
+        let mut args = vec![
+            "calibrate",
+            two,
+            "--data",
+            data.to_str().unwrap(),
+            "--validation",
+            validation.to_str().unwrap(),
+        ];
+        args.extend_from_slice(extra);
+        armcal(&args)
+    };
+
+    let all = dir.path().join("all.json");
+    let o = calibrate(&["--json", all.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = stdout(&o);
+    for expected in [
+        "solver `zhu2019`:",
+        "solver `lm (from zhu2019)`:",
+        "Comparison of solvers on the same data:",
+    ] {
+        assert!(text.contains(expected), "missing `{expected}` in:\n{text}");
+    }
+    let j = json(&all);
+    assert_eq!(j["solver"], "zhu2019");
+    let comparison = j["comparison"].as_array().unwrap();
+    let solvers: Vec<&str> = comparison
+        .iter()
+        .map(|c| c["solver"].as_str().unwrap())
+        .collect();
+    assert_eq!(solvers, ["zhu2019", "lm (from zhu2019)"]);
+    assert_eq!(comparison[0]["transforms"], j["transforms"]);
+    assert!(comparison[1]["mismatch"]["after_mean"].as_f64().unwrap() > 0.0);
+    // `run` on the same (simulated) data compares the same entries to the same answers.
+    let ran = dir.path().join("run.json");
+    assert!(
+        armcal(&["run", two, "--json", ran.to_str().unwrap()])
+            .status
+            .success()
+    );
+    let r = json(&ran);
+    for (a, b) in r["comparison"].as_array().unwrap().iter().zip(comparison) {
+        assert_eq!(a["solver"], b["solver"]);
+        for frame in ["active.base", "camera"] {
+            let (x, y) = (
+                matrix(&a["transforms"][frame]["matrix"]),
+                matrix(&b["transforms"][frame]["matrix"]),
+            );
+            assert!(
+                x.iter().zip(&y).all(|(p, q)| (p - q).abs() < 1e-9),
+                "{frame}"
+            );
+        }
+    }
+
+    // By label: that entry alone, its settings (lm from zhu2019) included.
+    let one = dir.path().join("one.json");
+    let o = calibrate(&[
+        "--solver",
+        "lm (from zhu2019)",
+        "--json",
+        one.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        !stdout(&o).contains("Comparison of solvers"),
+        "{}",
+        stdout(&o)
+    );
+    let j1 = json(&one);
+    assert_eq!(j1["solver"], "lm (from zhu2019)");
+    assert!(j1.get("comparison").is_none());
+    assert_eq!(j1["transforms"], comparison[1]["transforms"]);
+    // By name: the first entry of that registry name.
+    let o = calibrate(&["--solver", "zhu2019"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stdout(&o).contains("solver `zhu2019`:"));
+    assert!(!stdout(&o).contains("lm (from zhu2019)"), "{}", stdout(&o));
+
+    // Neither an entry nor a registered solver: the entries and the registered solvers.
+    for command in ["calibrate", "run"] {
+        let o = if command == "calibrate" {
+            calibrate(&["--solver", "lm (from nowhere)"])
+        } else {
+            armcal(&["run", two, "--solver", "lm (from nowhere)"])
+        };
+        assert_eq!(o.status.code(), Some(1), "{command}");
+        let err = stderr(&o);
+        assert!(
+            err.contains("lm (from nowhere)")
+                && err.contains("entries are `zhu2019`, `lm (from zhu2019)`")
+                && err.contains("`posegraph`"),
+            "{command}: {err}"
+        );
+    }
+}

@@ -5,6 +5,7 @@
 //!   random stream of its own ([`block_stream`]);
 //! - [`calibrate`]: a solver on a dataset, validated on another ([`Calibration`]);
 //! - [`solver_for`]: a solver the scenario lists, or a registered one with its defaults;
+//!   [`solvers_for`]: every one it lists, or the one named (what `run` and `calibrate` compare);
 //! - [`verdict`]: whether an answer can be trusted (the χ² test, the conditioning, the
 //!   weakly determined parameters, the worst rows), first in every report;
 //! - [`changes`]: each unknown's change from nominal in the paper's parameterisation (the
@@ -33,7 +34,7 @@ pub use simulate::{
     Simulated, block_stream, candidates, replay, simulate, simulate_blocks, simulate_design,
     simulate_plans,
 };
-pub use solvers::{SolverRef, solver_for};
+pub use solvers::{SolverRef, solver_for, solvers_for};
 pub use verdict::{
     DOWNWEIGHTED, Verdict, VerdictKind, WEAK_CONDITION, WORST_ROWS, WeakParameter, WorstRow,
     verdict,
@@ -80,7 +81,24 @@ pub enum PipelineError {
         /// The scenario file.
         path: PathBuf,
     },
-    /// A named solver is not registered or does not build with its defaults.
+    /// A name that is neither a `[[solvers]]` entry's name or label nor a registered solver.
+    #[error(
+        "{}: no solver `{name}`: the scenario's [[solvers]] entries are {} (by name or label), the registered solvers {}",
+        path.display(),
+        quoted(entries),
+        quoted(registered)
+    )]
+    UnknownSolver {
+        /// The scenario file.
+        path: PathBuf,
+        /// The name asked for.
+        name: String,
+        /// The labels of the scenario's entries (a label is the name unless set).
+        entries: Vec<String>,
+        /// The registered solvers.
+        registered: Vec<String>,
+    },
+    /// A registered solver does not build with its defaults.
     #[error("solver `{name}`: {reason}")]
     Solver {
         /// The name asked for.
@@ -91,4 +109,16 @@ pub enum PipelineError {
     /// The validation set could not be evaluated.
     #[error("validation: {0}")]
     Metrics(#[from] armcal_metrics::MetricsError),
+}
+
+/// `` `a`, `b` `` (or `none`), for messages.
+fn quoted(names: &[String]) -> String {
+    if names.is_empty() {
+        return "none".into();
+    }
+    names
+        .iter()
+        .map(|n| format!("`{n}`"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }

@@ -6,6 +6,41 @@ use armcal_scenario::Scenario;
 
 use crate::PipelineError;
 
+/// The solvers a run compares (`armcal run`, `armcal calibrate`): with `name`, the one
+/// [`solver_for`] picks; without, every `[[solvers]]` entry in the scenario's order (their
+/// results side by side, the first one's at the top of the JSON: [`run_json`](crate::run_json)).
+///
+/// ```no_run
+/// # fn main() -> Result<(), Box<dyn std::error::Error>> {
+/// use armcal_problem::Solver;
+/// # let registry = armcal_problem::Registry::new(); // with the plugins the scenario uses
+/// let scenario = armcal_scenario::load("scenarios/axxb_dual_reinovo.toml".as_ref(), &registry)?;
+/// let all = armcal_pipeline::solvers_for(&scenario, &registry, None)?;
+/// let labels: Vec<String> = all.iter().map(|s| s.as_solver().label()).collect();
+/// assert_eq!(labels, ["tsai", "park", "daniilidis", "lm (from park)"]);
+/// let one = armcal_pipeline::solvers_for(&scenario, &registry, Some("lm (from park)"))?;
+/// assert_eq!(one.len(), 1);
+/// # Ok(())
+/// # }
+/// ```
+///
+/// # Errors
+/// As [`solver_for`]; [`PipelineError::NoSolver`] without `name` when the scenario lists none.
+pub fn solvers_for<'a>(
+    scenario: &'a Scenario,
+    registry: &Registry,
+    name: Option<&str>,
+) -> Result<Vec<SolverRef<'a>>, PipelineError> {
+    if name.is_some() || scenario.solvers.is_empty() {
+        return Ok(vec![solver_for(scenario, registry, name)?]);
+    }
+    Ok(scenario
+        .solvers
+        .iter()
+        .map(|e| SolverRef::Listed(e.solver.as_ref()))
+        .collect())
+}
+
 /// A solver the scenario lists, or one built for this run.
 #[derive(Debug)]
 pub enum SolverRef<'a> {
@@ -31,8 +66,9 @@ impl SolverRef<'_> {
 ///
 /// # Errors
 /// [`PipelineError::NoSolver`] when `name` is `None` and the scenario lists none;
-/// [`PipelineError::Solver`] for a name the registry does not know or whose defaults do not
-/// build for this system.
+/// [`PipelineError::UnknownSolver`] for a name that is neither an entry's label nor a
+/// registered solver (listing both); [`PipelineError::Solver`] for a registered solver whose
+/// defaults do not build for this system.
 pub fn solver_for<'a>(
     scenario: &'a Scenario,
     registry: &Registry,
@@ -56,7 +92,14 @@ pub fn solver_for<'a>(
         name: name.to_string(),
         reason,
     };
-    let kind = registry.solver(name).map_err(|e| failed(e.to_string()))?;
+    let kind = registry
+        .solver(name)
+        .map_err(|_| PipelineError::UnknownSolver {
+            path: scenario.path.clone(),
+            name: name.to_string(),
+            entries: scenario.solvers.iter().map(|e| e.solver.label()).collect(),
+            registered: registry.solver_names().map(String::from).collect(),
+        })?;
     let ctx = BuildContext {
         system: &scenario.problem.system,
         units: scenario.units,
