@@ -21,6 +21,7 @@
 //! | [`handeye`] | armcal-handeye (plugin) | AX = XB and AX = YB: constraints, closed forms, ML |
 //! | [`laser_line`] | armcal-laser-line (plugin) | the laser-line constraint |
 //! | [`axbycz`] | armcal-axbycz (plugin) | the dual-arm AXB = YCZ constraint and solver |
+//! | [`export`] | armcal-export | results as URDF joints, ROS hand-eye YAML, normalized JSON |
 //!
 //! ```
 //! let registry = armcal::default_registry().unwrap();
@@ -31,6 +32,7 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub use armcal_axbycz as axbycz;
+pub use armcal_export as export;
 pub use armcal_geometry as geometry;
 pub use armcal_graph as graph;
 pub use armcal_handeye as handeye;

@@ -2,8 +2,8 @@
 //!
 //! Subcommands: `run` (simulate if needed, calibrate, validate, report), `simulate` (write
 //! simulated data), `calibrate` (from logged data), `study` (Monte Carlo), `observe` and
-//! `design` (observability and pose selection), `list` (registered constraint types and
-//! solvers). See `docs/cli.md`.
+//! `design` (observability and pose selection), `export` (a result as URDF, YAML or JSON for
+//! other tools), `list` (registered constraint types and solvers). See `docs/cli.md`.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -20,6 +20,7 @@ mod stdout;
 
 mod basin;
 mod design;
+mod export;
 mod handeye;
 mod output;
 mod study;
@@ -140,6 +141,9 @@ enum Command {
         #[arg(long, value_name = "C", default_value_t = 5.0)]
         loss_scale: f64,
     },
+    /// Convert a result JSON (run, calibrate or handeye --json) into a URDF document of fixed
+    /// joints, ROS hand-eye YAML or normalized JSON, in metres and radians.
+    Export(export::ExportArgs),
     /// List the registered constraint types and solvers.
     List,
 }
@@ -271,6 +275,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
+        Command::Export(args) => export::export(&args),
     }
 }
 

@@ -202,6 +202,7 @@ fn every_subcommand_has_help() {
         &["study-merge", "--help"],
         &["observe", "--help"],
         &["design", "--help"],
+        &["export", "--help"],
     ] {
         let o = armcal(sub);
         assert!(o.status.success(), "{sub:?}");
@@ -763,6 +764,15 @@ fn calibrate_compares_every_listed_solver_and_solver_picks_one_entry() {
     assert_eq!(solvers, ["zhu2019", "lm (from zhu2019)"]);
     assert_eq!(comparison[0]["transforms"], j["transforms"]);
     assert!(comparison[1]["mismatch"]["after_mean"].as_f64().unwrap() > 0.0);
+    // lm's covariance: per frame σ (docs/cli.md), where zhu2019 has none.
+    assert!(j.get("standard_deviations").is_none());
+    assert!(
+        comparison[1]["standard_deviations"]["active.base"]["pos_mm"][0]
+            .as_f64()
+            .unwrap()
+            > 0.0
+    );
+
     // `run` on the same (simulated) data compares the same entries to the same answers.
     let ran = dir.path().join("run.json");
     assert!(

@@ -66,6 +66,9 @@ pub fn calibrate_json(scenario: &Scenario, result: &Calibration) -> Value {
         }
         out["mismatch"] = mismatch;
     }
+    if let Some(sigmas) = frame_sigmas_json(scenario, report) {
+        out["standard_deviations"] = sigmas;
+    }
     if !system.kinematic_unknowns.is_empty() {
         out["kinematics"] = kinematics_json(scenario, report);
     }
@@ -79,6 +82,35 @@ pub fn calibrate_json(scenario: &Scenario, result: &Calibration) -> Value {
         );
     }
     out
+}
+
+/// `standard_deviations`: per unknown frame the solver estimated, `{ "rot_deg": [3], "pos_mm":
+/// [3] }` about and along the frame's own axes (the right tangent `rot_x … pos_z`), `null` for
+/// a coordinate it did not estimate; the shape of `armcal handeye`'s `lm.standard_deviations`.
+/// `None` when the solver computes no covariance (`zhu2019`, the closed forms).
+fn frame_sigmas_json(scenario: &Scenario, report: &SolveReport) -> Option<Value> {
+    let sigma = |name: String| {
+        report
+            .standard_deviations
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, s)| *s)
+    };
+    let frames: Map<String, Value> = scenario
+        .problem
+        .system
+        .unknowns
+        .iter()
+        .filter_map(|u| {
+            let rot = ["rot_x", "rot_y", "rot_z"]
+                .map(|c| sigma(format!("{}.{c}", u.name)).map(f64::to_degrees));
+            let pos = ["pos_x", "pos_y", "pos_z"]
+                .map(|c| sigma(format!("{}.{c}", u.name)).map(|s| s * 1e3));
+            let any = rot.iter().chain(&pos).any(Option::is_some);
+            any.then(|| (u.name.clone(), json!({ "rot_deg": rot, "pos_mm": pos })))
+        })
+        .collect();
+    (!frames.is_empty()).then_some(Value::Object(frames))
 }
 
 /// Each robot's table (the scenario's `links` layout, file units) and, per row, one standard
