@@ -212,6 +212,12 @@ pub trait LinkModel: fmt::Debug + Send + Sync {
         None
     }
 
+    /// The names of the description's links this one joins, `(parent, child)` (a URDF
+    /// joint's `<parent link>` and `<child link>`), if it was read from one.
+    fn links(&self) -> Option<(&str, &str)> {
+        None
+    }
+
     /// `parent_from_child` at these parameter values (joint value already added):
     /// `origin · Π Exp(gᵢ·vᵢ)`.
     fn transform(&self, values: &[f64]) -> Iso3 {
@@ -370,6 +376,7 @@ fn iso(rotation: nalgebra::Quaternion<f64>, t: Vector3<f64>) -> Iso3 {
 #[derive(Debug, Clone, PartialEq)]
 pub struct UrdfJoint {
     name: String,
+    links: Option<(String, String)>,
     origin: Iso3,
     parameters: Vec<Param>,
     factors: Vec<Factor>,
@@ -420,11 +427,18 @@ impl UrdfJoint {
         }
         UrdfJoint {
             name: name.into(),
+            links: None,
             origin,
             parameters,
             factors,
             joint,
         }
+    }
+
+    /// The same joint between the description's links `parent` and `child`.
+    pub fn with_links(mut self, parent: impl Into<String>, child: impl Into<String>) -> Self {
+        self.links = Some((parent.into(), child.into()));
+        self
     }
 
     /// The joint's unit axis in its child frame (`None` for a fixed joint).
@@ -460,5 +474,8 @@ impl LinkModel for UrdfJoint {
     }
     fn label(&self) -> Option<&str> {
         Some(&self.name)
+    }
+    fn links(&self) -> Option<(&str, &str)> {
+        self.links.as_ref().map(|(p, c)| (p.as_str(), c.as_str()))
     }
 }

@@ -77,22 +77,8 @@ pub fn chain_json(chain: &Chain, units: &Units) -> Value {
                 };
                 row.insert(p.name().into(), v.into());
             }
-            if link.model.name() == "urdf" {
-                // What a URDF can hold: the corrected `<origin>` (joint offset folded in), in
-                // the file's units, and the axis.
-                let origin = link.transform(0.0);
-                let (roll, pitch, yaw) = origin.rotation.euler_angles();
-                let t = origin.translation.vector;
-                let xyz = [t.x, t.y, t.z].map(|v| units.length_from_si(v));
-                let rpy = [roll, pitch, yaw].map(|v| units.angle_from_si(v));
-                row.insert("origin".into(), json!({ "xyz": xyz, "rpy": rpy }));
-                if let Some(axis) = link
-                    .is_joint()
-                    .then(|| link.model.factors().last().map(|f| f.axis))
-                    .flatten()
-                {
-                    row.insert("axis".into(), json!(axis));
-                }
+            if let Some((parent, child)) = link.model.links() {
+                row.insert("urdf_joint".into(), urdf_joint_json(link, parent, child));
             }
             if let Some(limits) = link.limits {
                 let from_si = |v: f64| match link.joint {
@@ -105,6 +91,34 @@ pub fn chain_json(chain: &Chain, units: &Units) -> Value {
         })
         .collect();
     Value::Array(rows)
+}
+
+/// What a URDF `<joint>` holds for a link read from one, in SI: `{ "type", "parent_link",
+/// "child_link", "xyz_m", "rpy_rad", "axis", "limits" }`, the origin corrected (the link at
+/// joint value 0: the offset folds in, since a turn about the axis leaves the axis in place).
+fn urdf_joint_json(link: &armcal_kinematics::Link, parent: &str, child: &str) -> Value {
+    let origin = link.transform(0.0);
+    let (roll, pitch, yaw) = origin.rotation.euler_angles();
+    let t = origin.translation.vector;
+    let kind = match link.joint {
+        JointKind::Revolute if link.limits.is_none() => "continuous",
+        JointKind::Revolute => "revolute",
+        JointKind::Prismatic => "prismatic",
+        JointKind::Fixed => "fixed",
+    };
+    let axis = link
+        .is_joint()
+        .then(|| link.model.factors().last().map(|f| f.axis))
+        .flatten();
+    json!({
+        "type": kind,
+        "parent_link": parent,
+        "child_link": child,
+        "xyz_m": [t.x, t.y, t.z],
+        "rpy_rad": [roll, pitch, yaw],
+        "axis": axis,
+        "limits": link.limits,
+    })
 }
 
 /// The contents of `truth.json`: `{ "units": {...}, "transforms": { "<unknown frame>":

@@ -195,7 +195,9 @@ fn link(joint: &urdf_rs::Joint) -> Result<Link, UrdfError> {
         return Err(bad("its axis has zero length".into()));
     }
     let origin = Iso3::from_parts(Translation3::from(xyz), rpy_rotation(&rpy));
-    let mut link = Link::urdf(UrdfJoint::new(&joint.name, origin, axis, kind), kind);
+    let model = UrdfJoint::new(&joint.name, origin, axis, kind)
+        .with_links(&joint.parent.link, &joint.child.link);
+    let mut link = Link::urdf(model, kind);
     if matches!(
         joint.joint_type,
         urdf_rs::JointType::Revolute | urdf_rs::JointType::Prismatic
