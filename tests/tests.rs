@@ -12,6 +12,7 @@ mod multi_arm;
 mod noise_scaling;
 mod outliers;
 mod pose_noise_scaling;
+mod real_data;
 mod reference;
 mod simulation;
 mod verdict;

@@ -20,15 +20,9 @@ pub enum Problem {
     Axxb,
     /// A·X = Y·B: the camera in the gripper and the target in the base (or swapped).
     Axyb,
-}
-
-impl From<Problem> for judgement::Problem {
-    fn from(p: Problem) -> Self {
-        match p {
-            Problem::Axxb => judgement::Problem::Axxb,
-            Problem::Axyb => judgement::Problem::Axyb,
-        }
-    }
+    /// A·X·B = Y·C·Z from pose triples of two arms and a camera: the camera in the first arm's
+    /// flange, the second arm's base in the first's, the target in the second arm's flange.
+    Axbycz,
 }
 
 /// The method.
@@ -44,21 +38,27 @@ pub enum Method {
     Shah,
     /// Li, Wang & Wu 2010, Kronecker product with the translations (axyb).
     Li,
-    /// Maximum likelihood over both noisy pose streams, noise levels estimated (axxb, axyb).
+    /// Wu et al. 2016 least squares from the closed form, weighted by the stated noise (axbycz).
+    Wu2016,
+    /// Maximum likelihood: over both noisy pose streams (axxb, axyb); for axbycz, Wu's least
+    /// squares with the noise levels estimated from the misfit.
     Lm,
 }
 
-impl From<Method> for judgement::Method {
-    fn from(m: Method) -> Self {
-        match m {
-            Method::Tsai => judgement::Method::Tsai,
-            Method::Park => judgement::Method::Park,
-            Method::Daniilidis => judgement::Method::Daniilidis,
-            Method::Shah => judgement::Method::Shah,
-            Method::Li => judgement::Method::Li,
-            Method::Lm => judgement::Method::Lm,
-        }
-    }
+/// The hand-eye library's method, or an error naming the problem that has no such method.
+fn handeye_method(m: Method, problem: judgement::Problem) -> Result<judgement::Method> {
+    Ok(match m {
+        Method::Tsai => judgement::Method::Tsai,
+        Method::Park => judgement::Method::Park,
+        Method::Daniilidis => judgement::Method::Daniilidis,
+        Method::Shah => judgement::Method::Shah,
+        Method::Li => judgement::Method::Li,
+        Method::Lm => judgement::Method::Lm,
+        Method::Wu2016 => bail!(
+            "--method wu2016 is a method of --problem axbycz, not of {}",
+            problem.name()
+        ),
+    })
 }
 
 /// The robust loss of the maximum likelihood (`--loss`).
@@ -121,13 +121,19 @@ pub fn run(
     eye_to_hand: bool,
     loss: ml::Loss,
 ) -> Result<Run> {
+    let problem = match problem {
+        Problem::Axxb => judgement::Problem::Axxb,
+        Problem::Axyb => judgement::Problem::Axyb,
+        Problem::Axbycz => bail!("--problem axbycz reads pose triples: use `run_axbycz`"),
+    };
+    let method = method.map(|m| handeye_method(m, problem)).transpose()?;
     let pairs = armcal_scenario::read_pose_pairs(file)?;
     check_range(file, &pairs)?;
     let robot: Vec<Iso3> = pairs.iter().map(|p| p.robot).collect();
     let camera: Vec<Iso3> = pairs.iter().map(|p| p.camera).collect();
     let settings = judgement::Settings {
-        problem: problem.into(),
-        method: method.map(Into::into),
+        problem,
+        method,
         eye_to_hand,
         ml: ml::Options {
             loss,
@@ -392,6 +398,7 @@ pub fn to_json(run: &Run) -> Value {
             "excluded": m.excluded,
             "consistency": m.consistency,
             "rms_whitened": m.rms_whitened,
+            "consistency": m.consistency,
             "standard_deviations": deviations,
         });
     }
@@ -441,4 +448,301 @@ fn misfit_json(run: &Run) -> Value {
         "methods": methods,
         "outliers": outliers,
     })
+}
+
+/// The three transforms of AXB = YCZ as `(child, parent)`, in the order X, Y, Z: the frame
+/// names of the `axbycz` constraint (`docs/constraints/axbycz.md`).
+pub const AXBYCZ_FRAMES: [(&str, &str); 3] = [
+    ("camera", "active.flange"),
+    ("passive.base", "active.base"),
+    ("target", "passive.flange"),
+];
+
+/// What `armcal handeye --problem axbycz` prints: the library's result.
+pub struct TripleRun {
+    pub result: armcal_axbycz::triples::Calibration,
+}
+
+/// `--problem axbycz`: reads the pose-triple CSV and calibrates by `armcal_axbycz::triples`.
+pub fn run_axbycz(
+    file: &Path,
+    method: Option<Method>,
+    sigma_rot_deg: Option<f64>,
+    sigma_pos_mm: Option<f64>,
+) -> Result<TripleRun> {
+    use armcal_axbycz::triples::{self, Settings};
+    use armcal_axbycz::wu2016::AxbyczError;
+    let method = match method {
+        None | Some(Method::Wu2016) => triples::Method::Wu2016,
+        Some(Method::Lm) => triples::Method::Lm,
+        Some(other) => {
+            let name = clap::ValueEnum::to_possible_value(&other)
+                .map_or_else(String::new, |v| v.get_name().to_string());
+            bail!("--method {name} is not a method of --problem axbycz (wu2016, lm)")
+        }
+    };
+    let stops = armcal_scenario::read_pose_triples(file)?;
+    for s in &stops {
+        for (stream, t) in [
+            ("active", &s.active),
+            ("camera", &s.camera),
+            ("passive", &s.passive),
+        ] {
+            for (axis, v) in ["x", "y", "z"].iter().zip(t.translation.vector.iter()) {
+                if v.abs() > MAX_TRANSLATION {
+                    bail!(
+                        "{}:{}: column `{stream}.{axis}` = {:e} mm is beyond ±{:e} mm (no robot cell is \
+                         that large: a wrong unit or a corrupt value)",
+                        file.display(),
+                        s.line,
+                        v * 1e3,
+                        MAX_TRANSLATION * 1e3
+                    );
+                }
+            }
+        }
+    }
+    let a: Vec<Iso3> = stops.iter().map(|s| s.active).collect();
+    let b: Vec<Iso3> = stops.iter().map(|s| s.camera).collect();
+    let c: Vec<Iso3> = stops.iter().map(|s| s.passive).collect();
+    let defaults = Settings::default();
+    let settings = Settings {
+        method,
+        sigma_rotation: sigma_rot_deg.map_or(defaults.sigma_rotation, f64::to_radians),
+        sigma_position: sigma_pos_mm.map_or(defaults.sigma_position, |v| v * 1e-3),
+    };
+    let context = |e: AxbyczError| match e {
+        AxbyczError::NonFinite { index, .. } | AxbyczError::NotOrthonormal { index, .. } => {
+            let line = stops.get(index).map_or(0, |s| s.line);
+            anyhow::anyhow!("{}:{line}: {e}", file.display())
+        }
+        e => anyhow::anyhow!("{}: {e}", file.display()),
+    };
+    let result = triples::calibrate(&a, &b, &c, &settings).map_err(context)?;
+    Ok(TripleRun { result })
+}
+
+/// What to do when the estimate is not `converged`: the methods that pass the misfit test, or
+/// for a misfit far above the stated noise, how to state or estimate it.
+fn axbycz_hint(r: &armcal_axbycz::triples::Calibration) -> Option<String> {
+    if !r.consistent {
+        let passing: Vec<String> = r
+            .passing()
+            .iter()
+            .map(|m| format!("--method {}", m.name()))
+            .collect();
+        return Some(format!("use {}", passing.join(" or ")));
+    }
+    match r.run() {
+        Some(m) if !m.consistency.consistent => Some(
+            "use --method lm (estimates the noise) or state it with --sigma-rot-deg / --sigma-pos-mm"
+                .into(),
+        ),
+        _ => None,
+    }
+}
+
+fn triple_transforms(
+    e: &armcal_axbycz::wu2016::Estimate,
+) -> [(&'static str, &'static str, Iso3); 3] {
+    let [x, y, z] = AXBYCZ_FRAMES;
+    [(x.0, x.1, e.x), (y.0, y.1, e.y), (z.0, z.1, e.z)]
+}
+
+pub fn print_axbycz(run: &TripleRun) {
+    let r = &run.result;
+    let (_, summary) = r.summary();
+    outln!("verdict ({}): {summary}", r.method.name());
+    outln!(
+        "Axbycz by {} from {} stops (start: closed form, lifted around {:?})",
+        r.method.name(),
+        r.stops,
+        r.lifting
+    );
+    for (child, parent, t) in triple_transforms(&r.estimate) {
+        let p = t.translation.vector * 1e3;
+        let [roll, pitch, yaw] = pose::rpy(&t);
+        outln!(
+            "  {parent}_from_{child}: xyz = [{:.3}, {:.3}, {:.3}] mm, rpy = [{:.4}, {:.4}, {:.4}] deg",
+            p.x,
+            p.y,
+            p.z,
+            roll.to_degrees(),
+            pitch.to_degrees(),
+            yaw.to_degrees()
+        );
+    }
+    outln!(
+        "  loop misfit ‖A·X·B − Y·C·Z‖ (RMS): {:.4} deg, {:.3} mm (at the closed-form start {:.4} deg, {:.3} mm)",
+        r.misfit.rot_deg_rms,
+        r.misfit.pos_mm_rms,
+        r.misfit_start.rot_deg_rms,
+        r.misfit_start.pos_mm_rms
+    );
+    let lowest = format!(
+        "the lowest either method reaches on these data ({:.4} deg by {}, {:.3} mm by {})",
+        r.lowest_rot.1,
+        r.lowest_rot.0.name(),
+        r.lowest_pos.1,
+        r.lowest_pos.0.name()
+    );
+    if r.consistent {
+        outln!("  misfit test: consistent, within {MISFIT_FACTOR}× {lowest}");
+    } else {
+        outln!(
+            "  status: INCONSISTENT: the loop misfit is {:.1}× (rotation) and {:.1}× (translation) {lowest}",
+            r.ratio.0,
+            r.ratio.1
+        );
+        eprintln!(
+            "warning: `{}` does not fit the data (loop misfit {:.1}× / {:.1}× the lowest); the estimate is not usable",
+            r.method.name(),
+            r.ratio.0,
+            r.ratio.1
+        );
+    }
+    if let Some(hint) = axbycz_hint(r) {
+        outln!("  hint: {hint}");
+        eprintln!("hint: {hint}");
+    }
+    if let Some(m) = r.run() {
+        outln!(
+            "  least squares: {:?} after {} iterations ({})",
+            m.solution.status,
+            m.solution.iterations,
+            m.solution.termination
+        );
+        outln!(
+            "  noise ({}, {} solve(s)): rotation {:.4} deg, position {:.3} mm per axis",
+            if m.noise.estimated {
+                "estimated"
+            } else {
+                "stated"
+            },
+            m.noise.solves,
+            m.noise.rotation.to_degrees(),
+            m.noise.position * 1e3
+        );
+        let c = &m.consistency;
+        outln!(
+            "  χ² test at that noise: {:.1} over {} degrees of freedom (bound {:.1}): {}",
+            c.statistic,
+            c.dof,
+            c.threshold,
+            if c.consistent {
+                "consistent"
+            } else {
+                "INCONSISTENT (the misfit is far above the stated noise)"
+            }
+        );
+        if let Some(sd) = m.standard_deviations() {
+            for ((child, _), s) in AXBYCZ_FRAMES.iter().zip(sd) {
+                outln!(
+                    "  {child} standard deviations (own frame): rot [{:.4}, {:.4}, {:.4}] deg, pos [{:.3}, {:.3}, {:.3}] mm",
+                    s[0].to_degrees(),
+                    s[1].to_degrees(),
+                    s[2].to_degrees(),
+                    s[3] * 1e3,
+                    s[4] * 1e3,
+                    s[5] * 1e3
+                );
+            }
+        }
+    }
+}
+
+/// `armcal handeye --problem axbycz --json`: the other problems' keys (`transforms.<frame> =
+/// { parent, matrix }`, `misfit`, `status`, …) for X, Y and Z, with the closed-form start.
+pub fn axbycz_json(run: &TripleRun) -> Value {
+    let r = &run.result;
+    let units = Units {
+        length: LengthUnit::Mm,
+        ..Units::default()
+    };
+    let transforms = |e: &armcal_axbycz::wu2016::Estimate| -> serde_json::Map<String, Value> {
+        triple_transforms(e)
+            .iter()
+            .map(|(child, parent, t)| {
+                (
+                    child.to_string(),
+                    armcal_scenario::transform_json(t, parent, &units),
+                )
+            })
+            .collect()
+    };
+    let misfit = |m: &armcal_axbycz::triples::Misfit| json!({ "rot_deg_rms": m.rot_deg_rms, "pos_mm_rms": m.pos_mm_rms });
+    let methods: serde_json::Map<String, Value> = r
+        .runs
+        .iter()
+        .map(|m| (m.method.name().to_string(), misfit(&m.misfit)))
+        .collect();
+    let status = r.status();
+    let (kind, summary) = r.summary();
+    let hint = axbycz_hint(r);
+    let mut out = json!({
+        "verdict": { "kind": kind, "summary": summary },
+        "solver": r.method.name(),
+        "problem": "axbycz",
+        "converged": status == armcal_problem::Status::Converged,
+        "status": serde_json::to_value(status).unwrap_or(Value::Null),
+        "poses": r.stops,
+        "units": { "length": "mm" },
+        "transforms": transforms(&r.estimate),
+        "start": {
+            "method": "closed_form",
+            "lifting": format!("{:?}", r.lifting),
+            "transforms": transforms(&r.start),
+        },
+        "misfit": {
+            "rot_deg_rms": r.misfit.rot_deg_rms,
+            "pos_mm_rms": r.misfit.pos_mm_rms,
+            "start": misfit(&r.misfit_start),
+            "lowest": {
+                "rot_deg_rms": r.lowest_rot.1,
+                "rot_method": r.lowest_rot.0.name(),
+                "pos_mm_rms": r.lowest_pos.1,
+                "pos_method": r.lowest_pos.0.name(),
+            },
+            "ratio": { "rot": r.ratio.0, "pos": r.ratio.1 },
+            "factor": MISFIT_FACTOR,
+            "slack": { "rot_deg": MISFIT_SLACK_DEG, "pos_mm": MISFIT_SLACK_MM },
+            "consistent": r.consistent,
+            "methods": methods,
+        },
+        "hint": hint,
+    });
+    if let Some(m) = r.run() {
+        let deviations: Option<serde_json::Map<String, Value>> =
+            m.standard_deviations().map(|sd| {
+                AXBYCZ_FRAMES
+                .iter()
+                .zip(sd)
+                .map(|((child, _), s)| {
+                    (
+                        child.to_string(),
+                        json!({
+                            "rot_deg": [s[0].to_degrees(), s[1].to_degrees(), s[2].to_degrees()],
+                            "pos_mm": [s[3] * 1e3, s[4] * 1e3, s[5] * 1e3],
+                        }),
+                    )
+                })
+                .collect()
+            });
+        out["least_squares"] = json!({
+            "status": m.solution.status,
+            "termination": m.solution.termination,
+            "iterations": m.solution.iterations,
+            "initial_cost": m.solution.initial_cost,
+            "final_cost": m.solution.final_cost,
+            "noise": {
+                "estimated": m.noise.estimated,
+                "rot_deg": m.noise.rotation.to_degrees(),
+                "pos_mm": m.noise.position * 1e3,
+                "solves": m.noise.solves,
+            },
+            "consistency": m.consistency,
+            "standard_deviations": deviations,
+        });
+    }
+    out
 }

@@ -110,16 +110,18 @@ enum Command {
         no_timings: bool,
     },
     /// Hand-eye calibration from plain pose pairs (robot pose and camera-measured target pose
-    /// per stop), without a scenario.
+    /// per stop), or AXB = YCZ from pose triples of two arms, without a scenario.
     Handeye {
         /// The pose-pair CSV: robot.x … robot.qz (T_base_gripper), camera.x … camera.qz
-        /// (T_camera_target); positions in mm, Hamilton quaternions.
+        /// (T_camera_target); for axbycz the pose-triple CSV: active.*, camera.*, passive.*
+        /// (A, B, C); positions in mm, Hamilton quaternions.
         file: PathBuf,
-        /// `axxb` (hand-eye from relative motions) or `axyb` (hand-eye and robot-world).
+        /// `axxb` (hand-eye from relative motions), `axyb` (hand-eye and robot-world) or
+        /// `axbycz` (hand-eye, robot-robot and tool-flange of two arms).
         #[arg(long, value_enum)]
         problem: handeye::Problem,
-        /// The method: tsai, park, daniilidis (axxb); shah, li (axyb); lm (both: maximum
-        /// likelihood over both pose streams). Default: park / shah.
+        /// The method: tsai, park, daniilidis (axxb); shah, li (axyb); wu2016 (axbycz); lm
+        /// (all: maximum likelihood, noise levels estimated). Default: park / shah / wu2016.
         #[arg(long, value_enum)]
         method: Option<handeye::Method>,
         /// The camera is fixed in the robot's base and the target rides on the gripper.
@@ -136,6 +138,13 @@ enum Command {
         /// (√6 ≈ 2.4 on average for a clean stop).
         #[arg(long, value_name = "C", default_value_t = 5.0)]
         loss_scale: f64,
+        /// axbycz: the stated rotation noise per axis (deg) that wu2016 weighs with and its χ²
+        /// test judges; default 0.05 (the axbycz constraint's).
+        #[arg(long, value_name = "DEG")]
+        sigma_rot_deg: Option<f64>,
+        /// axbycz: the stated position noise per axis (mm); default 0.3.
+        #[arg(long, value_name = "MM")]
+        sigma_pos_mm: Option<f64>,
     },
     /// List the registered constraint types and solvers.
     List,
@@ -172,7 +181,34 @@ fn run(cli: Cli) -> Result<()> {
             json,
             loss,
             loss_scale,
+            sigma_rot_deg,
+            sigma_pos_mm,
         } => {
+            if problem != handeye::Problem::Axbycz
+                && (sigma_rot_deg.is_some() || sigma_pos_mm.is_some())
+            {
+                anyhow::bail!(
+                    "--sigma-rot-deg and --sigma-pos-mm apply to --problem axbycz (axxb and axyb estimate the noise with --method lm)"
+                );
+            }
+            if problem == handeye::Problem::Axbycz {
+                if eye_to_hand {
+                    anyhow::bail!(
+                        "--eye-to-hand does not apply to --problem axbycz: the camera is on the first arm (active.*) and the target on the second (passive.*)"
+                    );
+                }
+                if loss != handeye::LossKind::Trivial {
+                    anyhow::bail!(
+                        "--loss applies to --method lm of axxb and axyb, not to --problem axbycz"
+                    );
+                }
+                let result = handeye::run_axbycz(&file, method, sigma_rot_deg, sigma_pos_mm)?;
+                handeye::print_axbycz(&result);
+                if let Some(path) = json {
+                    write_json(&path, &handeye::axbycz_json(&result))?;
+                }
+                return Ok(());
+            }
             let loss = handeye::loss(loss, loss_scale)?;
             let result = handeye::run(&file, problem, method, eye_to_hand, loss)?;
             handeye::print(&result);

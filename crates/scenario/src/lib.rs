@@ -54,7 +54,9 @@ pub use data::{
 pub use error::{Location, ScenarioError};
 pub use json::{chain_json, transform_json, truth_json};
 pub use poses::{
-    POSE_COMPONENTS, POSE_PREFIXES, PosePair, pose_columns, pose_pairs_from_bytes, read_pose_pairs,
+    POSE_COMPONENTS, POSE_PREFIXES, PosePair, PoseTriple, TRIPLE_PREFIXES, pose_columns,
+    pose_pairs_from_bytes, pose_triples_from_bytes, read_pose_pairs, read_pose_triples,
+    triple_columns,
 };
 
 /// A loaded, validated scenario.

@@ -22,6 +22,10 @@
 //! - [`Wu2016`] is the solver `wu2016`, which accepts problems with one `axbycz` constraint
 //!   and maps `X`, `Y`, `Z` onto the unknown transforms of the scenario.
 //!
+//! - [`triples`] calibrates from measured pose triples `(A_i, B_i, C_i)` without a scenario
+//!   (`armcal handeye --problem axbycz`): `wu2016` or `lm` (noise levels estimated), both from
+//!   the closed form, judged by their loop misfit.
+//!
 //! Register them with [`AxbyczPlugin`]. See `docs/constraints/axbycz.md` and
 //! `docs/solvers/wu2016.md`.
 
@@ -29,6 +33,7 @@ mod constraint;
 pub mod simulate;
 mod solver;
 mod spec;
+pub mod triples;
 pub mod wu2016;
 
 pub use constraint::{Axbycz, COLUMN_PREFIX, CONFIGURATION_TOLERANCE, MIN_CONFIGURATIONS};

@@ -47,3 +47,20 @@ pub fn write_pairs(path: &Path, robot: &[Iso3], camera: &[Iso3]) {
     }
     std::fs::write(path, text).unwrap();
 }
+
+/// A pose-triple CSV of `A_i·X·B_i = Y·C_i·Z` (`active.*`, `camera.*`, `passive.*`), mm.
+pub fn write_triples(path: &Path, a: &[Iso3], b: &[Iso3], c: &[Iso3]) {
+    let mut text = armcal_scenario::triple_columns().join(",") + "\n";
+    for ((a, b), c) in a.iter().zip(b).zip(c) {
+        let cells: Vec<String> = [a, b, c]
+            .iter()
+            .flat_map(|t| {
+                let mut v = armcal_problem::measured_pose::encode(t);
+                v[..3].iter_mut().for_each(|x| *x *= 1e3);
+                v.map(|x| format!("{x:.12}"))
+            })
+            .collect();
+        text += &(cells.join(",") + "\n");
+    }
+    std::fs::write(path, text).unwrap();
+}
