@@ -364,8 +364,9 @@ fn abb_dual_arm_frame_convention() {
 ///   36.91° / 126.75 mm (recorded). Within 1%: moving the estimate by one of its standard
 ///   deviations changes an RMS over 131 stops by far less (second order), so a change of 1%
 ///   is a different minimum. After must be below before in both.
-/// - `lm`'s status is `converged` at the noise it estimates, 21.6° and 74 mm per axis (χ²
-///   by construction), and the verdict says so; `wu2016` at the stated noise is not
+/// - `lm`'s engine converges at the noise it estimates, 21.6° and 74 mm per axis (χ² by
+///   construction), a noise beyond any cell (`triples::PLAUSIBLE_NOISE`, 2° and 20 mm), so
+///   its status is `inconsistent` and the verdict says why; `wu2016` at the stated noise is not
 ///   `converged` (χ² ≈ 8·10⁷ over 768 degrees of freedom; the engine ends at its 100
 ///   iterations).
 /// - `lm`'s X, Y, Z against recorded values (`Log` of each, `[θ; ρ]`), each coordinate within
@@ -393,18 +394,25 @@ fn abb_dual_arm_axbycz_misfit_and_transforms() {
         "{end:?}"
     );
     assert!(end.rot_deg_rms < start.rot_deg_rms && end.pos_mm_rms < start.pos_mm_rms);
+    // The engine converges, but only at a noise no cell has: inconsistent, and said.
+    assert_eq!(
+        lm.run().unwrap().solution.status,
+        armcal::problem::Status::Converged
+    );
     assert_eq!(
         lm.status(),
-        armcal::problem::Status::Converged,
+        armcal::problem::Status::Inconsistent,
         "{}",
         lm.summary().1
     );
     let noise = lm.run().unwrap().noise;
     assert!(noise.estimated && noise.rotation.to_degrees() > PLAUSIBLE_DEG);
+    assert!(lm.implausible_noise().is_some());
+    let (kind, summary) = lm.summary();
+    assert_eq!(kind, "inconsistent_data", "{summary}");
     assert!(
-        lm.summary().1.contains("at the noise it estimates"),
-        "{}",
-        lm.summary().1
+        summary.contains("beyond what a robot cell produces"),
+        "{summary}"
     );
 
     let wu = run(TripleMethod::Wu2016);

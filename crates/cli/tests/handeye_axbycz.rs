@@ -37,8 +37,8 @@ fn run_json(args: &[&str]) -> Value {
 /// `docs/cli.md` (X = `camera` in `active.flange`, Y = `passive.base` in `active.base`, Z =
 /// `target` in `passive.flange`), each the library's estimate on the same file to 1e-6 mm
 /// (the command is a shell over `armcal_axbycz::triples::calibrate`), the misfit below the
-/// closed-form start's, and the status the library's: `lm` converged at the noise it
-/// estimates, `wu2016` not (the misfit is far above its stated noise; `tests/real_data.rs`).
+/// closed-form start's, and the status the library's: `lm` inconsistent (the noise it
+/// estimates is beyond any cell), `wu2016` not converged (the misfit is far above its stated noise; `tests/real_data.rs`).
 #[test]
 fn abb_cell_end_to_end() {
     let stops = armcal_scenario::read_pose_triples(Path::new(&abb_csv())).unwrap();
@@ -185,19 +185,19 @@ fn bad_triple_files_and_flags() {
     let column = |name: &str| header.iter().position(|h| *h == name).unwrap();
     let mut lines: Vec<String> = good.lines().map(String::from).collect();
     let mut cells: Vec<String> = lines[4].split(',').map(String::from).collect();
-    cells[column("passive.y")] = "abc".into();
+    cells[column("c.y")] = "abc".into();
     lines[4] = cells.join(",");
     let path = write("cell.csv", lines.join("\n"));
     let o = armcal(&["handeye", &path, "--problem", "axbycz"]);
     let err = stderr(&o);
     assert!(
-        !o.status.success() && err.contains(&format!("{path}:5")) && err.contains("passive.y"),
+        !o.status.success() && err.contains(&format!("{path}:5")) && err.contains("c.y"),
         "{err}"
     );
 
     let mut lines: Vec<String> = good.lines().map(String::from).collect();
     let mut cells: Vec<String> = lines[2].split(',').map(String::from).collect();
-    cells[column("active.qw")] = "0.2".into();
+    cells[column("a.qw")] = "0.2".into();
     lines[2] = cells.join(",");
     let path = write("quat.csv", lines.join("\n"));
     let o = armcal(&["handeye", &path, "--problem", "axbycz"]);
@@ -205,7 +205,7 @@ fn bad_triple_files_and_flags() {
     assert!(
         !o.status.success()
             && err.contains(":3")
-            && err.contains("active.qw")
+            && err.contains("a.qw")
             && err.contains("unit quaternion"),
         "{err}"
     );
@@ -217,7 +217,7 @@ fn bad_triple_files_and_flags() {
     let o = armcal(&["handeye", &pairs, "--problem", "axbycz"]);
     let err = stderr(&o);
     assert!(
-        !o.status.success() && err.contains("missing columns `active.x`"),
+        !o.status.success() && err.contains("missing columns `a.x`"),
         "{err}"
     );
 

@@ -37,6 +37,9 @@ pub struct Document {
     pub source_unit: String,
     /// One entry per calibrated transform, in the result's order.
     pub transforms: Vec<Entry>,
+    /// The calibrated joints of URDF robots ([`crate::Joint`]), in chain order.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joints: Vec<JointEntry>,
     /// What the result holds that is not exported ([`CalibrationResult::notes`]).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub notes: Vec<String>,
@@ -63,6 +66,29 @@ pub struct Entry {
     /// Standard deviations (rad, m) in the child frame's axes, when the solver computed them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub sigma: Option<Sigma>,
+}
+
+/// A calibrated URDF joint: its corrected origin (m, rad) and what else its `<joint>` holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JointEntry {
+    /// The robot (the scenario's name).
+    pub robot: String,
+    /// The joint's name in its URDF.
+    pub name: String,
+    /// `revolute`, `continuous`, `prismatic` or `fixed`.
+    #[serde(rename = "type")]
+    pub kind: String,
+    /// The URDF's parent link.
+    pub parent_link: String,
+    /// The URDF's child link.
+    pub child_link: String,
+    /// The corrected origin's position (m).
+    pub xyz: Translation,
+    /// The corrected origin's rotation, URDF rpy (rad).
+    pub rpy: [f64; 3],
+    /// The joint's axis (moving joints).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis: Option<[f64; 3]>,
 }
 
 /// A translation (m).
@@ -121,12 +147,34 @@ impl Document {
                 }
             })
             .collect();
+        let joints = result
+            .joints
+            .iter()
+            .map(|j| {
+                let v = j.origin.translation.vector;
+                JointEntry {
+                    robot: j.robot.clone(),
+                    name: j.name.clone(),
+                    kind: j.kind.clone(),
+                    parent_link: j.parent_link.clone(),
+                    child_link: j.child_link.clone(),
+                    xyz: Translation {
+                        x: v.x,
+                        y: v.y,
+                        z: v.z,
+                    },
+                    rpy: crate::rpy(&j.origin.rotation),
+                    axis: j.axis,
+                }
+            })
+            .collect();
         Document {
             source: result.file.clone(),
             solver: result.solver.clone(),
             status: result.status.clone(),
             source_unit: result.source_unit.clone(),
             transforms,
+            joints,
             notes: result.notes.clone(),
         }
     }

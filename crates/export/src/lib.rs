@@ -39,7 +39,7 @@ use std::str::FromStr;
 
 use armcal_geometry::{GeometryError, Iso3};
 
-pub use document::{Document, Entry, Quaternion, Translation};
+pub use document::{Document, Entry, JointEntry, Quaternion, Translation};
 pub use read::{from_json, parse, read};
 pub use rpy::rpy;
 pub use urdf::to_urdf;
@@ -57,8 +57,32 @@ pub struct CalibrationResult {
     pub source_unit: String,
     /// The calibrated transforms, in the JSON's order.
     pub transforms: Vec<Transform>,
+    /// The corrected joints of URDF robots whose kinematics were calibrated (the rows of
+    /// `kinematics.<robot>.links` with a `urdf_joint`), in chain order.
+    pub joints: Vec<Joint>,
     /// What the result holds that the export leaves out, and why.
     pub notes: Vec<String>,
+}
+
+/// A calibrated URDF joint: what its `<joint>` element holds, the origin corrected.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Joint {
+    /// The robot (the scenario's name).
+    pub robot: String,
+    /// The joint's name in its URDF.
+    pub name: String,
+    /// `revolute`, `continuous`, `prismatic` or `fixed`.
+    pub kind: String,
+    /// The URDF's parent link.
+    pub parent_link: String,
+    /// The URDF's child link.
+    pub child_link: String,
+    /// The corrected `<origin>` (`parent_link_from_child_link` at joint value 0), metres.
+    pub origin: Iso3,
+    /// The joint's axis in the child link's frame (moving joints).
+    pub axis: Option<[f64; 3]>,
+    /// Joint limits (rad or m), when the URDF had them.
+    pub limits: Option<[f64; 2]>,
 }
 
 /// One calibrated transform `parent_from_child`.

@@ -5,7 +5,7 @@ use std::path::Path;
 use armcal_geometry::{Iso3, Matrix4, Translation3, pose};
 use serde_json::{Map, Value};
 
-use crate::{CalibrationResult, ExportError, Sigma, Transform};
+use crate::{CalibrationResult, ExportError, Joint, Sigma, Transform};
 
 /// Reads a result file ([`from_json`]).
 ///
@@ -149,6 +149,7 @@ pub fn from_json(file: &str, value: &Value) -> Result<CalibrationResult, ExportE
         status: top.get("status").and_then(Value::as_str).map(String::from),
         source_unit: unit.to_string(),
         transforms: out,
+        joints: reader.joints(top)?,
         notes: notes(top),
     })
 }
@@ -170,11 +171,22 @@ fn notes(top: &Map<String, Value>) -> Vec<String> {
         }
     }
     if let Some(Value::Object(robots)) = top.get("kinematics") {
-        let names: Vec<&str> = robots.keys().map(String::as_str).collect();
-        notes.push(format!(
-            "calibrated kinematics of {} not exported: the result holds DH/Hayati tables (`kinematics.<robot>.links`, file units), not joint origins",
-            names.join(", ")
-        ));
+        // URDF joints are exported; tables of other models are not.
+        let names: Vec<&str> = robots
+            .iter()
+            .filter(|(_, k)| {
+                k.get("links")
+                    .and_then(Value::as_array)
+                    .is_some_and(|rows| rows.iter().any(|r| r.get("urdf_joint").is_none()))
+            })
+            .map(|(name, _)| name.as_str())
+            .collect();
+        if !names.is_empty() {
+            notes.push(format!(
+                "calibrated kinematics of {} not exported: the result holds DH/Hayati tables (`kinematics.<robot>.links`, file units), not joint origins",
+                names.join(", ")
+            ));
+        }
     }
     notes
 }
@@ -199,6 +211,75 @@ impl Reader<'_> {
             key: key.to_string(),
             expected: expected.to_string(),
         }
+    }
+
+    /// The URDF joints of `kinematics.<robot>.links[i].urdf_joint` (SI).
+    fn joints(&self, top: &Map<String, Value>) -> Result<Vec<Joint>, ExportError> {
+        let Some(Value::Object(robots)) = top.get("kinematics") else {
+            return Ok(vec![]);
+        };
+        let mut out = Vec::new();
+        for (robot, k) in robots {
+            let Some(rows) = k.get("links").and_then(Value::as_array) else {
+                continue;
+            };
+            for (i, row) in rows.iter().enumerate() {
+                let Some(j) = row.get("urdf_joint") else {
+                    continue;
+                };
+                let key = format!("kinematics.{robot}.links[{i}].urdf_joint");
+                let text = |field: &str| -> Result<String, ExportError> {
+                    j.get(field)
+                        .and_then(Value::as_str)
+                        .map(String::from)
+                        .ok_or_else(|| self.invalid(&format!("{key}.{field}"), "a string"))
+                };
+                let numbers = |field: &str, n: usize| -> Result<Option<Vec<f64>>, ExportError> {
+                    match j.get(field) {
+                        None | Some(Value::Null) => Ok(None),
+                        Some(v) => v
+                            .as_array()
+                            .filter(|a| a.len() == n)
+                            .and_then(|a| a.iter().map(Value::as_f64).collect::<Option<Vec<f64>>>())
+                            .filter(|a| a.iter().all(|x| x.is_finite()))
+                            .map(Some)
+                            .ok_or_else(|| {
+                                self.invalid(
+                                    &format!("{key}.{field}"),
+                                    &format!("{n} finite numbers"),
+                                )
+                            }),
+                    }
+                };
+                let xyz = numbers("xyz_m", 3)?
+                    .ok_or_else(|| self.missing(&format!("{key}.xyz_m"), "the origin's xyz (m)"))?;
+                let rpy = numbers("rpy_rad", 3)?.ok_or_else(|| {
+                    self.missing(&format!("{key}.rpy_rad"), "the origin's rpy (rad)")
+                })?;
+                let rotation =
+                    armcal_geometry::UnitQuaternion::from_euler_angles(rpy[0], rpy[1], rpy[2]);
+                out.push(Joint {
+                    robot: robot.clone(),
+                    name: row
+                        .get("name")
+                        .and_then(Value::as_str)
+                        .map(String::from)
+                        .ok_or_else(|| {
+                            self.invalid(
+                                &format!("kinematics.{robot}.links[{i}].name"),
+                                "the joint's name",
+                            )
+                        })?,
+                    kind: text("type")?,
+                    parent_link: text("parent_link")?,
+                    child_link: text("child_link")?,
+                    origin: Iso3::from_parts(Translation3::new(xyz[0], xyz[1], xyz[2]), rotation),
+                    axis: numbers("axis", 3)?.map(|a| [a[0], a[1], a[2]]),
+                    limits: numbers("limits", 2)?.map(|a| [a[0], a[1]]),
+                });
+            }
+        }
+        Ok(out)
     }
 
     /// A 4×4 row-major matrix in the file's unit, checked rigid, translation to metres.

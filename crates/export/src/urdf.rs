@@ -42,11 +42,19 @@ pub fn to_urdf(result: &CalibrationResult) -> String {
     }
     s.push_str("<robot name=\"armcal_calibration\">\n");
     let mut links: Vec<&str> = Vec::new();
-    for t in &result.transforms {
-        for frame in [t.parent.as_str(), t.child.as_str()] {
-            if !links.contains(&frame) {
-                links.push(frame);
-            }
+    let frames = result
+        .transforms
+        .iter()
+        .flat_map(|t| [t.parent.as_str(), t.child.as_str()])
+        .chain(
+            result
+                .joints
+                .iter()
+                .flat_map(|j| [j.parent_link.as_str(), j.child_link.as_str()]),
+        );
+    for frame in frames {
+        if !links.contains(&frame) {
+            links.push(frame);
         }
     }
     for link in links {
@@ -69,6 +77,37 @@ pub fn to_urdf(result: &CalibrationResult) -> String {
             v.y,
             v.z,
         );
+    }
+    for j in &result.joints {
+        let v = j.origin.translation.vector.map(|x| x + 0.0);
+        let [roll, pitch, yaw] = rpy(&j.origin.rotation).map(|x| x + 0.0);
+        let _ = writeln!(
+            s,
+            "  <!-- robot {}: calibrated joint (origin corrected, the joint offset folded in); copy the <origin> into your description -->",
+            comment(&j.robot)
+        );
+        let _ = writeln!(
+            s,
+            "  <joint name=\"{}\" type=\"{}\">\n    <parent link=\"{}\"/>\n    <child link=\"{}\"/>\n    <origin xyz=\"{} {} {}\" rpy=\"{roll} {pitch} {yaw}\"/>",
+            attribute(&j.name),
+            attribute(&j.kind),
+            attribute(&j.parent_link),
+            attribute(&j.child_link),
+            v.x,
+            v.y,
+            v.z,
+        );
+        if let Some([x, y, z]) = j.axis {
+            let _ = writeln!(s, "    <axis xyz=\"{x} {y} {z}\"/>");
+        }
+        if let Some([lo, hi]) = j.limits {
+            // Effort and velocity are not armcal's: 0 here, keep the description's own.
+            let _ = writeln!(
+                s,
+                "    <limit lower=\"{lo}\" upper=\"{hi}\" effort=\"0\" velocity=\"0\"/>"
+            );
+        }
+        s.push_str("  </joint>\n");
     }
     s.push_str("</robot>\n");
     s

@@ -72,9 +72,9 @@ pub fn pose_pairs_from_bytes(bytes: &[u8], path: &Path) -> Result<Vec<PosePair>,
 }
 
 /// The column prefixes of a pose-triple file (`armcal handeye --problem axbycz`):
-/// `active.*` = `A` (the first arm's flange in its base), `camera.*` = `B` (the target in the
-/// camera), `passive.*` = `C` (the second arm's flange in its base).
-pub const TRIPLE_PREFIXES: [&str; 3] = ["active", "camera", "passive"];
+/// `a.*` = `A` (the first arm's flange in its base), `b.*` = `B` (the target in the camera),
+/// `c.*` = `C` (the second arm's flange in its base).
+pub const TRIPLE_PREFIXES: [&str; 3] = ["a", "b", "c"];
 
 /// One stop of an AXB = YCZ cell: both arms' poses and the camera-measured target (metres).
 #[derive(Debug, Clone, PartialEq)]
@@ -89,8 +89,7 @@ pub struct PoseTriple {
     pub line: usize,
 }
 
-/// The columns a pose-triple file must have: `active.x … active.qz`, `camera.x …`,
-/// `passive.x … passive.qz`.
+/// The columns a pose-triple file must have: `a.x … a.qz`, `b.x … b.qz`, `c.x … c.qz`.
 pub fn triple_columns() -> Vec<String> {
     columns_of(&TRIPLE_PREFIXES)
 }
@@ -125,7 +124,7 @@ pub fn read_pose_triples(path: &Path) -> Result<Vec<PoseTriple>, DataFileError> 
 /// let text = format!("{header}\n1,2,3,1,0,0,0,4,5,6,1,0,0,0,7,8,x,1,0,0,0\n");
 /// let err = armcal_scenario::pose_triples_from_bytes(text.as_bytes(), Path::new("t.csv"))
 ///     .unwrap_err();
-/// assert!(err.to_string().starts_with("t.csv:2: column `passive.z`"), "{err}");
+/// assert!(err.to_string().starts_with("t.csv:2: column `c.z`"), "{err}");
 /// ```
 pub fn pose_triples_from_bytes(
     bytes: &[u8],

@@ -59,6 +59,13 @@ pub const MISFIT_SLACK_MM: f64 = 1e-3;
 /// Rounds of the noise re-estimation of [`Method::Lm`] at most.
 pub const MAX_NOISE_ROUNDS: usize = 30;
 
+/// The largest per-axis noise a real cell's loop residual can have, rotation (deg) and
+/// position (mm): robot repeatability and calibration are below 0.1° and 1 mm, PnP on a board
+/// below 0.5° and 5 mm; four times that covers the worst of both. An estimate that needs more
+/// noise than this explains the misfit by noise that cannot be there: the poses do not
+/// satisfy `A·X·B = Y·C·Z` (a wrong frame, an inverse, a target that slipped).
+pub const PLAUSIBLE_NOISE: (f64, f64) = (2.0, 20.0);
+
 /// [`Method::Lm`] stops re-estimating when neither level changes by more than this (relative).
 pub const NOISE_TOLERANCE: f64 = 1e-4;
 
@@ -247,7 +254,11 @@ impl Calibration {
             .run()
             .map(|r| (r.solution.status, r.consistency.consistent))
         {
-            Some((Status::Converged, true)) if self.consistent => Status::Converged,
+            Some((Status::Converged, true))
+                if self.consistent && self.implausible_noise().is_none() =>
+            {
+                Status::Converged
+            }
             Some((Status::Converged, _)) => Status::Inconsistent,
             Some((other, _)) => other,
             None => Status::Inconsistent,
@@ -288,6 +299,20 @@ impl Calibration {
                 ),
             );
         }
+        if let Some(noise) = self.implausible_noise() {
+            return (
+                "inconsistent_data",
+                format!(
+                    "inconsistent data: the misfit (loop {:.4} deg, {:.3} mm) needs a noise of {:.4} deg,                      {:.3} mm per axis, beyond what a robot cell produces ({} deg, {} mm): the poses do not                      satisfy A·X·B = Y·C·Z; check which pose is which and their directions (inverses)",
+                    self.misfit.rot_deg_rms,
+                    self.misfit.pos_mm_rms,
+                    noise.rotation.to_degrees(),
+                    noise.position * 1e3,
+                    PLAUSIBLE_NOISE.0,
+                    PLAUSIBLE_NOISE.1
+                ),
+            );
+        }
         if !self.consistent {
             let passing: Vec<&str> = self.passing().iter().map(|m| m.name()).collect();
             return (
@@ -319,6 +344,15 @@ impl Calibration {
                 self.misfit.rot_deg_rms, self.misfit.pos_mm_rms
             ),
         )
+    }
+
+    /// The estimated noise levels, when they exceed [`PLAUSIBLE_NOISE`].
+    pub fn implausible_noise(&self) -> Option<Noise> {
+        self.run().map(|r| r.noise).filter(|n| {
+            n.estimated
+                && (n.rotation.to_degrees() > PLAUSIBLE_NOISE.0
+                    || n.position * 1e3 > PLAUSIBLE_NOISE.1)
+        })
     }
 
     /// The methods whose estimates pass the misfit test, for a hint when this one does not.

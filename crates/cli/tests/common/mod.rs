@@ -48,7 +48,7 @@ pub fn write_pairs(path: &Path, robot: &[Iso3], camera: &[Iso3]) {
     std::fs::write(path, text).unwrap();
 }
 
-/// A pose-triple CSV of `A_i·X·B_i = Y·C_i·Z` (`active.*`, `camera.*`, `passive.*`), mm.
+/// A pose-triple CSV of `A_i·X·B_i = Y·C_i·Z` (`a.*`, `b.*`, `c.*`), mm.
 pub fn write_triples(path: &Path, a: &[Iso3], b: &[Iso3], c: &[Iso3]) {
     let mut text = armcal_scenario::triple_columns().join(",") + "\n";
     for ((a, b), c) in a.iter().zip(b).zip(c) {

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Writes abb_triples.csv, armcal's pose-triple CSV (docs/data-format.md), from the published
 r1_tf.txt, c2b_tf.txt and r2_tf.txt (consecutive 4x4 matrices, metres) of this folder, in the
-source's own assignment A = r1, B = c2b, C = r2 (see README.md): active.* = r1,
-camera.* = c2b, passive.* = r2; positions in mm, rotations as Hamilton quaternions [w, x, y, z]
+source's own assignment A = r1, B = c2b, C = r2 (see README.md): a.* = r1,
+b.* = c2b, c.* = r2; positions in mm, rotations as Hamilton quaternions [w, x, y, z]
 (the eigenvector method, so that no branch of the trace formula loses digits). numpy only.
 
     python3 tests/data/real/raghavvs-dualarm-abb/to_triples_csv.py
@@ -33,8 +33,8 @@ def quaternion(r):
 
 
 def main():
-    streams = [("active", load("r1_tf.txt")), ("camera", load("c2b_tf.txt")),
-               ("passive", load("r2_tf.txt"))]
+    streams = [("a", load("r1_tf.txt")), ("b", load("c2b_tf.txt")),
+               ("c", load("r2_tf.txt"))]
     n = len(streams[0][1])
     assert all(len(m) == n for _, m in streams)
     header = [f"{p}.{c}" for p, _ in streams for c in ("x", "y", "z", "qw", "qx", "qy", "qz")]
