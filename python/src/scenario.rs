@@ -537,6 +537,7 @@ impl PyData {
                 .join(","),
         );
         csv.push('\n');
+        // `write!` into a String cannot fail.
         let cell = |csv: &mut String, v: f64| {
             csv.push(',');
             if !v.is_nan() {
