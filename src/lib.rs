@@ -22,6 +22,12 @@
 //! | [`laser_line`] | armcal-laser-line (plugin) | the laser-line constraint |
 //! | [`axbycz`] | armcal-axbycz (plugin) | the dual-arm AXB = YCZ constraint and solver |
 //! | [`export`] | armcal-export | results as URDF joints, ROS hand-eye YAML, normalized JSON |
+//! | [`urdf`] | armcal-urdf | serial chains from URDF files |
+//! | [`design`] | armcal-design | observability, candidate poses, pose selection |
+//! | [`study`] | armcal-study | Monte Carlo studies against the Cramér–Rao bound, basins |
+//!
+//! The `examples/` folder has three programs: hand-eye calibration from poses computed in
+//! code (no scenario file), a constraint type of one's own, and a study.
 //!
 //! ```
 //! let registry = armcal::default_registry().unwrap();
@@ -32,6 +38,7 @@
 #![cfg_attr(not(test), deny(clippy::unwrap_used, clippy::expect_used))]
 
 pub use armcal_axbycz as axbycz;
+pub use armcal_design as design;
 pub use armcal_export as export;
 pub use armcal_geometry as geometry;
 pub use armcal_graph as graph;
@@ -47,6 +54,7 @@ pub use armcal_posegraph as posegraph;
 pub use armcal_problem as problem;
 pub use armcal_scenario as scenario;
 pub use armcal_sim as sim;
+pub use armcal_study as study;
 pub use armcal_urdf as urdf;
 pub use armcal_zhu2019 as zhu2019;
 

@@ -2,13 +2,13 @@
 //! `armcal_handeye::judgement::calibrate` (what `armcal handeye` calls), misfit judged.
 
 use armcal::geometry::{Iso3, Matrix4, pose};
-use armcal::handeye::judgement::{self, HandEye, MISFIT_FACTOR};
+use armcal::handeye::judgement::{self, HandEye};
 use armcal::handeye::ml;
-use armcal::problem::{LengthUnit, Status, Units};
+use armcal::problem::{LengthUnit, Units};
 use numpy::ndarray::Ix3;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
-use serde_json::{Value, json};
+use serde_json::Value;
 
 use crate::convert::{float_array, json_to_py, transforms};
 use crate::error::{Error, argument};
@@ -215,98 +215,7 @@ impl HandEyeResult {
     }
 }
 
-/// The standard deviations of `X` (the camera) or `Y` (the other frame), `[θ (rad); ρ (m)]`.
-fn sigma(m: &ml::MlReport, child: &str) -> armcal::geometry::Vector6<f64> {
-    if child == "camera" {
-        m.sigma_x()
-    } else {
-        m.sigma_y()
-    }
-}
-
-/// The keys of `armcal handeye --json` the library's result gives (no file lines here).
+/// The keys of `armcal handeye --json`, from the library's report (no file lines here).
 fn report(r: &HandEye, units: &Units) -> Value {
-    let transforms: serde_json::Map<String, Value> = r
-        .transforms
-        .iter()
-        .map(|(child, parent, t)| {
-            (
-                child.to_string(),
-                armcal::scenario::transform_json(t, parent, units),
-            )
-        })
-        .collect();
-    let status = r.status();
-    let (kind, summary) = r.summary();
-    let v = &r.verdict;
-    let methods: serde_json::Map<String, Value> = v
-        .methods
-        .iter()
-        .map(|m| {
-            (
-                m.method.name().to_string(),
-                json!({ "rot_deg_rms": m.rot_deg, "pos_mm_rms": m.pos_mm }),
-            )
-        })
-        .collect();
-    let mut out = json!({
-        "verdict": { "kind": kind, "summary": summary },
-        "solver": r.method.name(),
-        "problem": r.problem.name(),
-        "converged": status == Status::Converged,
-        "status": serde_json::to_value(status).unwrap_or(Value::Null),
-        "poses": r.poses,
-        "units": { "length": units.length_name() },
-        "transforms": transforms,
-        "misfit": {
-            "rot_deg_rms": r.rms_rot_deg,
-            "pos_mm_rms": r.rms_pos_mm,
-            "lowest": {
-                "rot_deg_rms": v.lowest_rot.rot_deg,
-                "rot_method": v.lowest_rot.method.name(),
-                "pos_mm_rms": v.lowest_pos.pos_mm,
-                "pos_method": v.lowest_pos.method.name(),
-            },
-            "ratio": { "rot": v.ratio_rot, "pos": v.ratio_pos },
-            "factor": MISFIT_FACTOR,
-            "consistent": v.consistent,
-            "methods": methods,
-        },
-        "hint": r.hint(),
-        "lm": null,
-    });
-    if let Some(m) = &r.ml {
-        let deviations: serde_json::Map<String, Value> = r
-            .transforms
-            .iter()
-            .map(|(child, _, _)| {
-                let s = sigma(m, child);
-                (
-                    child.to_string(),
-                    json!({
-                        "rot_deg": [s[0].to_degrees(), s[1].to_degrees(), s[2].to_degrees()],
-                        "pos_mm": [s[3] * 1e3, s[4] * 1e3, s[5] * 1e3],
-                    }),
-                )
-            })
-            .collect();
-        out["lm"] = json!({
-            "start": m.start,
-            "status": m.status,
-            "termination": m.termination,
-            "iterations": m.iterations,
-            "noise": {
-                "estimated": m.noise.estimated,
-                "robot_rot_deg": m.noise.robot_rot.to_degrees(),
-                "camera_rot_deg": m.noise.camera_rot.to_degrees(),
-                "pos_mm": m.noise.pos * 1e3,
-            },
-            "downweighted": m.downweighted,
-            "excluded": m.excluded,
-            "consistency": m.consistency,
-            "rms_whitened": m.rms_whitened,
-            "standard_deviations": deviations,
-        });
-    }
-    out
+    armcal::handeye::report::json(r, units, &[])
 }

@@ -218,16 +218,8 @@ impl PyScenario {
         let py = slf.py();
         let this = slf.get();
         let scenario = this.seeded(seed)?;
-        let solvers: Vec<SolverRef<'_>> = match solver {
-            Some(name) => vec![this.solver(Some(name))?],
-            None if this.inner.solvers.is_empty() => vec![this.solver(None)?],
-            None => this
-                .inner
-                .solvers
-                .iter()
-                .map(|e| SolverRef::Listed(e.solver.as_ref()))
-                .collect(),
-        };
+        let solvers: Vec<SolverRef<'_>> =
+            pipeline::solvers_for(&this.inner, &this.registry, solver).map_err(Error::from)?;
         let data = match &scenario.data {
             Some(files) => {
                 let measurements = this.read(&files.measurements)?;

@@ -309,7 +309,7 @@ pub fn print(run: &Run) {
             outln!("  robust loss {name} (scale {scale}): {listed}{refit}");
         }
         for (child, _, _) in &r.transforms {
-            let s = sigma(m, child);
+            let s = armcal_handeye::report::sigma(m, child);
             outln!(
                 "  {child} standard deviations (own frame): rot [{:.4}, {:.4}, {:.4}] deg, pos [{:.3}, {:.3}, {:.3}] mm",
                 s[0].to_degrees(),
@@ -323,131 +323,14 @@ pub fn print(run: &Run) {
     }
 }
 
-/// The standard deviations of `X` (the camera) or `Y` (the other frame), `[θ (rad); ρ (m)]`.
-fn sigma(m: &ml::MlReport, child: &str) -> armcal_geometry::Vector6<f64> {
-    if child == "camera" {
-        m.sigma_x()
-    } else {
-        m.sigma_y()
-    }
-}
-
-/// The same shape as `armcal calibrate`'s JSON: `transforms.<frame> = { parent, matrix }`.
+/// The same shape as `armcal calibrate`'s JSON: `transforms.<frame> = { parent, matrix }`
+/// (the library's report, with the file's line of each stop).
 pub fn to_json(run: &Run) -> Value {
-    let r = &run.result;
     let units = Units {
         length: LengthUnit::Mm,
         ..Units::default()
     };
-    let transforms: serde_json::Map<String, Value> = r
-        .transforms
-        .iter()
-        .map(|(child, parent, t)| {
-            (
-                child.to_string(),
-                armcal_scenario::transform_json(t, parent, &units),
-            )
-        })
-        .collect();
-    let status = r.status();
-    let (kind, summary) = r.summary();
-    let mut out = json!({
-        "verdict": { "kind": kind, "summary": summary },
-        "solver": r.method.name(),
-        "problem": r.problem.name(),
-        "converged": status == armcal_problem::Status::Converged,
-        "status": serde_json::to_value(status).unwrap_or(Value::Null),
-        "poses": r.poses,
-        "units": { "length": "mm" },
-        "transforms": transforms,
-        "misfit": misfit_json(run),
-        "hint": r.hint(),
-    });
-    if let Some(m) = &r.ml {
-        let deviations: serde_json::Map<String, Value> = r
-            .transforms
-            .iter()
-            .map(|(child, _, _)| {
-                let s = sigma(m, child);
-                (
-                    child.to_string(),
-                    json!({
-                        "rot_deg": [s[0].to_degrees(), s[1].to_degrees(), s[2].to_degrees()],
-                        "pos_mm": [s[3] * 1e3, s[4] * 1e3, s[5] * 1e3],
-                    }),
-                )
-            })
-            .collect();
-        out["lm"] = json!({
-            "start": m.start,
-            "status": m.status,
-            "termination": m.termination,
-            "reweighting": m.reweighting,
-            "iterations": m.iterations,
-            "solves": m.solves,
-            "cost_history": m.cost_history,
-            "noise": {
-                "estimated": m.noise.estimated,
-                "robot_rot_deg": m.noise.robot_rot.to_degrees(),
-                "camera_rot_deg": m.noise.camera_rot.to_degrees(),
-                "pos_mm": m.noise.pos * 1e3,
-            },
-            "loss": m.loss,
-            "downweighted": m.downweighted,
-            "downweighted_lines": m.downweighted.iter().map(|i| run.lines.get(*i)).collect::<Vec<_>>(),
-            "excluded": m.excluded,
-            "consistency": m.consistency,
-            "rms_whitened": m.rms_whitened,
-            "consistency": m.consistency,
-            "standard_deviations": deviations,
-        });
-    }
-    out
-}
-
-/// `misfit`: the estimate's RMS loop misfit, every method's on the same data, the lowest, the
-/// ratios, the outlier test and the verdict.
-fn misfit_json(run: &Run) -> Value {
-    let r = &run.result;
-    let v = &r.verdict;
-    let methods: serde_json::Map<String, Value> = v
-        .methods
-        .iter()
-        .map(|m| {
-            (
-                m.method.name().to_string(),
-                json!({ "rot_deg_rms": m.rot_deg, "pos_mm_rms": m.pos_mm }),
-            )
-        })
-        .collect();
-    let outliers = v.outliers.as_ref().map(|o| {
-        let tests: serde_json::Map<String, Value> = o
-            .tests
-            .iter()
-            .map(|(m, t)| (m.name().to_string(), json!(t)))
-            .collect();
-        json!({
-            "downweighted": o.downweighted,
-            "downweighted_lines": o.downweighted.iter().map(|i| run.lines.get(*i)).collect::<Vec<_>>(),
-            "tests": tests,
-        })
-    });
-    json!({
-        "rot_deg_rms": r.rms_rot_deg,
-        "pos_mm_rms": r.rms_pos_mm,
-        "lowest": {
-            "rot_deg_rms": v.lowest_rot.rot_deg,
-            "rot_method": v.lowest_rot.method.name(),
-            "pos_mm_rms": v.lowest_pos.pos_mm,
-            "pos_method": v.lowest_pos.method.name(),
-        },
-        "ratio": { "rot": v.ratio_rot, "pos": v.ratio_pos },
-        "factor": MISFIT_FACTOR,
-        "slack": { "rot_deg": MISFIT_SLACK_DEG, "pos_mm": MISFIT_SLACK_MM },
-        "consistent": v.consistent,
-        "methods": methods,
-        "outliers": outliers,
-    })
+    armcal_handeye::report::json(&run.result, &units, &run.lines)
 }
 
 /// The three transforms of AXB = YCZ as `(child, parent)`, in the order X, Y, Z: the frame

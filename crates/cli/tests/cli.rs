@@ -675,12 +675,15 @@ fn run_json_is_the_same_on_any_thread_count() {
 }
 
 /// `armcal run … | head -1`: the reader closes the pipe before the report is written. Before,
-/// `println!` panicked ("failed printing to stdout: Broken pipe", exit 101); now the program
-/// ends quietly with success, as `head` and `grep -q` expect.
+/// `println!` panicked ("failed printing to stdout: Broken pipe", exit 101), and then the
+/// program stopped at the closed pipe without writing its `--json`; now it ends quietly with
+/// success, as `head` and `grep -q` expect, and the JSON is written.
 #[test]
 fn a_closed_stdout_pipe_ends_quietly_not_in_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("r.json");
     let mut child = Command::new(env!("CARGO_BIN_EXE_armcal"))
-        .args(["run", &reference()])
+        .args(["run", &reference(), "--json", json.to_str().unwrap()])
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -691,6 +694,9 @@ fn a_closed_stdout_pipe_ends_quietly_not_in_a_panic() {
     let err = stderr(&out);
     assert!(!err.contains("panicked"), "{err}");
     assert!(out.status.success(), "{:?}: {err}", out.status);
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert!(report["verdict"]["kind"].is_string());
 }
 
 /// The paper's tables are named only where the scenario is the paper's kind of cell.

@@ -99,9 +99,10 @@ fn abb_cell_end_to_end() {
         );
         let start = &j["misfit"]["start"];
         assert!(pos < start["pos_mm_rms"].as_f64().unwrap(), "{flag}: {j:#}");
+        // Neither converges: wu2016 hits its iteration limit, lm needs an implausible noise.
         assert_eq!(
-            j["converged"],
-            flag == "lm",
+            j["converged"].as_bool(),
+            Some(false),
             "{flag}: {}",
             j["verdict"]["summary"]
         );

@@ -175,9 +175,10 @@ fn notes(top: &Map<String, Value>) -> Vec<String> {
         let names: Vec<&str> = robots
             .iter()
             .filter(|(_, k)| {
-                k.get("links")
-                    .and_then(Value::as_array)
-                    .is_some_and(|rows| rows.iter().any(|r| r.get("urdf_joint").is_none()))
+                let rows = k.get("links").and_then(Value::as_array);
+                rows.is_none_or(|rows| {
+                    rows.is_empty() || rows.iter().any(|r| r.get("urdf_joint").is_none())
+                })
             })
             .map(|(name, _)| name.as_str())
             .collect();

@@ -1118,7 +1118,13 @@ fn calibrate_parameter_no_selected_link_has() {
         line_of(&text, "gamma", 0),
         "robots[0].calibrate[0].parameters[0]",
     );
-    assert!(e.to_string().contains("unknown variant `gamma`"), "{e}");
+    // Names are the models' own (open), so the message lists what the selected links have.
+    assert!(
+        e.to_string().contains(
+            "no selected link has a `gamma`: the selected links have alpha, a, d, theta, beta"
+        ),
+        "{e}"
+    );
     let text = with_calibrate("[[robots.calibrate]]\nparameters = \"some\"");
     let e = load_err(&text);
     assert_at(

@@ -303,7 +303,9 @@ impl Calibration {
             return (
                 "inconsistent_data",
                 format!(
-                    "inconsistent data: the misfit (loop {:.4} deg, {:.3} mm) needs a noise of {:.4} deg,                      {:.3} mm per axis, beyond what a robot cell produces ({} deg, {} mm): the poses do not                      satisfy A·X·B = Y·C·Z; check which pose is which and their directions (inverses)",
+                    "inconsistent data: the misfit (loop {:.4} deg, {:.3} mm) needs a noise of {:.4} deg, \
+                     {:.3} mm per axis, beyond what a robot cell produces ({} deg, {} mm): the poses do not \
+                     satisfy A·X·B = Y·C·Z; check which pose is which and their directions (inverses)",
                     self.misfit.rot_deg_rms,
                     self.misfit.pos_mm_rms,
                     noise.rotation.to_degrees(),

@@ -23,6 +23,7 @@ pub mod axyb;
 pub mod judgement;
 pub mod ml;
 mod plugin;
+pub mod report;
 pub mod testing;
 
 pub use plugin::HandEyePlugin;
