@@ -64,7 +64,7 @@ impl fmt::Display for Quantity {
     }
 }
 
-/// A design criterion (see the [module documentation](self)).
+/// A design criterion (see the module documentation (its source file)).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Criterion {
     /// Maximise `log det M`.

@@ -28,7 +28,7 @@ use crate::DesignError;
 use crate::criterion::{Criterion, Objective, Part, Quantity, log_det, smallest_eigenvalue};
 use crate::scaling::{Scaling, is_angle};
 
-/// The five observability indices (see the [module documentation](self)).
+/// The five observability indices (see the module documentation (its source file)).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Indices {
     /// Borm & Menq.
@@ -104,7 +104,7 @@ pub struct Unobservable {
     pub coordinates: Vec<(String, f64)>,
 }
 
-/// What a pose set tells about the parameters (see the [module documentation](self)).
+/// What a pose set tells about the parameters (see the module documentation (its source file)).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Observability {
     /// Residual rows.

@@ -41,7 +41,7 @@ pub struct Line {
     pub rows: Vec<usize>,
 }
 
-/// See the [module documentation](self).
+/// See the module documentation (its source file).
 #[derive(Debug, Clone)]
 pub struct Pool {
     /// The system the candidates were generated on (the nominal one, for a user).

@@ -11,7 +11,7 @@
 
 use armcal_problem::Problem;
 
-/// The scale of each coordinate (see the [module documentation](self)).
+/// The scale of each coordinate (see the module documentation (its source file)).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Scaling {
     /// The characteristic length `ℓ` (m).

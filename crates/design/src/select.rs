@@ -79,7 +79,7 @@ impl DesignSpec {
     }
 }
 
-/// Designs from `pool` (see the [module documentation](self)).
+/// Designs from `pool` (see the module documentation (its source file)).
 ///
 /// # Errors
 /// A c criterion naming no free coordinate, or a block with fewer candidates than it needs.

@@ -50,7 +50,7 @@ impl Chain {
     ///
     /// Earlier candidates win: listing a URDF joint's `offset` before its origin corrections
     /// keeps the offset and removes the correction it duplicates. The test is structural (this
-    /// chain alone, over [`SAMPLES`] spread configurations within the joint limits); a
+    /// chain alone, over 24 spread configurations within the joint limits); a
     /// parameter that a cell's other unknowns absorb (the first joint's origin against an
     /// unknown base) is left to the solver's rank analysis, which names it there.
     ///

@@ -15,7 +15,7 @@ use crate::normal::Reduction;
 use crate::null_space::{Priors, null_space};
 use crate::{NullDirection, ParameterBlock, Residuals};
 
-/// See the [module documentation](self).
+/// See the module documentation (its source file).
 #[derive(Debug, Clone)]
 pub struct Information {
     /// Names of the free coordinates: the columns of [`Information::jacobian`].

@@ -90,7 +90,7 @@ pub struct WorstRow {
     pub sigmas: f64,
 }
 
-/// See the [module documentation](self).
+/// See the module documentation (its source file).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Verdict {
     /// The kind.
@@ -120,8 +120,8 @@ pub struct Verdict {
     pub implausible: Vec<String>,
 }
 
-/// The verdict on `report`, a solve of `problem` on `data` (see the [module
-/// documentation](self)). Standard deviations are in degrees and millimetres (radians and
+/// The verdict on `report`, a solve of `problem` on `data` (see the module documentation,
+/// its source file, and `docs/robustness.md`). Standard deviations are in degrees and millimetres (radians and
 /// metres for kinematic parameters' own units are converted alike), whatever the scenario's
 /// units, as `armcal observe` gives them.
 pub fn verdict(problem: &Problem, data: &Dataset, report: &SolveReport) -> Verdict {

@@ -2,7 +2,7 @@
 //!
 //! [`chain_from_str`] and [`load_chain`] parse a URDF with `urdf-rs` and return the joints from
 //! a base link to a tip link as an [`armcal_kinematics::Chain`] of
-//! [`UrdfJoint`](armcal_kinematics::UrdfJoint) links: each joint's `<origin xyz rpy>`, its
+//! [`armcal_kinematics::UrdfJoint`] links: each joint's `<origin xyz rpy>`, its
 //! `<axis>`, its kind (`revolute`, `continuous`, `prismatic`, `fixed`) and its `<limit>`
 //! (revolute and prismatic; a continuous joint has none). The chain's joints are the moving
 //! joints in order from the base, so a CSV's `<robot>.q<j>` are those joints' values, in

@@ -18,7 +18,7 @@
 //!   products (Daniilidis) are accumulated pair by pair over [`pairs`]: all `i < j` up to
 //!   [`ALL_PAIRS_UP_TO`] stops, beyond that a fixed budget of well-separated pairs (O(N) time).
 //! - the translation (Tsai, Park): the least squares over all pairs of the loop closures'
-//!   translations, O(N) ([`translation`]).
+//!   translations, O(N) (`translation`).
 //!
 //! # Quaternion signs and 180°
 //!
@@ -193,7 +193,7 @@ fn log(q: &Quaternion<f64>) -> Vector3<f64> {
 /// (IEEE Trans. Robotics and Automation 10(5)): with `α = log(R_A)`, `β = log(R_B)` of each
 /// motion, `R_A·R_X = R_X·R_B` gives `α = R_X·β`, and their closed form for the least squares
 /// is `R_X = (MᵀM)^{-1/2}·Mᵀ` with `M = Σ β·αᵀ` (the orthogonal Procrustes solution, computed
-/// here from the SVD of `Mᵀ`, determinant corrected); then the translation ([`translation`]).
+/// here from the SVD of `Mᵀ`, determinant corrected); then the translation (`translation`).
 ///
 /// `M` is accumulated over all motion pairs ([`pairs`]), the pair's quaternions taking their
 /// signs from the stops (module doc) and, when both scalar parts are negative, flipped
@@ -273,7 +273,7 @@ fn wxyz(q: &UnitQuaternion<f64>) -> Vector4<f64> {
 /// `[P_A + P_B]×·P′_X = P_B − P_A` is linear in `P′_X = P_X / (2·cos(θ_X/2)) = tan(θ_X/2)·n_X`
 /// (the Cayley vector), solved by least squares; then `P_X = 2P′/√(1 + ‖P′‖²)`, here in
 /// quaternion form `q_X = (1, P′_X)/√(1 + ‖P′_X‖²)`, and their translation equation
-/// ([`translation`], over all pairs).
+/// (`translation`, over all pairs).
 ///
 /// Two departures from the paper, both exact without noise:
 ///

@@ -4,7 +4,7 @@
 //! other arm places a target's feature point on that line at several depths, and only joint
 //! angles are logged. Each group of rows with the same `constraint` id is one virtual line.
 //!
-//! - [`OpticalAxis`] is the [`Constraint`](armcal_problem::Constraint): its residual is the
+//! - [`OpticalAxis`] is the [`armcal_problem::Constraint`]: its residual is the
 //!   position of the feature point across the camera's predicted axis (2 rows, metres), whose
 //!   norm is the mismatch of eqs. (39) and (42);
 //! - [`fit_line`] reconstructs a virtual line from its feature points (SVD), as section 5 does

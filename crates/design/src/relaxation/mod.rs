@@ -46,7 +46,7 @@ pub enum Objective {
 /// The optimum of the relaxation.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Relaxation {
-    /// w_i in [0, 1], Σ w_i = k (clipped to [0,1] after the solve).
+    /// w_i in `[0, 1]`, Σ w_i = k (clipped to `[0, 1]` after the solve).
     pub weights: Vec<f64>,
     /// The criterion at `weights`, computed directly from M(w) (log det M for D;
     /// trace KᵀM⁻¹K for Linear), for the caller's unscaled problem.
