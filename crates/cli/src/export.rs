@@ -11,7 +11,7 @@ pub struct ExportArgs {
     /// The result JSON: what `armcal run --json`, `armcal calibrate --json` or `armcal handeye
     /// --json` wrote.
     result: PathBuf,
-    /// urdf (fixed joints), yaml (ROS hand-eye layout) or json (normalized).
+    /// urdf (fixed joints, and the corrected joints of a calibrated URDF robot), yaml (ROS hand-eye layout) or json (normalized).
     #[arg(long, value_enum)]
     format: FormatArg,
     /// Write to this file instead of standard output.

@@ -150,8 +150,9 @@ enum Command {
         #[arg(long, value_name = "MM")]
         sigma_pos_mm: Option<f64>,
     },
-    /// Convert a result JSON (run, calibrate or handeye --json) into a URDF document of fixed
-    /// joints, ROS hand-eye YAML or normalized JSON, in metres and radians.
+    /// Convert a result JSON (run, calibrate or handeye --json) into URDF joints (each
+    /// calibrated mount, and a calibrated URDF robot's corrected joints), ROS hand-eye YAML or
+    /// normalized JSON, in metres and radians.
     Export(export::ExportArgs),
     /// List the registered constraint types and solvers.
     List,

@@ -169,11 +169,6 @@ impl Link {
         self.model.parameters()
     }
 
-    /// Whether the link's model has parameter `p`.
-    pub fn has(&self, p: Param) -> bool {
-        self.parameters().contains(&p)
-    }
-
     /// The value of parameter `p`, if the model has it.
     pub fn get(&self, p: Param) -> Option<f64> {
         let i = self.parameters().iter().position(|&q| q == p)?;

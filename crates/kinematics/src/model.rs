@@ -372,7 +372,8 @@ fn iso(rotation: nalgebra::Quaternion<f64>, t: Vector3<f64>) -> Iso3 {
 /// The parameters are URDF-native corrections, all zero at the file's values: `offset` (the
 /// joint's zero, rad or m; moving joints only) first, then the origin's position `dx, dy, dz`
 /// (m) and rotation `droll, dpitch, dyaw` (rad, URDF's fixed-axis order, applied in the
-/// origin's frame). The corrected `<origin>` a URDF can hold is [`UrdfJoint::corrected_origin`].
+/// origin's frame). The corrected `<origin>` a URDF can hold is the link at joint value 0: the
+/// offset folds in, since a turn about (or a shift along) the axis leaves the axis in place.
 #[derive(Debug, Clone, PartialEq)]
 pub struct UrdfJoint {
     name: String,
@@ -446,13 +447,6 @@ impl UrdfJoint {
         (self.joint != JointKind::Fixed)
             .then(|| self.factors.last().map(Factor::axis))
             .flatten()
-    }
-
-    /// The `<origin>` that gives the corrected joint in a URDF: the link transform at joint
-    /// value 0. The joint offset folds into it, since a turn about (or a shift along) the axis
-    /// leaves the axis where it is.
-    pub fn corrected_origin(&self, values: &[f64]) -> Iso3 {
-        self.transform(values)
     }
 }
 

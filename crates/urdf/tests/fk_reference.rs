@@ -95,9 +95,7 @@ fn bad_links_and_chains_are_errors_naming_them() {
 
 #[test]
 fn urdf_joint_corrections_are_identified_and_named() {
-    // The UR5's chain alone: 6 moving joints × 7 + 6 for the tool joint = 48 parameters; a
-    // 6-axis flange pose fixes at most 6 per joint plus 6 for the base (the Denavit–Hartenberg
-    // count 4R + 2P... for revolute joints, 4 per joint + 6 = 30 with the base and tool).
+    // The UR5's chain alone: 6 moving joints × 7 + 6 for the tool joint = 48 parameters.
     let ur5 = chain("ur5");
     let all: Vec<usize> = (0..ur5.parameters().len()).collect();
     let reduction = ur5.reduce_parameters(&all);
