@@ -6,6 +6,7 @@ mod consistency;
 mod custom_constraint;
 mod degeneracy;
 mod errata;
+mod eye_to_hand;
 mod jacobians;
 mod lm;
 mod multi_arm;

@@ -331,3 +331,45 @@ def test_several_blocks_from_arrays():
         assert np.array_equal(b.transforms[name], t)
     with pytest.raises(ValueError, match="several blocks"):
         armcal.Data.from_arrays(mixed, joints=data.joints, line=data.line)
+
+
+def quaternion_matrix(w, x, y, z):
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+def test_eye_to_hand_poses_logged_the_other_way_round(tmp_path):
+    # A fixed camera and a board on a UR5's flange; the user's tool logs the camera's pose in
+    # the board's frame: inverted here in numpy, declared with `measured`, the same answer.
+    path = ROOT / "scenarios" / "axyb_eye_to_hand_ur5.toml"
+    cell = armcal.load_scenario(path)
+    data = cell.simulate()
+    m = data.measurements
+    inverted = {k: np.array(v, dtype=float) for k, v in m.items()}
+    for i in range(len(m["camera.x"])):
+        r = quaternion_matrix(m["camera.qw"][i], m["camera.qx"][i], m["camera.qy"][i], m["camera.qz"][i])
+        p = np.array([m["camera.x"][i], m["camera.y"][i], m["camera.z"][i]])
+        inverted["camera.x"][i], inverted["camera.y"][i], inverted["camera.z"][i] = -r.T @ p
+        inverted["camera.qx"][i], inverted["camera.qy"][i], inverted["camera.qz"][i] = (
+            -m["camera.qx"][i],
+            -m["camera.qy"][i],
+            -m["camera.qz"][i],
+        )
+    text = path.read_text().replace(
+        'urdf = "robots/ur5.urdf"', f'urdf = "{ROOT / "scenarios" / "robots" / "ur5.urdf"}"'
+    )
+    text = text.replace('measured = "camera_from_target"', 'measured = "target_from_camera"')
+    copy = tmp_path / "inverted.toml"
+    copy.write_text(text)
+    turned = armcal.load_scenario(copy)
+    arrays = armcal.Data.from_arrays(turned, joints=data.joints, line=data.line, measurements=inverted)
+    a = cell.calibrate(data, solver="lm (kinematics free)")
+    b = turned.calibrate(arrays, solver="lm (kinematics free)")
+    assert a.status == b.status == "converged"
+    for name in ("camera", "target"):
+        assert a.transforms[name] == pytest.approx(b.transforms[name], abs=1e-8)

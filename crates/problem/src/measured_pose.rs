@@ -2,7 +2,7 @@
 //! (AX = XB, AX = YB, AXB = YCZ), which differ in what the data fix and which closed forms
 //! apply, not in how a camera-measured pose is compared with the graph's prediction.
 //!
-//! - [`PoseSpec`]: the keys such a constraint block shares (`camera`, `target`,
+//! - [`PoseSpec`]: the keys such a constraint block shares (`camera`, `target`, `measured`,
 //!   `sigma_rotation`, `sigma_position`, `loss`, and a plugin's own `simulation` table),
 //!   resolved by [`PoseSpec::frames`] and [`PoseSpec::weighting`] ([`PoseWeighting`]);
 //! - [`MeasuredPose`]: the camera → target relation of one constraint, with the row's
@@ -39,6 +39,53 @@ pub const POSE_COMPONENTS: [&str; 7] = ["x", "y", "z", "qw", "qx", "qy", "qz"];
 /// Largest accepted `|‖q‖ − 1|` of a measured quaternion: a logged pose is normalised to far
 /// better than this, so anything worse is a wrong column, not rounding.
 pub const QUATERNION_NORM_TOLERANCE: f64 = 1e-3;
+
+/// Which way round a block's measured pose is written in its `camera.*` columns: the
+/// `measured` key (`camera_from_target`, the default, or `target_from_camera`).
+///
+/// Residuals, mismatches and closed forms all work on `camera_from_target`; a
+/// `target_from_camera` row is inverted as it is read ([`MeasuredPose::measured`]) and written
+/// inverted by a simulation ([`MeasuredPose::record`]), so a cell gives the same answer
+/// whichever way its poses were logged.
+///
+/// ```
+/// use armcal_problem::measured_pose::MeasuredDirection;
+/// let d: MeasuredDirection = serde::Deserialize::deserialize(
+///     toml::Value::String("target_from_camera".into()),
+/// )
+/// .unwrap();
+/// assert_eq!(d, MeasuredDirection::TargetFromCamera);
+/// assert_eq!(d.name(), "target_from_camera");
+/// assert_eq!(MeasuredDirection::default(), MeasuredDirection::CameraFromTarget);
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MeasuredDirection {
+    /// The target's pose in the camera: what a PnP solve (OpenCV's `rvec, tvec`) returns.
+    #[default]
+    CameraFromTarget,
+    /// The camera's pose in the target's frame.
+    TargetFromCamera,
+}
+
+impl MeasuredDirection {
+    /// The key's value: `camera_from_target` or `target_from_camera`.
+    pub fn name(self) -> &'static str {
+        match self {
+            MeasuredDirection::CameraFromTarget => "camera_from_target",
+            MeasuredDirection::TargetFromCamera => "target_from_camera",
+        }
+    }
+
+    /// The pose as written in the columns, from `camera_from_target` (an involution: the same
+    /// map reads a written pose back).
+    pub fn apply(self, camera_from_target: &Iso3) -> Iso3 {
+        match self {
+            MeasuredDirection::CameraFromTarget => *camera_from_target,
+            MeasuredDirection::TargetFromCamera => camera_from_target.inverse(),
+        }
+    }
+}
 
 /// The seven columns `<prefix>.x … <prefix>.qz` of a measured pose.
 pub fn pose_columns(prefix: &str) -> Vec<Column> {
@@ -168,6 +215,13 @@ pub struct PoseSpec<S> {
     pub camera: String,
     /// The frame it measures (the target, e.g. a checkerboard; its z axis the plate normal).
     pub target: String,
+    /// Which way round the `camera.*` columns hold the measured pose.
+    #[serde(default)]
+    pub measured: MeasuredDirection,
+    /// The robot that moves between stops, where the camera and the target both ride on
+    /// robots (a constraint's own default otherwise; one whose robots all move refuses it).
+    #[serde(default)]
+    pub moving_robot: Option<String>,
     /// σ of each measured rotation coordinate (angle unit).
     #[serde(default)]
     pub sigma_rotation: Option<f64>,
@@ -290,15 +344,16 @@ impl From<PoseWeighting> for Weighting {
 }
 
 /// A camera frame that measures the pose `camera_from_target` of a target frame: each row's
-/// columns `camera.x … camera.qz` ([`CAMERA_PREFIX`]) hold the measurement, compared with the
-/// graph's prediction as `r = Log(measured⁻¹·camera_from_target)` (rotation rows scaled by
+/// columns `camera.x … camera.qz` ([`CAMERA_PREFIX`]) hold the measurement (as
+/// `camera_from_target`, or inverted: [`MeasuredDirection`]), compared with the graph's
+/// prediction as `r = Log(measured⁻¹·camera_from_target)` (rotation rows scaled by
 /// `rotation_scale`; see [`linearize`]).
 ///
 /// A constraint keeps the frames, names and weighting and hands out this view of them.
 ///
 /// ```
 /// use armcal_graph::{FrameGraph, Link, Sample, Values};
-/// use armcal_problem::measured_pose::{MeasuredPose, encode};
+/// use armcal_problem::measured_pose::{MeasuredDirection, MeasuredPose, encode};
 /// use armcal_problem::{Row, System};
 ///
 /// let t = armcal_geometry::Iso3::translation(0.0, 0.0, 0.4);
@@ -323,8 +378,14 @@ impl From<PoseWeighting> for Weighting {
 ///     source_line: 0,
 /// };
 /// assert!((pose.mismatch(&system, &values, &row).unwrap() - 0.001).abs() < 1e-12);
+/// // The same row logged the other way round: the same mismatch.
+/// let inverted = pose.with_direction(MeasuredDirection::TargetFromCamera);
+/// let logged = armcal_geometry::Iso3::translation(0.0, 0.001, 0.4);
+/// row.measurement = inverted.record(&logged);
+/// assert!((row.measurement[2] + 0.4).abs() < 1e-15);
+/// assert!((inverted.mismatch(&system, &values, &row).unwrap() - 0.001).abs() < 1e-12);
 /// row.measurement[3] = 2.0; // qw: not a unit quaternion
-/// assert!(pose.measured(&row).unwrap_err().contains("camera.qz"));
+/// assert!(inverted.measured(&row).unwrap_err().contains("(T_target_camera)"));
 /// ```
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MeasuredPose<'a> {
@@ -338,6 +399,8 @@ pub struct MeasuredPose<'a> {
     pub target_name: &'a str,
     /// `σ_position/σ_rotation` (m per rad): the scale of the residual's rotation rows.
     pub rotation_scale: f64,
+    /// Which way round the columns hold the pose ([`MeasuredPose::with_direction`]).
+    pub direction: MeasuredDirection,
 }
 
 impl<'a> MeasuredPose<'a> {
@@ -358,6 +421,31 @@ impl<'a> MeasuredPose<'a> {
             camera_name,
             target_name,
             rotation_scale,
+            direction: MeasuredDirection::CameraFromTarget,
+        }
+    }
+
+    /// The same view with its columns holding the pose the other way round if `direction`
+    /// says so (the block's `measured` key).
+    pub fn with_direction(self, direction: MeasuredDirection) -> Self {
+        MeasuredPose { direction, ..self }
+    }
+
+    /// The columns' values of a row measuring `camera_from_target`, written the way round the
+    /// block declares: what a simulation logs.
+    pub fn record(&self, camera_from_target: &Iso3) -> Vec<f64> {
+        encode(&self.direction.apply(camera_from_target)).to_vec()
+    }
+
+    /// `T_camera_target` or `T_target_camera`: what the columns hold, in messages.
+    fn written(&self) -> String {
+        match self.direction {
+            MeasuredDirection::CameraFromTarget => {
+                format!("T_{}_{}", self.camera_name, self.target_name)
+            }
+            MeasuredDirection::TargetFromCamera => {
+                format!("T_{}_{}", self.target_name, self.camera_name)
+            }
         }
     }
 
@@ -366,17 +454,18 @@ impl<'a> MeasuredPose<'a> {
         pose_columns(CAMERA_PREFIX)
     }
 
-    /// The measured `camera_from_target` of a row; a message naming the columns if they do
-    /// not hold a pose.
+    /// The measured `camera_from_target` of a row (the columns inverted if they hold
+    /// `target_from_camera`); a message naming the columns if they do not hold a pose.
     pub fn measured(&self, row: &Row) -> Result<Iso3, String> {
-        decode(&row.measurement).map_err(|e| {
-            format!(
-                "columns {p}.x … {p}.qz (T_{c}_{t}): {e}",
-                p = CAMERA_PREFIX,
-                c = self.camera_name,
-                t = self.target_name
-            )
-        })
+        decode(&row.measurement)
+            .map(|written| self.direction.apply(&written))
+            .map_err(|e| {
+                format!(
+                    "columns {p}.x … {p}.qz ({}): {e}",
+                    self.written(),
+                    p = CAMERA_PREFIX,
+                )
+            })
     }
 
     /// The measured pose of row `i` of `data`, or the bad row with its location.
@@ -605,6 +694,20 @@ mod tests {
         assert_eq!(
             e.to_string(),
             "key `sigma_position`: expected a positive length, got 0"
+        );
+        assert_eq!(spec.measured, MeasuredDirection::CameraFromTarget);
+        let spec = parse("camera = \"c\"\ntarget = \"t\"\nmeasured = \"target_from_camera\"");
+        assert_eq!(spec.measured, MeasuredDirection::TargetFromCamera);
+        let e = crate::parse_spec::<PoseSpec<toml::Table>>(
+            &toml::from_str("camera = \"c\"\ntarget = \"t\"\nmeasured = \"camera_to_target\"")
+                .unwrap(),
+        )
+        .unwrap_err();
+        assert_eq!(e.key.as_deref(), Some("measured"));
+        assert!(
+            e.to_string()
+                .contains("expected `camera_from_target` or `target_from_camera`"),
+            "{e}"
         );
         let e = parse("camera = \"c\"\ntarget = \"t\"\nloss = { type = \"huber\", scale = -1 }")
             .weighting(&units)

@@ -157,21 +157,70 @@ pub fn camera_joints_viewing<R: Rng + ?Sized>(
     let graph = &system.graph;
     let base_from_target = graph.transform(robot.base, target, truth, sample)?;
     let flange_from_camera = graph.transform(robot.flange, camera, truth, sample)?;
-    let chain = &truth.chains[robot.id.0];
+    Ok(reach_drawn_flange_poses(
+        rng,
+        &truth.chains[robot.id.0],
+        search,
+        |rng| viewpoint(rng, &base_from_target, &search.viewing) * flange_from_camera.inverse(),
+    ))
+}
+
+/// The first of up to `search.tries` flange poses `draw` gives that the chain's IK (with
+/// `search.ik_restarts` random restarts in the joint box) reaches.
+fn reach_drawn_flange_poses<R: Rng + ?Sized>(
+    rng: &mut R,
+    chain: &Chain,
+    search: &ViewSearch,
+    mut draw: impl FnMut(&mut R) -> Iso3,
+) -> Option<Vec<f64>> {
     let seed = middle(&search.joint_box);
     let ik = IkOptions::default();
     for _ in 0..search.tries {
-        let base_from_camera = viewpoint(rng, &base_from_target, &search.viewing);
-        let base_from_flange = base_from_camera * flange_from_camera.inverse();
+        let base_from_flange = draw(rng);
         let solution =
             chain.inverse_with_restarts(&base_from_flange, &seed, &ik, search.ik_restarts, || {
                 random_joints(rng, &search.joint_box)
             });
         if let Ok(solution) = solution {
-            return Ok(Some(solution.q));
+            return Some(solution.q);
         }
     }
-    Ok(None)
+    None
+}
+
+/// Joint values of `robot` (carrying `target`: an eye-to-hand cell) on the TRUE system
+/// `truth` that put the target in a random view of `camera`, the other robots' joints taken
+/// from `sample`; `None` when no drawn view is reachable.
+///
+/// The mirror of [`camera_joints_viewing`]: the camera's pose relative to the target is drawn
+/// as there ([`viewpoint`] in the target's frame: the camera on the plate's front side at a
+/// distance in `viewing.distance`, looking at its origin, the ray within `viewing.max_tilt` of
+/// the normal, a uniform roll), and the robot moves the target to where that puts it in front
+/// of the camera, which must not depend on the robot's joints (fixed in the world or on
+/// another robot).
+#[allow(clippy::too_many_arguments)]
+pub fn target_joints_in_view<R: Rng + ?Sized>(
+    rng: &mut R,
+    system: &System,
+    truth: &Values,
+    sample: &Sample,
+    robot: &Robot,
+    camera: FrameId,
+    target: FrameId,
+    search: &ViewSearch,
+) -> Result<Option<Vec<f64>>, GraphError> {
+    let graph = &system.graph;
+    let base_from_camera = graph.transform(robot.base, camera, truth, sample)?;
+    let flange_from_target = graph.transform(robot.flange, target, truth, sample)?;
+    Ok(reach_drawn_flange_poses(
+        rng,
+        &truth.chains[robot.id.0],
+        search,
+        |rng| {
+            let target_from_camera = viewpoint(rng, &Iso3::identity(), &search.viewing);
+            base_from_camera * target_from_camera.inverse() * flange_from_target.inverse()
+        },
+    ))
 }
 
 /// The default `max_tilt` of a simulated PnP camera: 30°, a checkerboard still detected
@@ -188,9 +237,13 @@ pub struct PnpKeys<'a> {
     /// `max_tilt`: the largest angle between the viewing ray and the plate normal (angle
     /// unit); [`DEFAULT_MAX_TILT_RAD`] if absent.
     pub max_tilt: Option<f64>,
-    /// `camera_robot_joints`: `[lo, hi]` per joint of the camera robot, for IK restarts (angle
-    /// unit, length unit for a prismatic joint); its joint limits if absent.
-    pub camera_robot_joints: Option<&'a [[f64; 2]]>,
+    /// `[lo, hi]` per joint of the robot that moves between views (the camera robot, or in
+    /// an eye-to-hand cell the target robot), for IK restarts (angle unit, length unit for a
+    /// prismatic joint); its joint limits if absent.
+    pub moving_robot_joints: Option<&'a [[f64; 2]]>,
+    /// The key `moving_robot_joints` was read from, under `simulation.`
+    /// (`camera_robot_joints`, or `target_robot_joints` when the target robot moves).
+    pub moving_robot_key: &'a str,
     /// `rotation_noise`: PnP rotation noise σ per axis (angle unit).
     pub rotation_noise: f64,
     /// `position_noise`: PnP position noise σ per axis (length unit).
@@ -243,7 +296,8 @@ impl PnpKeys<'_> {
 /// let keys = PnpKeys {
 ///     distance: [300.0, 600.0],
 ///     max_tilt: None,
-///     camera_robot_joints: None,
+///     moving_robot_joints: None,
+///     moving_robot_key: "camera_robot_joints",
 ///     rotation_noise: 0.05,
 ///     position_noise: 0.3,
 ///     tries: 20,
@@ -261,9 +315,11 @@ impl PnpKeys<'_> {
 pub struct PnpViews {
     /// Where the camera may stand (distance range in m, largest tilt in rad).
     pub viewing: Viewing,
-    /// Sampling box of the camera robot's joints (rad, or m for a prismatic joint); its joint
+    /// Sampling box of the moving robot's joints (rad, or m for a prismatic joint); its joint
     /// limits if `None`.
-    pub camera_robot_joints: Option<Vec<[f64; 2]>>,
+    pub moving_robot_joints: Option<Vec<[f64; 2]>>,
+    /// The key the box was read from ([`PnpKeys::moving_robot_key`]), for messages.
+    pub moving_robot_key: String,
     /// PnP rotation noise σ per axis (rad), applied as [`crate::noisy_pose`] does.
     pub rotation_noise: f64,
     /// PnP position noise σ per axis (m).
@@ -276,8 +332,8 @@ pub struct PnpViews {
 
 impl PnpViews {
     /// Checks the keys and converts them to SI; errors name their key under `simulation.`.
-    /// `camera_robot` is the name and nominal chain of the robot carrying the camera, whose
-    /// joint count and joint kinds the joint box must match.
+    /// `moving_robot` is the name and nominal chain of the robot that moves between views,
+    /// whose joint count and joint kinds the joint box must match.
     ///
     /// `distance` needs `0 < lo ≤ hi`; `max_tilt` is in `[0°, 90°)`, since from 90° on the
     /// camera would see the plate edge-on or from behind; the noises are `≥ 0`; `tries ≥ 1`.
@@ -306,8 +362,8 @@ impl PnpViews {
         let noise = |key: &str, v: f64| check::non_negative(key, v, "standard deviation");
         let rotation_noise = noise("simulation.rotation_noise", keys.rotation_noise)?;
         let position_noise = noise("simulation.position_noise", keys.position_noise)?;
-        let camera_robot_joints = keys
-            .camera_robot_joints
+        let moving_robot_joints = keys
+            .moving_robot_joints
             .map(|ranges| {
                 let si: Vec<[f64; 2]> = ranges
                     .iter()
@@ -316,7 +372,7 @@ impl PnpViews {
                     .collect();
                 joint_box(chain, Some(&si)).map_err(|e| {
                     SpecError::at(
-                        "simulation.camera_robot_joints",
+                        format!("simulation.{}", keys.moving_robot_key),
                         format!("robot `{robot}`: {e}"),
                     )
                 })?;
@@ -328,7 +384,8 @@ impl PnpViews {
                 distance: [units.length_to_si(lo), units.length_to_si(hi)],
                 max_tilt,
             },
-            camera_robot_joints,
+            moving_robot_joints,
+            moving_robot_key: keys.moving_robot_key.to_string(),
             rotation_noise: units.angle_to_si(rotation_noise),
             position_noise: units.length_to_si(position_noise),
             tries: check::at_least_one("simulation.tries", keys.tries)?,
@@ -336,13 +393,13 @@ impl PnpViews {
         })
     }
 
-    /// The search for camera-robot poses of [`camera_joints_viewing`] on `camera_chain` (the
-    /// TRUE chain of the robot carrying the camera).
-    pub fn search(&self, camera_chain: &Chain) -> Result<ViewSearch, String> {
+    /// The search for poses of the moving robot ([`camera_joints_viewing`],
+    /// [`target_joints_in_view`]) on `moving_chain`, its TRUE chain.
+    pub fn search(&self, moving_chain: &Chain) -> Result<ViewSearch, String> {
         Ok(ViewSearch {
             viewing: self.viewing,
-            joint_box: joint_box(camera_chain, self.camera_robot_joints.as_deref())
-                .map_err(|e| format!("camera_robot_joints: {e}"))?,
+            joint_box: joint_box(moving_chain, self.moving_robot_joints.as_deref())
+                .map_err(|e| format!("{}: {e}", self.moving_robot_key))?,
             tries: self.tries,
             ik_restarts: self.ik_restarts,
         })
@@ -408,7 +465,8 @@ mod tests {
         PnpKeys {
             distance: [300.0, 600.0],
             max_tilt: Some(35.0),
-            camera_robot_joints: None,
+            moving_robot_joints: None,
+            moving_robot_key: "camera_robot_joints",
             rotation_noise: 0.05,
             position_noise: 0.3,
             tries: 20,
@@ -440,7 +498,7 @@ mod tests {
         );
         let ranges = vec![[-90.0, 90.0]; chain.dof()];
         let boxed = PnpKeys {
-            camera_robot_joints: Some(&ranges),
+            moving_robot_joints: Some(&ranges),
             ..pnp_keys()
         };
         let views = PnpViews::from_keys(&boxed, &units, robot).unwrap();
@@ -475,13 +533,19 @@ mod tests {
         assert_eq!(e.to_string(), "key `simulation.tries`: expected at least 1");
         let short = [[0.0, 1.0]];
         let e = error(PnpKeys {
-            camera_robot_joints: Some(&short),
+            moving_robot_joints: Some(&short),
             ..pnp_keys()
         });
         assert_eq!(
             e.to_string(),
             "key `simulation.camera_robot_joints`: robot `active`: 1 joint ranges given; the robot has 6 joints"
         );
+        let e = error(PnpKeys {
+            moving_robot_joints: Some(&short),
+            moving_robot_key: "target_robot_joints",
+            ..pnp_keys()
+        });
+        assert_eq!(e.key.as_deref(), Some("simulation.target_robot_joints"));
     }
 
     #[test]
@@ -514,8 +578,12 @@ mod tests {
         );
     }
 
-    #[test]
-    fn camera_robot_reaches_a_view_of_the_target() {
+    /// One Reinovo arm `a` and the frames `camera` and `target`, each hung from `a.base` or
+    /// `a.flange` by a fixed link: `(system, robot, camera, target)`.
+    fn one_arm_cell(
+        camera: (&str, Iso3),
+        target: (&str, Iso3),
+    ) -> (System, Robot, FrameId, FrameId) {
         use armcal_graph::{FrameGraph, Link, RobotId};
         let chain = armcal_kinematics::testing::reinovo_table1();
         let mut b = FrameGraph::builder();
@@ -523,18 +591,9 @@ mod tests {
             .frame("a.flange")
             .frame("camera")
             .frame("target");
-        // The target 0.6 m in front of the robot, its plate normal facing back at the robot.
-        let target = Iso3::from_parts(
-            Translation3::new(0.6, 0.0, 0.3),
-            UnitQuaternion::from_scaled_axis(Vector3::y() * -std::f64::consts::FRAC_PI_2),
-        );
         b.link("a.base", "a.flange", Link::Chain(RobotId(0)))
-            .link(
-                "a.flange",
-                "camera",
-                Link::Fixed(Iso3::translation(0.0, 0.05, 0.03)),
-            )
-            .link("a.base", "target", Link::Fixed(target));
+            .link(camera.0, "camera", Link::Fixed(camera.1))
+            .link(target.0, "target", Link::Fixed(target.1));
         let graph = b.build().unwrap();
         let robot = Robot {
             name: "a".into(),
@@ -542,53 +601,121 @@ mod tests {
             base: graph.frame("a.base").unwrap(),
             flange: graph.frame("a.flange").unwrap(),
         };
+        let (camera, target) = (
+            graph.frame("camera").unwrap(),
+            graph.frame("target").unwrap(),
+        );
         let values = Values {
             unknowns: vec![],
-            chains: vec![chain.clone()],
+            chains: vec![chain],
         };
         let system = System {
             graph,
             robots: vec![robot.clone()],
             unknowns: vec![],
-            nominal: values.clone(),
+            nominal: values,
             kinematic_unknowns: vec![],
         };
-        let search = ViewSearch {
-            viewing: Viewing {
-                distance: [0.25, 0.35],
-                max_tilt: 0.4,
-            },
-            joint_box: joint_box(&chain, None).unwrap(),
+        (system, robot, camera, target)
+    }
+
+    fn search(system: &System, distance: [f64; 2], max_tilt: f64) -> ViewSearch {
+        ViewSearch {
+            viewing: Viewing { distance, max_tilt },
+            joint_box: joint_box(&system.nominal.chains[0], None).unwrap(),
             tries: 20,
             ik_restarts: 5,
-        };
-        let (camera, tgt) = (
-            system.graph.frame("camera").unwrap(),
-            system.graph.frame("target").unwrap(),
-        );
-        let mut rng = crate::stream(3, "view");
-        let sample = Sample {
-            joints: vec![vec![]],
-            measured: vec![],
-        };
-        let q = camera_joints_viewing(
-            &mut rng, &system, &values, &sample, &robot, camera, tgt, &search,
-        )
-        .unwrap()
-        .expect("a reachable view");
+        }
+    }
+
+    /// `camera_from_target` at the arm's joints `q`.
+    fn seen(system: &System, camera: FrameId, target: FrameId, q: Vec<f64>) -> Iso3 {
         let at = Sample {
             joints: vec![q],
             measured: vec![],
         };
-        let p = system
+        system
             .graph
-            .transform(camera, tgt, &values, &at)
+            .transform(camera, target, &system.nominal, &at)
             .unwrap()
-            .translation
-            .vector;
+    }
+
+    /// The other robots' joints: there are none.
+    fn no_joints() -> Sample {
+        Sample {
+            joints: vec![vec![]],
+            measured: vec![],
+        }
+    }
+
+    #[test]
+    fn camera_robot_reaches_a_view_of_the_target() {
+        // The target 0.6 m in front of the robot, its plate normal facing back at the robot.
+        let target = Iso3::from_parts(
+            Translation3::new(0.6, 0.0, 0.3),
+            UnitQuaternion::from_scaled_axis(Vector3::y() * -std::f64::consts::FRAC_PI_2),
+        );
+        let (system, robot, camera, tgt) = one_arm_cell(
+            ("a.flange", Iso3::translation(0.0, 0.05, 0.03)),
+            ("a.base", target),
+        );
+        let search = search(&system, [0.25, 0.35], 0.4);
+        let mut rng = crate::stream(3, "view");
+        let q = camera_joints_viewing(
+            &mut rng,
+            &system,
+            &system.nominal,
+            &no_joints(),
+            &robot,
+            camera,
+            tgt,
+            &search,
+        )
+        .unwrap()
+        .expect("a reachable view");
+        let p = seen(&system, camera, tgt, q).translation.vector;
         assert!(
             p.x.hypot(p.y) < 1e-6 && (0.25 - 1e-6..=0.35 + 1e-6).contains(&p.z),
             "{p:?}"
         );
+    }
+
+    #[test]
+    fn target_robot_brings_the_target_into_a_fixed_cameras_view() {
+        // A camera on a tripod 1 m in front of the robot, 0.4 m up, looking back at it (its
+        // optical axis, z, along −x of the base).
+        let tripod = Iso3::from_parts(
+            Translation3::new(1.0, 0.0, 0.4),
+            UnitQuaternion::from_scaled_axis(Vector3::y() * -std::f64::consts::FRAC_PI_2),
+        );
+        let (system, robot, camera, tgt) = one_arm_cell(
+            ("a.base", tripod),
+            ("a.flange", Iso3::translation(0.0, 0.0, 0.05)),
+        );
+        let search = search(&system, [0.4, 0.6], 0.5);
+        let mut rng = crate::stream(4, "view");
+        for _ in 0..5 {
+            let q = target_joints_in_view(
+                &mut rng,
+                &system,
+                &system.nominal,
+                &no_joints(),
+                &robot,
+                camera,
+                tgt,
+                &search,
+            )
+            .unwrap()
+            .expect("a reachable view");
+            let t = seen(&system, camera, tgt, q);
+            let p = t.translation.vector;
+            assert!(
+                p.x.hypot(p.y) < 1e-6 && (0.4 - 1e-6..=0.6 + 1e-6).contains(&p.z),
+                "{p:?}"
+            );
+            // The plate faces the camera within the tilt.
+            let tilt = (-(t.rotation * Vector3::z()).z).clamp(-1.0, 1.0).acos();
+            assert!(tilt <= 0.5 + 1e-6, "{tilt}");
+        }
     }
 }

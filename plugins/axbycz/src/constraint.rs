@@ -4,7 +4,7 @@ use std::any::Any;
 
 use armcal_geometry::Iso3;
 use armcal_graph::{FrameId, GraphError, RobotId, Values};
-use armcal_problem::measured_pose::{self, MeasuredPose};
+use armcal_problem::measured_pose::{self, MeasuredDirection, MeasuredPose};
 use armcal_problem::{
     BuildContext, Column, Constraint, DataError, Dataset, Linearization, Robot, Row, SimError,
     SimOutput, SimPlan, SpecError, System, Unobservable, Weighting,
@@ -41,6 +41,8 @@ pub struct Axbycz {
     /// The target frame (z axis = plate normal), and its name.
     pub target: FrameId,
     pub target_name: String,
+    /// Which way round the `camera.*` columns hold the measured pose (the `measured` key).
+    pub measured: MeasuredDirection,
     /// The robot whose flange carries the camera (the active arm, `A`).
     pub camera_robot: RobotId,
     /// The robot whose flange carries the target (the passive arm, `C`).
@@ -73,6 +75,15 @@ impl Axbycz {
                 )
             })
         };
+        if let Some(name) = &parsed.moving_robot {
+            return Err(SpecError::at(
+                "moving_robot",
+                format!(
+                    "AXB = YCZ moves both arms between configurations, so no one robot `{name}` is the moving one; \
+                     a camera on one robot viewing a target the other holds still is `axyb` (or `axxb`), which takes `moving_robot`"
+                ),
+            ));
+        }
         let camera_robot = carrier("camera", camera, &parsed.camera)?;
         let target_robot = carrier("target", target, &parsed.target)?;
         if camera_robot == target_robot {
@@ -100,6 +111,7 @@ impl Axbycz {
             target,
             camera_name: parsed.camera,
             target_name: parsed.target,
+            measured: parsed.measured,
             camera_robot,
             target_robot,
             sigma_rotation: weighting.sigma_rotation,
@@ -122,6 +134,7 @@ impl Axbycz {
             [&self.camera_name, &self.target_name],
             self.rotation_scale(),
         )
+        .with_direction(self.measured)
     }
 
     /// The measured `camera_from_target` of a row.

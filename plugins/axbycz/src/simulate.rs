@@ -22,7 +22,6 @@
 
 use armcal_geometry::Vector3;
 use armcal_graph::{Sample, Values};
-use armcal_problem::measured_pose::encode;
 use armcal_problem::{Dataset, Row, SimError, SimOutput, SimPlan, System};
 use armcal_sim::viewpoint::{
     camera_joints_viewing, joint_box, random_joints, shoulder_and_reach, with_joint_noise,
@@ -158,7 +157,7 @@ pub fn simulate(
                 block: plan.block,
                 line: id,
                 sample: at(logged),
-                measurement: encode(&measured).to_vec(),
+                measurement: constraint.pose().record(&measured),
                 source_line: 0,
             });
         }

@@ -75,7 +75,8 @@ impl RawSimulation {
         let keys = PnpKeys {
             distance: self.distance,
             max_tilt: self.max_tilt,
-            camera_robot_joints: self.camera_robot_joints.as_deref(),
+            moving_robot_joints: self.camera_robot_joints.as_deref(),
+            moving_robot_key: "camera_robot_joints",
             rotation_noise: self.rotation_noise,
             position_noise: self.position_noise,
             tries: self.tries,

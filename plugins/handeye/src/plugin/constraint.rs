@@ -3,8 +3,9 @@
 
 use std::any::Any;
 
+use armcal_geometry::Iso3;
 use armcal_graph::{FrameId, GraphError, Link, RobotId, UnknownId, Values};
-use armcal_problem::measured_pose::{MeasuredPose, PoseWeighting};
+use armcal_problem::measured_pose::{MeasuredDirection, MeasuredPose, PoseWeighting};
 use armcal_problem::{
     BuildContext, Column, Constraint, DataError, Dataset, Linearization, Row, SimError, SimOutput,
     SimPlan, SpecError, System, Unobservable, Weighting,
@@ -42,8 +43,42 @@ impl Formulation {
     }
 }
 
-/// A camera carried by one robot (the hand) measures `T_camera_target` (columns
-/// `camera.x … camera.qz`) of a target that the rest of the system holds still.
+/// Which end of the camera → target loop rides on the robot that moves between stops.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Hand {
+    /// Eye-in-hand: the camera rides on the moving robot, the target is held still.
+    Camera,
+    /// Eye-to-hand: the target rides on the moving robot, the camera is fixed in the world or
+    /// on a robot that holds still.
+    Target,
+}
+
+impl Hand {
+    /// `camera` or `target`: the end on the moving robot, in messages.
+    pub(crate) fn end(self) -> &'static str {
+        match self {
+            Hand::Camera => "camera",
+            Hand::Target => "target",
+        }
+    }
+
+    /// The end held still.
+    pub(crate) fn other_end(self) -> &'static str {
+        match self {
+            Hand::Camera => "target",
+            Hand::Target => "camera",
+        }
+    }
+}
+
+/// A camera measures `T_camera_target` (columns `camera.x … camera.qz`, or their inverse:
+/// the `measured` key) of a target; one of the two rides on a robot that moves between stops
+/// (the hand: the camera for eye-in-hand, the target for eye-to-hand) and the rest of the
+/// system holds still.
+///
+/// With `mounted` the end on the hand and `other` the still one, per stop
+/// `A_i·X·(mounted_from_other)_i = Y`: `A_i = base_from_flange(q_i)` of the hand,
+/// `X = flange_from_mounted`, `Y = base_from_other`.
 ///
 /// The residual of a row is the 6-dof `Log(T_measured⁻¹·T_predicted)` of the camera → target
 /// transform predicted through the frame graph (rotation rows scaled by σ_pos/σ_rot, so one
@@ -62,10 +97,16 @@ pub(crate) struct PoseLoop {
     pub camera_name: String,
     /// The target frame's name.
     pub target_name: String,
-    /// The robot carrying the camera: the one that moves.
+    /// Which way round the `camera.*` columns hold the measured pose.
+    pub measured: MeasuredDirection,
+    /// Which end rides on the moving robot.
+    pub hand: Hand,
+    /// The robot that moves: it carries the camera (eye-in-hand) or the target (eye-to-hand).
     pub robot: RobotId,
     /// The other robots whose chains lie on the camera → target path: they hold still.
     pub still: Vec<RobotId>,
+    /// The robot carrying the camera, if any.
+    pub camera_robot: Option<RobotId>,
     /// The robot carrying the target, if any.
     pub target_robot: Option<RobotId>,
     /// σ of each measured rotation and position coordinate (rad, m), and the robust loss of
@@ -92,17 +133,56 @@ impl PoseLoop {
                 "the target must be a different frame from the camera",
             ));
         }
-        let robot = system.robot_carrying(camera).ok_or_else(|| {
-            SpecError::at(
-                "camera",
-                format!(
-                    "frame `{}` is not carried by any robot's flange; `{}` is eye-in-hand: the camera rides on the robot that moves \
-                     (for a camera fixed in the world use `armcal handeye --eye-to-hand`)",
-                    raw.camera,
-                    formulation.kind()
-                ),
-            )
-        })?;
+        let camera_robot = system.robot_carrying(camera).map(|r| r.id);
+        let target_robot = system.robot_carrying(target).map(|r| r.id);
+        let robot = match &raw.moving_robot {
+            Some(name) => {
+                let r = system
+                    .robots
+                    .iter()
+                    .find(|r| r.name == *name)
+                    .ok_or_else(|| {
+                        let names: Vec<&str> =
+                            system.robots.iter().map(|r| r.name.as_str()).collect();
+                        SpecError::at(
+                            "moving_robot",
+                            format!("no robot `{name}`; the robots are {}", names.join(", ")),
+                        )
+                    })?;
+                if Some(r.id) != camera_robot && Some(r.id) != target_robot {
+                    return Err(SpecError::at(
+                        "moving_robot",
+                        format!(
+                            "robot `{name}` carries neither the camera `{}` nor the target `{}`: the moving robot is the one \
+                             whose flange carries one of them",
+                            raw.camera, raw.target
+                        ),
+                    ));
+                }
+                r
+            }
+            None => camera_robot.or(target_robot).map(|r| &system.robots[r.0]).ok_or_else(|| {
+                SpecError::at(
+                    "camera",
+                    format!(
+                        "neither the camera `{}` nor the target `{}` is carried by a robot's flange: `{}` needs one of them on \
+                         the robot that moves between stops (the camera for eye-in-hand, the target for eye-to-hand)",
+                        raw.camera,
+                        raw.target,
+                        formulation.kind()
+                    ),
+                )
+            })?,
+        };
+        let hand = if camera_robot == Some(robot.id) {
+            Hand::Camera
+        } else {
+            Hand::Target
+        };
+        let (other, other_name) = match hand {
+            Hand::Camera => (target, &raw.target),
+            Hand::Target => (camera, &raw.camera),
+        };
         let chains: Vec<RobotId> = graph
             .path(camera, target)
             .map_err(|e| SpecError::at("target", e.to_string()))?
@@ -125,21 +205,20 @@ impl PoseLoop {
         // AX = XB never sees the world side; its maximum-likelihood residual needs it free, or a
         // wrong nominal world side would bias X silently.
         let world = graph
-            .unknowns_on_path(robot.base, target)
+            .unknowns_on_path(robot.base, other)
             .map_err(|e| SpecError::at("target", e.to_string()))?;
         if formulation == Formulation::Axxb && world.is_empty() {
             return Err(SpecError::at(
-                "target",
+                hand.other_end(),
                 format!(
-                    "`axxb` estimates the world side Y = {base}_from_{t} as a nuisance, but the path {base} → {t} crosses no \
+                    "`axxb` estimates the world side Y = {base}_from_{o} as a nuisance, but the path {base} → {o} crosses no \
                      unknown transform: declare one unknown (e.g. `{base}`), or use `axyb` if the world side is known",
                     base = graph.name(robot.base),
-                    t = raw.target
+                    o = other_name
                 ),
             ));
         }
         let still = chains.into_iter().filter(|r| *r != robot.id).collect();
-        let target_robot = system.robot_carrying(target).map(|r| r.id);
         let weighting = raw.weighting(&ctx.units)?;
         let chain = |r: RobotId| {
             (
@@ -147,10 +226,21 @@ impl PoseLoop {
                 &system.nominal.chains[r.0],
             )
         };
+        let still_end_robot = match hand {
+            Hand::Camera => target_robot,
+            Hand::Target => camera_robot,
+        };
         let simulation = raw
             .simulation
             .as_ref()
-            .map(|s| s.resolve(&ctx.units, chain(robot.id), target_robot.map(chain)))
+            .map(|s| {
+                s.resolve(
+                    &ctx.units,
+                    hand,
+                    chain(robot.id),
+                    still_end_robot.map(chain),
+                )
+            })
             .transpose()?;
         Ok(PoseLoop {
             formulation,
@@ -158,8 +248,11 @@ impl PoseLoop {
             target,
             camera_name: raw.camera,
             target_name: raw.target,
+            measured: raw.measured,
+            hand,
             robot: robot.id,
             still,
+            camera_robot,
             target_robot,
             weighting,
             simulation,
@@ -174,23 +267,59 @@ impl PoseLoop {
             [&self.camera_name, &self.target_name],
             self.weighting.rotation_scale(),
         )
+        .with_direction(self.measured)
     }
 
-    /// The frames at both ends of `X` (the hand's flange → camera) and of `Y` (the hand's
-    /// base → target).
+    /// The end on the moving robot (`mounted`) and the still one, with their names.
+    pub(crate) fn mounted_and_other(&self) -> ((FrameId, &str), (FrameId, &str)) {
+        let camera = (self.camera, self.camera_name.as_str());
+        let target = (self.target, self.target_name.as_str());
+        match self.hand {
+            Hand::Camera => (camera, target),
+            Hand::Target => (target, camera),
+        }
+    }
+
+    /// The robot carrying the still end, if any: it holds still with its joints set by the
+    /// simulation.
+    pub(crate) fn still_end_robot(&self) -> Option<RobotId> {
+        match self.hand {
+            Hand::Camera => self.target_robot,
+            Hand::Target => self.camera_robot,
+        }
+    }
+
+    /// Row `i`'s measurement as `mounted_from_other`: the measured `camera_from_target` for
+    /// eye-in-hand, its inverse for eye-to-hand: the `M_i` of `A_i·X·M_i = Y`.
+    pub(crate) fn mounted_from_other(&self, data: &Dataset, i: usize) -> Result<Iso3, DataError> {
+        let camera_from_target = self.pose().measured_at(data, i)?;
+        Ok(match self.hand {
+            Hand::Camera => camera_from_target,
+            Hand::Target => camera_from_target.inverse(),
+        })
+    }
+
+    /// The frames at both ends of `X` (the hand's flange → the end it carries) and of `Y` (the
+    /// hand's base → the still end).
     pub(crate) fn ends(&self, system: &System) -> ((FrameId, FrameId), (FrameId, FrameId)) {
         let robot = &system.robots[self.robot.0];
-        ((robot.flange, self.camera), (robot.base, self.target))
+        let ((mounted, _), (other, _)) = self.mounted_and_other();
+        ((robot.flange, mounted), (robot.base, other))
+    }
+
+    /// `camera robot` or `target robot`: the moving robot's role, in messages.
+    pub(crate) fn moving_role(&self) -> String {
+        format!("{} robot", self.hand.end())
     }
 
     /// What the data can never separate, with `note` appended to each description (a
     /// solver's own consequence, e.g. "kept at their initial values").
     pub(crate) fn structural(&self, system: &System, note: &str) -> Vec<Unobservable> {
-        let ((flange, camera), (base, target)) = self.ends(system);
+        let ((flange, mounted), (base, other)) = self.ends(system);
         let mut out = Vec::new();
         for (from, to, side) in [
-            (flange, camera, "the hand-eye transform X"),
-            (base, target, "the world-side transform Y"),
+            (flange, mounted, "the hand-eye transform X"),
+            (base, other, "the world-side transform Y"),
         ] {
             let ids = system.graph.unknowns_on_path(from, to).unwrap_or_default();
             if ids.len() >= 2 {
@@ -303,18 +432,29 @@ impl Constraint for PoseLoop {
                     .enumerate()
                     .find(|(_, (a, b))| (*a - *b).abs() > STILL_TOLERANCE);
                 if let Some((j, (a, b))) = moved {
+                    // The other end's robot moving is either AXB = YCZ or the roles swapped.
+                    let swap = if Some(*r) == self.still_end_robot() {
+                        format!(
+                            "; if `{}` is the robot that moves and `{}` holds still, say `moving_robot = \"{}\"`",
+                            robot.name, system.robots[self.robot.0].name, robot.name
+                        )
+                    } else {
+                        String::new()
+                    };
                     return Err(DataError::BadRow {
                         location: data.locate(i),
                         message: format!(
                             "robot `{}` moved: joint {} ({}.q{}) is {b} here but {a} in the first row ({}), more than {STILL_TOLERANCE} rad; \
-                             `{}` needs the target side held still for the whole dataset. A target that moves as well is AXB = YCZ: \
-                             use the `axbycz` constraint",
+                             `{}` needs the {} side held still for the whole dataset. A {} that moves as well is AXB = YCZ: \
+                             use the `axbycz` constraint{swap}",
                             robot.name,
                             j + 1,
                             robot.name,
                             j + 1,
                             data.locate(0),
-                            self.kind()
+                            self.kind(),
+                            self.hand.other_end(),
+                            self.hand.other_end(),
                         ),
                     });
                 }
@@ -337,7 +477,8 @@ impl Constraint for PoseLoop {
         }
         Err(DataError::TooFew {
             what: format!(
-                "distinct poses of the camera robot `{}` (repeated stops add no motion)",
+                "distinct poses of the {} `{}` (repeated stops add no motion)",
+                self.moving_role(),
                 system.robots[self.robot.0].name
             ),
             needed: MIN_STOPS,

@@ -1,22 +1,25 @@
 //! Simulation of a hand-eye data collection on the true system.
 //!
-//! The target robot takes `target_robot_joints` and holds still; every stop is a random
-//! camera-robot pose that views the target (`armcal_sim::viewpoint::camera_joints_viewing`
-//! on the TRUE values: a viewpoint at a distance in `distance`, tilted from the plate normal
-//! by at most `max_tilt`, with a random roll; IK with restarts). The measurement is the true
-//! `T_camera_target` with PnP noise (`PnpViews::measure`). The logged joints are the true
-//! ones plus the plan's joint noise: drawn per stop for the camera robot, once for the whole
+//! The robot carrying the still end takes its joint vector (`target_robot_joints`, or
+//! `camera_robot_joints` eye-to-hand) and holds still; every stop is a random pose of the
+//! moving robot that puts the camera in view of the target (on the TRUE values: the camera
+//! at a distance in `distance` from the target, the ray tilted from the plate normal by at
+//! most `max_tilt`, a random roll; IK with restarts): `armcal_sim::viewpoint::
+//! camera_joints_viewing` when the camera moves, `target_joints_in_view` when the target
+//! does. The measurement is the true `T_camera_target` with PnP noise (`PnpViews::measure`),
+//! written the way round the block's `measured` key says. The logged joints are the true ones
+//! plus the plan's joint noise: drawn per stop for the moving robot, once for the whole
 //! dataset for the robots that hold still (an arm at rest logs one reading).
 
 use armcal_graph::{Sample, Values};
-use armcal_problem::{Dataset, Row, SimError, SimOutput, SimPlan, System, measured_pose};
-use armcal_sim::viewpoint::{camera_joints_viewing, with_joint_noise};
+use armcal_problem::{Dataset, Row, SimError, SimOutput, SimPlan, System};
+use armcal_sim::viewpoint::{camera_joints_viewing, target_joints_in_view, with_joint_noise};
 use rand::RngCore;
 
-use super::constraint::PoseLoop;
+use super::constraint::{Hand, PoseLoop};
 
-/// The middle of each joint's limits (0 where a joint has none): the target robot's pose
-/// when `target_robot_joints` is not given.
+/// The middle of each joint's limits (0 where a joint has none): the still robot's pose when
+/// its joints are not given.
 fn mid_range(chain: &armcal_kinematics::Chain) -> Vec<f64> {
     chain
         .joint_limits()
@@ -40,19 +43,18 @@ pub(crate) fn simulate(
         .as_ref()
         .ok_or_else(|| SimError::no_simulation_block(c))?;
     let robot = &system.robots[c.robot.0];
-    let camera_chain = &truth.chains[c.robot.0];
     let search = settings
         .views
-        .search(camera_chain)
+        .search(&truth.chains[c.robot.0])
         .map_err(SimError::Structure)?;
-    // The true joints of every robot but the camera robot: fixed for the whole dataset.
+    // The true joints of every robot but the moving one: fixed for the whole dataset.
     let mut still = Sample {
         joints: truth.chains.iter().map(|ch| vec![0.0; ch.dof()]).collect(),
         measured: Vec::new(),
     };
-    if let Some(r) = c.target_robot {
+    if let Some(r) = c.still_end_robot() {
         still.joints[r.0] = settings
-            .target_robot_joints
+            .still_robot_joints
             .clone()
             .unwrap_or_else(|| mid_range(&truth.chains[r.0]));
     }
@@ -74,24 +76,33 @@ pub(crate) fn simulate(
                 wanted: plan.constraints,
                 attempts,
                 reason: format!(
-                    "the camera robot rarely reaches a view of the target from {:.0}–{:.0} mm within {:.0}° of its normal; \
-                     widen distance or max_tilt, or move the target robot (target_robot_joints)",
+                    "the {} rarely reaches a view of the target from {:.0}–{:.0} mm within {:.0}° of its normal; \
+                     widen distance or max_tilt, or move the {}",
+                    c.moving_role(),
                     search.viewing.distance[0] * 1e3,
                     search.viewing.distance[1] * 1e3,
-                    search.viewing.max_tilt.to_degrees()
+                    search.viewing.max_tilt.to_degrees(),
+                    match c.hand {
+                        Hand::Camera => "target robot (target_robot_joints)",
+                        Hand::Target => "camera",
+                    }
                 ),
             });
         }
         attempts += 1;
-        let Some(q) = camera_joints_viewing(
+        let viewing = match c.hand {
+            Hand::Camera => camera_joints_viewing,
+            Hand::Target => target_joints_in_view,
+        };
+        let Some(q) = viewing(
             rng, system, truth, &still, robot, c.camera, c.target, &search,
         )?
         else {
             *rejections
-                .entry(
-                    "no view of the target the camera robot reaches (distance, tilt, joint limits)"
-                        .into(),
-                )
+                .entry(format!(
+                    "no view of the target the {} reaches (distance, tilt, joint limits)",
+                    c.moving_role()
+                ))
                 .or_default() += 1;
             continue;
         };
@@ -113,7 +124,7 @@ pub(crate) fn simulate(
                 joints,
                 measured: Vec::new(),
             },
-            measurement: measured_pose::encode(&measured).to_vec(),
+            measurement: c.pose().record(&measured),
             source_line: 0,
         });
     }
@@ -158,7 +169,7 @@ pub(crate) fn replay(
                 joints,
                 measured: Vec::new(),
             },
-            measurement: measured_pose::encode(&measured).to_vec(),
+            measurement: c.pose().record(&measured),
             source_line: 0,
         });
     }

@@ -1,11 +1,12 @@
 //! The closed-form solvers as scenario solvers: `tsai`, `park`, `daniilidis` (accept `axxb`)
 //! and `shah`, `li` (accept `axyb`).
 //!
-//! Each finds the hand-eye loop in the frame graph ([`Layout`]), forms `A_i` (the camera
-//! robot's `base_from_flange` at each stop, on the `init` kinematics) and `B_i` (the measured
-//! `T_camera_target`), runs its closed form, and stores the composites it estimates —
-//! `X = flange_from_camera`, `Y = base_from_target` — on the single unknown link of each path
-//! with `FrameGraph::solve_unknown`.
+//! Each finds the hand-eye loop in the frame graph ([`Layout`]), forms `A_i` (the moving
+//! robot's `base_from_flange` at each stop, on the `init` kinematics) and `M_i` (the measured
+//! pose as `mounted_from_other`: `T_camera_target` when the camera rides on the moving robot,
+//! `T_target_camera` when the target does), runs its closed form, and stores the composites it
+//! estimates — `X = flange_from_mounted`, `Y = base_from_other` — on the single unknown link of
+//! each path with `FrameGraph::solve_unknown`.
 
 use std::time::Instant;
 
@@ -79,12 +80,13 @@ impl Method {
         }
     }
 
-    /// `(X, Y)` from `A_i = base_from_flange` and `M_i = T_camera_target`.
+    /// `(X, Y)` from `A_i = base_from_flange` and `M_i = mounted_from_other`
+    /// ([`PoseLoop::mounted_from_other`]).
     ///
     /// AX = XB (`axxb.rs`) takes the absolute poses and forms the motions
     /// `A_{i+1}⁻¹·A_i·X = X·M_{i+1}·M_i⁻¹` itself; it does not estimate `Y`, which is then
     /// [`world_side`]. AX = YB (`axyb.rs`) takes `A_i·X = Y·B_i` with `B_i = M_i⁻¹`
-    /// (`T_target_camera`).
+    /// (`other_from_mounted`).
     fn solve(self, a: &[Iso3], m: &[Iso3]) -> Result<(Iso3, Iso3), Failure> {
         let failed = |e: HandEyeError| closed_form_error(self, e, a, m);
         let axxb = |f: fn(&[Iso3], &[Iso3]) -> Result<Iso3, HandEyeError>| {
@@ -108,7 +110,7 @@ impl Method {
     }
 }
 
-/// `Y = base_from_target` given `X`: the chordal-L2 mean over the stops of `Y_i = A_i·X·M_i`
+/// `Y = base_from_other` given `X`: the chordal-L2 mean over the stops of `Y_i = A_i·X·M_i`
 /// (the rotation matrices averaged and projected onto SO(3), which minimises
 /// `Σ‖R_Y − R_{Y_i}‖_F²`; the translations averaged): (AXXB-3) of `docs/constraints/axxb.md`.
 fn world_side(a: &[Iso3], m: &[Iso3], x: &Iso3) -> Result<Iso3, SolveError> {
@@ -134,8 +136,8 @@ fn world_side(a: &[Iso3], m: &[Iso3], x: &Iso3) -> Result<Iso3, SolveError> {
 enum Failure {
     /// Unusable input.
     Error(SolveError),
-    /// Degenerate motions: the common rotation axis in the camera frame, if any motion
-    /// rotates.
+    /// Degenerate motions: the common rotation axis in the mounted frame (the camera's, or
+    /// the target's eye-to-hand), if any motion rotates.
     Degenerate {
         reason: String,
         axis: Option<Vector3<f64>>,
@@ -148,8 +150,8 @@ impl From<SolveError> for Failure {
     }
 }
 
-/// A closed form's refusal. For degenerate motions the common axis is that of the camera
-/// motions `B` (`R_A = R_X·R_B·R_Xᵀ`: the camera-side axis is `R_Xᵀ` times the flange-side one).
+/// A closed form's refusal. For degenerate motions the common axis is that of the motions `B`
+/// of the mounted frame (`R_A = R_X·R_B·R_Xᵀ`: its axis is `R_Xᵀ` times the flange-side one).
 fn closed_form_error(method: Method, e: HandEyeError, a: &[Iso3], m: &[Iso3]) -> Failure {
     match e {
         HandEyeError::TooFewPoses { needed, got, .. } => {
@@ -170,7 +172,8 @@ fn closed_form_error(method: Method, e: HandEyeError, a: &[Iso3], m: &[Iso3]) ->
     }
 }
 
-/// The rotation axis of the largest camera motion (camera frame), if any motion rotates.
+/// The rotation axis of the largest motion of the mounted frame (in that frame), if any motion
+/// rotates.
 fn common_axis(a: &[Iso3], m: &[Iso3]) -> Option<Vector3<f64>> {
     axxb::motions(a, m)
         .into_iter()
@@ -183,11 +186,11 @@ fn common_axis(a: &[Iso3], m: &[Iso3]) -> Option<Vector3<f64>> {
 /// Where the hand-eye loop lies in the graph.
 struct Layout<'a> {
     constraint: &'a PoseLoop,
-    /// The camera robot (the hand).
+    /// The moving robot (the hand).
     robot: &'a Robot,
-    /// The single unknown on `flange → camera` (none: `X` is known).
+    /// The single unknown on `flange → mounted` (none: `X` is known).
     x: Option<UnknownId>,
-    /// The unknowns on `base → target`.
+    /// The unknowns on `base → other`.
     y: Vec<UnknownId>,
 }
 
@@ -237,23 +240,23 @@ impl<'a> Layout<'a> {
                 if freed.len() > 3 { ", …" } else { "" }
             )));
         }
-        let ((flange, camera), (base, target)) = constraint.ends(system);
+        let ((flange, mounted), (base, other)) = constraint.ends(system);
         let unknowns = |from, to| {
             graph
                 .unknowns_on_path(from, to)
                 .map_err(|e: GraphError| refuse(e.to_string()))
         };
-        let x = unknowns(flange, camera)?;
+        let x = unknowns(flange, mounted)?;
         if x.len() > 1 {
             return Err(refuse(format!(
                 "the path {} → {} crosses {} unknowns ({}); the closed form estimates their product X only",
                 graph.name(flange),
-                graph.name(camera),
+                graph.name(mounted),
                 x.len(),
                 names(problem, &x)
             )));
         }
-        let y = unknowns(base, target)?;
+        let y = unknowns(base, other)?;
         if x.is_empty() && y.is_empty() {
             return Err(refuse(format!(
                 "no unknown transform on the loop {} → {}: nothing to estimate",
@@ -261,7 +264,7 @@ impl<'a> Layout<'a> {
             )));
         }
         let measured = graph
-            .path(camera, target)
+            .path(constraint.camera, constraint.target)
             .map_err(|e| refuse(e.to_string()))?
             .steps
             .iter()
@@ -347,25 +350,25 @@ impl Solver for ClosedForm {
             .map(|row| graph.transform(robot.base, robot.flange, init, &row.sample))
             .collect::<Result<_, _>>()?;
         let m: Vec<Iso3> = (0..data.rows.len())
-            .map(|i| c.pose().measured_at(data, i))
+            .map(|i| c.mounted_from_other(data, i))
             .collect::<Result<_, _>>()?;
         let (x, y) = self
             .method
             .solve(&a, &m)
             .map_err(|e| solve_error(e, problem, &layout, data, init))?;
 
-        let ((flange, camera), (base, target)) = c.ends(system);
+        let ((flange, mounted), (base, other)) = c.ends(system);
         let mut values = init.clone();
         if layout.x.is_some() {
             if let Some((id, v)) =
-                graph.solve_unknown(flange, camera, init, &data.rows[0].sample, &x)?
+                graph.solve_unknown(flange, mounted, init, &data.rows[0].sample, &x)?
             {
                 values.unknowns[id.0] = v;
             }
         }
         if layout.y.len() == 1 {
             if let Some((id, v)) =
-                graph.solve_unknown(base, target, init, &still_sample(data, c), &y)?
+                graph.solve_unknown(base, other, init, &still_sample(data, c), &y)?
             {
                 values.unknowns[id.0] = v;
             }
@@ -417,7 +420,7 @@ impl Solver for ClosedForm {
 }
 
 /// A closed form's failure as a solve error; degenerate directions are named after the
-/// scenario's hand-eye unknown, in its child frame (which may sit above the camera).
+/// scenario's hand-eye unknown, in its child frame (which may sit above the mounted end).
 fn solve_error(
     failure: Failure,
     problem: &Problem,
@@ -432,25 +435,22 @@ fn solve_error(
     let unobservable = match (layout.x, axis) {
         (Some(id), Some(axis)) => {
             let u = &problem.system.unknowns[id.0];
-            let child_from_camera = problem
+            let ((mounted, _), _) = layout.constraint.mounted_and_other();
+            let end = layout.constraint.hand.end();
+            let child_from_mounted = problem
                 .system
                 .graph
-                .transform(
-                    u.frame,
-                    layout.constraint.camera,
-                    init,
-                    &data.rows[0].sample,
-                )
+                .transform(u.frame, mounted, init, &data.rows[0].sample)
                 .map(|t| t.rotation)
                 .unwrap_or_else(|_| UnitQuaternion::identity());
-            let axis = child_from_camera * axis;
+            let axis = child_from_mounted * axis;
             let axis = [axis.x, axis.y, axis.z];
             Unobservable::about_and_along(
                 &u.name,
                 &u.parent_name,
                 axis,
-                "rotation of the camera about the common rotation axis of the motions",
-                "camera position along the common rotation axis of the motions",
+                format!("rotation of the {end} about the common rotation axis of the motions"),
+                format!("{end} position along the common rotation axis of the motions"),
             )
             .to_vec()
         }
