@@ -7,8 +7,8 @@ use armcal_geometry::Iso3;
 use armcal_graph::{FrameId, GraphError, Link, RobotId, UnknownId, Values};
 use armcal_problem::measured_pose::{MeasuredDirection, MeasuredPose, PoseWeighting};
 use armcal_problem::{
-    BuildContext, Column, Constraint, DataError, Dataset, Linearization, Row, SimError, SimOutput,
-    SimPlan, SpecError, System, Unobservable, Weighting,
+    BuildContext, Column, Constraint, DataError, Dataset, Linearization, Robot, Row, SimError,
+    SimOutput, SimPlan, SpecError, System, Unobservable, Weighting,
 };
 
 use super::spec::{RawSpec, SimulationSettings};
@@ -135,50 +135,7 @@ impl PoseLoop {
         }
         let camera_robot = system.robot_carrying(camera).map(|r| r.id);
         let target_robot = system.robot_carrying(target).map(|r| r.id);
-        let robot = match &raw.moving_robot {
-            Some(name) => {
-                let r = system
-                    .robots
-                    .iter()
-                    .find(|r| r.name == *name)
-                    .ok_or_else(|| {
-                        let names: Vec<&str> =
-                            system.robots.iter().map(|r| r.name.as_str()).collect();
-                        SpecError::at(
-                            "moving_robot",
-                            format!("no robot `{name}`; the robots are {}", names.join(", ")),
-                        )
-                    })?;
-                if Some(r.id) != camera_robot && Some(r.id) != target_robot {
-                    return Err(SpecError::at(
-                        "moving_robot",
-                        format!(
-                            "robot `{name}` carries neither the camera `{}` nor the target `{}`: the moving robot is the one \
-                             whose flange carries one of them",
-                            raw.camera, raw.target
-                        ),
-                    ));
-                }
-                r
-            }
-            None => camera_robot.or(target_robot).map(|r| &system.robots[r.0]).ok_or_else(|| {
-                SpecError::at(
-                    "camera",
-                    format!(
-                        "neither the camera `{}` nor the target `{}` is carried by a robot's flange: `{}` needs one of them on \
-                         the robot that moves between stops (the camera for eye-in-hand, the target for eye-to-hand)",
-                        raw.camera,
-                        raw.target,
-                        formulation.kind()
-                    ),
-                )
-            })?,
-        };
-        let hand = if camera_robot == Some(robot.id) {
-            Hand::Camera
-        } else {
-            Hand::Target
-        };
+        let (robot, hand) = moving_robot(&raw, system, [camera_robot, target_robot], formulation)?;
         let (other, other_name) = match hand {
             Hand::Camera => (target, &raw.target),
             Hand::Target => (camera, &raw.camera),
@@ -270,13 +227,11 @@ impl PoseLoop {
         .with_direction(self.measured)
     }
 
-    /// The end on the moving robot (`mounted`) and the still one, with their names.
-    pub(crate) fn mounted_and_other(&self) -> ((FrameId, &str), (FrameId, &str)) {
-        let camera = (self.camera, self.camera_name.as_str());
-        let target = (self.target, self.target_name.as_str());
+    /// The end on the moving robot (`mounted`) and the still one (`other`).
+    pub(crate) fn mounted_and_other(&self) -> (FrameId, FrameId) {
         match self.hand {
-            Hand::Camera => (camera, target),
-            Hand::Target => (target, camera),
+            Hand::Camera => (self.camera, self.target),
+            Hand::Target => (self.target, self.camera),
         }
     }
 
@@ -303,7 +258,7 @@ impl PoseLoop {
     /// hand's base → the still end).
     pub(crate) fn ends(&self, system: &System) -> ((FrameId, FrameId), (FrameId, FrameId)) {
         let robot = &system.robots[self.robot.0];
-        let ((mounted, _), (other, _)) = self.mounted_and_other();
+        let (mounted, other) = self.mounted_and_other();
         ((robot.flange, mounted), (robot.base, other))
     }
 
@@ -349,6 +304,62 @@ impl PoseLoop {
         }
         out
     }
+}
+
+/// The robot that moves between stops and the end it carries: the one `moving_robot` names,
+/// else the camera's robot (eye-in-hand), else the target's (eye-to-hand), given the robots
+/// carrying the camera and the target.
+fn moving_robot<'s>(
+    raw: &RawSpec,
+    system: &'s System,
+    [camera_robot, target_robot]: [Option<RobotId>; 2],
+    formulation: Formulation,
+) -> Result<(&'s Robot, Hand), SpecError> {
+    let robot = match &raw.moving_robot {
+        Some(name) => {
+            let r = system
+                .robots
+                .iter()
+                .find(|r| r.name == *name)
+                .ok_or_else(|| {
+                    let names: Vec<&str> =
+                        system.robots.iter().map(|r| r.name.as_str()).collect();
+                    SpecError::at(
+                        "moving_robot",
+                        format!("no robot `{name}`; the robots are {}", names.join(", ")),
+                    )
+                })?;
+            if Some(r.id) != camera_robot && Some(r.id) != target_robot {
+                return Err(SpecError::at(
+                    "moving_robot",
+                    format!(
+                        "robot `{name}` carries neither the camera `{}` nor the target `{}`: the moving robot is the one \
+                         whose flange carries one of them",
+                        raw.camera, raw.target
+                    ),
+                ));
+            }
+            r
+        }
+        None => camera_robot.or(target_robot).map(|r| &system.robots[r.0]).ok_or_else(|| {
+            SpecError::at(
+                "camera",
+                format!(
+                    "neither the camera `{}` nor the target `{}` is carried by a robot's flange: `{}` needs one of them on \
+                     the robot that moves between stops (the camera for eye-in-hand, the target for eye-to-hand)",
+                    raw.camera,
+                    raw.target,
+                    formulation.kind()
+                ),
+            )
+        })?,
+    };
+    let hand = if camera_robot == Some(robot.id) {
+        Hand::Camera
+    } else {
+        Hand::Target
+    };
+    Ok((robot, hand))
 }
 
 /// The entry for several unknowns on one path of which only the product is observed.

@@ -2,9 +2,10 @@
 //! that accept them.
 //!
 //! - constraint `axxb` (hand-eye from motions, `A_i⁻¹·A_j·X = X·B_i⁻¹·B_j`) and `axyb`
-//!   (robot-world / hand-eye, `A_i·X = Y·B_i`): a camera on one robot measures
-//!   `T_camera_target` (columns `camera.x … camera.qz`) of a target the rest of the system
-//!   holds still. Both use the 6-dof pose residual between the camera and the target through
+//!   (robot-world / hand-eye, `A_i·X = Y·B_i`): a camera measures `T_camera_target` (columns
+//!   `camera.x … camera.qz`, or its inverse: the `measured` key) of a target; one of the two
+//!   rides on the robot that moves (eye-in-hand: the camera; eye-to-hand: the target), the
+//!   rest of the system holds still. Both use the 6-dof pose residual between the camera and the target through
 //!   the frame graph (the maximum-likelihood form of either equation), so `lm` solves them;
 //!   they differ in which closed forms accept them (`docs/constraints/axxb.md`, `axyb.md`).
 //! - solvers `tsai`, `park`, `daniilidis` (accept `axxb`) and `shah`, `li` (accept `axyb`): the
@@ -67,10 +68,10 @@ impl ConstraintKind for PoseLoopKind {
     fn summary(&self) -> &'static str {
         match self.0 {
             Formulation::Axxb => {
-                "hand-eye AX = XB: a camera on one arm measures the pose of a target held still (X; the world side is a nuisance)"
+                "hand-eye AX = XB: a camera measures the pose of a target, one of them on the arm that moves, the rest held still (X; the world side is a nuisance)"
             }
             Formulation::Axyb => {
-                "robot-world/hand-eye AX = YB: a camera on one arm measures the pose of a target held still (X and Y)"
+                "robot-world/hand-eye AX = YB: a camera measures the pose of a target, one of them on the arm that moves, the rest held still (X and Y)"
             }
         }
     }

@@ -435,7 +435,7 @@ fn solve_error(
     let unobservable = match (layout.x, axis) {
         (Some(id), Some(axis)) => {
             let u = &problem.system.unknowns[id.0];
-            let ((mounted, _), _) = layout.constraint.mounted_and_other();
+            let (mounted, _) = layout.constraint.mounted_and_other();
             let end = layout.constraint.hand.end();
             let child_from_mounted = problem
                 .system

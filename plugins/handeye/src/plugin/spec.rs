@@ -1,7 +1,8 @@
 //! The `[[constraints]] type = "axxb"` / `"axyb"` block (both take the same keys): the keys
-//! of a camera-measured pose ([`PoseSpec`]: `camera`, `target`, `sigma_rotation`,
-//! `sigma_position`, `loss`) and the simulation table below, whose PnP-camera keys are
-//! [`PnpKeys`].
+//! of a camera-measured pose ([`PoseSpec`]: `camera`, `target`, `measured`, `moving_robot`,
+//! `sigma_rotation`, `sigma_position`, `loss`) and the simulation table below, whose
+//! PnP-camera keys are [`PnpKeys`]; its two joints keys take the shape of each robot's role
+//! (ranges for the robot that moves, one joint vector for one that holds still).
 
 use armcal_kinematics::Chain;
 use armcal_problem::measured_pose::PoseSpec;
