@@ -165,9 +165,9 @@ impl Observability {
             trace_inverse: trace.filter(|_| determined),
             min_eigenvalue: smallest_eigenvalue(&m).filter(|_| determined),
         };
-        let unit = |name: &str| if is_angle(name) { "deg" } else { "mm" };
+        let unit = |name: &str| if is_angle(problem, name) { "deg" } else { "mm" };
         let to_unit = |name: &str, v: f64| {
-            if is_angle(name) {
+            if is_angle(problem, name) {
                 v.to_degrees()
             } else {
                 v * 1e3

@@ -21,16 +21,11 @@ pub struct Scaling {
     pub scale: Vec<f64>,
 }
 
-/// Whether the identification coordinate `name` is an angle (radians): an unknown's `rot_*`,
-/// a link's `alpha`, `theta` or `beta`, a URDF joint's `droll`, `dpitch`, `dyaw` or `offset`
-/// (read as a revolute joint's: a prismatic URDF joint's offset is shown as an angle too).
-pub fn is_angle(name: &str) -> bool {
-    let last = name.rsplit('.').next().unwrap_or(name);
-    last.starts_with("rot")
-        || matches!(
-            last,
-            "alpha" | "theta" | "beta" | "gamma" | "droll" | "dpitch" | "dyaw" | "offset"
-        )
+/// Whether the identification coordinate `name` of `problem` is an angle (radians): an
+/// unknown's `rot_*`, or a kinematic parameter its link model declares an angle
+/// ([`System::coordinate_kind`](armcal_problem::System::coordinate_kind)).
+pub fn is_angle(problem: &Problem, name: &str) -> bool {
+    problem.system.coordinate_kind(name) == Some(armcal_kinematics::ParamKind::Angle)
 }
 
 impl Scaling {
@@ -46,23 +41,8 @@ impl Scaling {
         let length_m = if reach > 0.0 { reach } else { 1.0 };
         let scale = names
             .iter()
-            .map(|n| if is_angle(n) { length_m } else { 1.0 })
+            .map(|n| if is_angle(problem, n) { length_m } else { 1.0 })
             .collect();
         Scaling { length_m, scale }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn angles_are_recognised_by_their_coordinate() {
-        assert!(is_angle("active.base.rot_z"));
-        assert!(is_angle("active.link2.beta"));
-        assert!(is_angle("passive.link1.theta"));
-        assert!(!is_angle("active.base.pos_z"));
-        assert!(!is_angle("active.link2.a"));
-        assert!(!is_angle("active.link4.d"));
     }
 }

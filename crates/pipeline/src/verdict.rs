@@ -167,7 +167,7 @@ pub fn verdict(problem: &Problem, data: &Dataset, report: &SolveReport) -> Verdi
     let optimum_statistic = conditioning.as_ref().and_then(|c| c.optimum_statistic);
     let mut weak = conditioning
         .as_ref()
-        .map(Conditioning::weak)
+        .map(|c| c.weak(&problem.system))
         .unwrap_or_default();
     weak.extend(held_by_data(problem, report));
 
@@ -377,11 +377,14 @@ struct Conditioning {
 }
 
 impl Conditioning {
-    fn weak(&self) -> Vec<WeakParameter> {
+    /// The weak directions' coordinates, each σ in degrees or millimetres as its kind
+    /// ([`System::coordinate_kind`](armcal_problem::System::coordinate_kind)) says.
+    fn weak(&self, system: &armcal_problem::System) -> Vec<WeakParameter> {
         self.weak
             .iter()
             .map(|(name, sigma, reason)| {
-                let angle = is_angle(name);
+                let angle =
+                    system.coordinate_kind(name) == Some(armcal_kinematics::ParamKind::Angle);
                 WeakParameter {
                     parameter: name.clone(),
                     sigma: sigma.map(|s| if angle { s.to_degrees() } else { s * 1e3 }),
@@ -391,17 +394,6 @@ impl Conditioning {
             })
             .collect()
     }
-}
-
-/// Rotation coordinates and angular kinematic parameters (`rot_x`, `theta`, `alpha`, `beta`,
-/// a URDF joint's `droll`, `dpitch`, `dyaw` and the `offset` of a revolute one).
-fn is_angle(name: &str) -> bool {
-    let last = name.rsplit('.').next().unwrap_or(name);
-    last.starts_with("rot")
-        || matches!(
-            last,
-            "theta" | "alpha" | "beta" | "gamma" | "droll" | "dpitch" | "dyaw" | "offset"
-        )
 }
 
 fn conditioning(

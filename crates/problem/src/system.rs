@@ -72,6 +72,63 @@ impl System {
         self.robots.iter().find(|r| r.name == name)
     }
 
+    /// Whether the identification coordinate `name` is an angle (rad) or a length (m): an
+    /// unknown transform's `<unknown>.rot_*` or `<unknown>.pos_*`, or a free kinematic
+    /// parameter, by the kind its link model declares (a prismatic URDF joint's `offset` is a
+    /// length, a model of one's own may name its angles anything). `None` for any other name.
+    ///
+    /// ```
+    /// use armcal_geometry::Iso3;
+    /// use armcal_graph::{FrameGraph, Link, RobotId, UnknownId, Values};
+    /// use armcal_kinematics::{Chain, JointKind, ParamKind, UrdfJoint};
+    /// use armcal_problem::{KinematicUnknown, Robot, System, Unknown};
+    ///
+    /// // A one-joint prismatic URDF arm with a camera on an unknown mount.
+    /// let mut b = FrameGraph::builder();
+    /// b.frame("arm.base").frame("arm.flange").frame("camera");
+    /// b.link("arm.base", "arm.flange", Link::Chain(RobotId(0)))
+    ///     .link("arm.flange", "camera", Link::Unknown(UnknownId(0)));
+    /// let graph = b.build().unwrap();
+    /// let f = |n: &str| graph.frame(n).unwrap();
+    /// let slide = UrdfJoint::new("slide", Iso3::identity(), nalgebra::Vector3::z(), JointKind::Prismatic);
+    /// let chain = Chain::new(vec![armcal_kinematics::Link::urdf(slide, JointKind::Prismatic)]);
+    /// let names = chain.parameter_names(); // link1.offset, link1.dx, …
+    /// let system = System {
+    ///     robots: vec![Robot { name: "arm".into(), id: RobotId(0), base: f("arm.base"), flange: f("arm.flange") }],
+    ///     unknowns: vec![Unknown {
+    ///         id: UnknownId(0), frame: f("camera"), parent: f("arm.flange"),
+    ///         name: "camera".into(), parent_name: "arm.flange".into(), prior_sigma: None,
+    ///     }],
+    ///     kinematic_unknowns: (0..names.len())
+    ///         .map(|index| KinematicUnknown {
+    ///             robot: RobotId(0), index, name: format!("arm.{}", names[index]), prior_sigma: None,
+    ///         })
+    ///         .collect(),
+    ///     nominal: Values { unknowns: vec![Iso3::identity()], chains: vec![chain] },
+    ///     graph,
+    /// };
+    /// assert_eq!(system.coordinate_kind("camera.rot_z"), Some(ParamKind::Angle));
+    /// assert_eq!(system.coordinate_kind("camera.pos_x"), Some(ParamKind::Length));
+    /// // The offset of a prismatic joint is a length, its origin's roll an angle.
+    /// assert_eq!(system.coordinate_kind("arm.link1.offset"), Some(ParamKind::Length));
+    /// assert_eq!(system.coordinate_kind("arm.link1.droll"), Some(ParamKind::Angle));
+    /// assert_eq!(system.coordinate_kind("nowhere.rot_x"), None);
+    /// ```
+    pub fn coordinate_kind(&self, name: &str) -> Option<armcal_kinematics::ParamKind> {
+        use armcal_kinematics::ParamKind;
+        if let Some(k) = self.kinematic_unknowns.iter().find(|k| k.name == name) {
+            let chain = self.nominal.chains.get(k.robot.0)?;
+            return chain.parameters().get(k.index).map(|(_, p)| p.kind());
+        }
+        let (unknown, coordinate) = name.rsplit_once('.')?;
+        self.unknowns.iter().find(|u| u.name == unknown)?;
+        match coordinate {
+            "rot_x" | "rot_y" | "rot_z" => Some(ParamKind::Angle),
+            "pos_x" | "pos_y" | "pos_z" => Some(ParamKind::Length),
+            _ => None,
+        }
+    }
+
     /// The unknown whose child frame is `frame`.
     pub fn unknown_at(&self, frame: FrameId) -> Option<&Unknown> {
         self.unknowns.iter().find(|u| u.frame == frame)
