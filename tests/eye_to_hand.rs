@@ -446,3 +446,64 @@ fn axbycz_reads_the_measured_direction_and_refuses_a_moving_robot() {
         "{e}"
     );
 }
+
+/// The known-kinematics figures of `docs/constraints/axyb.md#eye-to-hand-cells` (and the
+/// README): the shipped cell without `[[robots.calibrate]]` and the kinematic error, the same
+/// seed, each solver's error of the camera's pose Y and the board's mounting X against the
+/// truth, and its validation mismatch, to the digits the doc prints.
+#[test]
+fn the_documented_known_kinematics_figures_hold() {
+    // (type, solver label, camera °, camera mm, target °, target mm, mismatch mean mm)
+    let documented = [
+        ("axyb", "shah", 0.033, 0.18, 0.028, 0.11, 0.432),
+        ("axyb", "li", 0.033, 0.39, 0.028, 0.12, 0.532),
+        ("axyb", "lm (from shah)", 0.034, 0.19, 0.028, 0.11, 0.433),
+        ("axxb", "tsai", 0.033, 0.36, 0.028, 0.38, 0.420),
+        ("axxb", "park", 0.035, 0.36, 0.030, 0.38, 0.420),
+        ("axxb", "daniilidis", 0.033, 0.17, 0.028, 0.11, 0.428),
+    ];
+    for kind in ["axyb", "axxb"] {
+        let s = ur5(|t| {
+            known_kinematics(t);
+            constraint_type(t, kind);
+            let solvers = if kind == "axyb" {
+                "[[solvers]]\nname = \"shah\"\n[[solvers]]\nname = \"li\"\n[[solvers]]\nname = \"lm\"\ninit = \"shah\"\nlabel = \"lm (from shah)\""
+            } else {
+                "[[solvers]]\nname = \"tsai\"\n[[solvers]]\nname = \"park\"\n[[solvers]]\nname = \"daniilidis\""
+            };
+            let table: toml::Table = toml::from_str(solvers).unwrap();
+            t.insert("solvers".into(), table["solvers"].clone());
+        });
+        let truth = &s.simulation.as_ref().unwrap().truth;
+        let (data, validation) = data(&s);
+        for (_, label, cam_deg, cam_mm, tgt_deg, tgt_mm, mean_mm) in
+            documented.iter().filter(|d| d.0 == kind)
+        {
+            let report = solve(&s, label, &data);
+            assert_eq!(report.status, Status::Converged, "{label}");
+            let error = |i: usize| {
+                let (e, t) = (&report.values.unknowns[i], &truth.unknowns[i]);
+                (
+                    (e.rotation.inverse() * t.rotation).angle().to_degrees(),
+                    (e.translation.vector - t.translation.vector).norm() * 1e3,
+                )
+            };
+            let m = MismatchComparison::compute(&s.problem, &report.values, &validation).unwrap();
+            let got = [
+                error(0).0,
+                error(0).1,
+                error(1).0,
+                error(1).1,
+                m.after.mean * 1e3,
+            ];
+            let want = [*cam_deg, *cam_mm, *tgt_deg, *tgt_mm, *mean_mm];
+            let digits = [1e-3, 1e-2, 1e-3, 1e-2, 1e-3];
+            for ((g, w), d) in got.iter().zip(want).zip(digits) {
+                assert!(
+                    (g - w).abs() <= 0.5 * d + 1e-12,
+                    "{kind} {label}: {got:?}, documented {want:?}"
+                );
+            }
+        }
+    }
+}

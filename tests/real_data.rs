@@ -307,35 +307,23 @@ fn abb_dual_arm_frame_convention() {
     assert!(fit.0 < PLAUSIBLE_DEG, "r1 as given, c2b as given: {fit:?}");
     let fit = axyb(inverted(&moving), inverted(&camera));
     assert!(fit.0 < PLAUSIBLE_DEG, "both inverted: {fit:?}");
+    // The poses as given, or inverted.
+    let read = |poses: &[Iso3], invert: bool| {
+        if invert {
+            inverted(poses)
+        } else {
+            poses.to_vec()
+        }
+    };
     for (ia, ib) in [(false, true), (true, false)] {
-        let a = if ia {
-            inverted(&moving)
-        } else {
-            moving.clone()
-        };
-        let b = if ib {
-            inverted(&camera)
-        } else {
-            camera.clone()
-        };
-        let fit = axyb(a, b);
+        let fit = axyb(read(&moving, ia), read(&camera, ib));
         assert!(fit.0 > PLAUSIBLE_DEG, "one inverted ({ia}, {ib}): {fit:?}");
     }
     // r1 still: r2 and the camera agree in no reading.
     let moving = half(&r2, ABB_R1_STILL);
     let camera = half(&c2b, ABB_R1_STILL);
     for (ia, ib) in [(false, false), (false, true), (true, false), (true, true)] {
-        let a = if ia {
-            inverted(&moving)
-        } else {
-            moving.clone()
-        };
-        let b = if ib {
-            inverted(&camera)
-        } else {
-            camera.clone()
-        };
-        let fit = axyb(a, b);
+        let fit = axyb(read(&moving, ia), read(&camera, ib));
         assert!(fit.0 > PLAUSIBLE_DEG, "r2 half ({ia}, {ib}): {fit:?}");
     }
     // The rotation between two stops, r2's against the camera's.

@@ -309,18 +309,23 @@ pub fn print(run: &Run) {
             outln!("  robust loss {name} (scale {scale}): {listed}{refit}");
         }
         for (child, _, _) in &r.transforms {
-            let s = armcal_handeye::report::sigma(m, child);
-            outln!(
-                "  {child} standard deviations (own frame): rot [{:.4}, {:.4}, {:.4}] deg, pos [{:.3}, {:.3}, {:.3}] mm",
-                s[0].to_degrees(),
-                s[1].to_degrees(),
-                s[2].to_degrees(),
-                s[3] * 1e3,
-                s[4] * 1e3,
-                s[5] * 1e3
-            );
+            print_sigma(child, &armcal_handeye::report::sigma(m, child));
         }
     }
+}
+
+/// One transform's standard deviations in its own frame, `[θx, θy, θz, ρx, ρy, ρz]` (rad, m),
+/// in degrees and millimetres.
+fn print_sigma(child: &str, s: &armcal_geometry::Vector6<f64>) {
+    outln!(
+        "  {child} standard deviations (own frame): rot [{:.4}, {:.4}, {:.4}] deg, pos [{:.3}, {:.3}, {:.3}] mm",
+        s[0].to_degrees(),
+        s[1].to_degrees(),
+        s[2].to_degrees(),
+        s[3] * 1e3,
+        s[4] * 1e3,
+        s[5] * 1e3
+    );
 }
 
 /// The same shape as `armcal calibrate`'s JSON: `transforms.<frame> = { parent, matrix }`
@@ -520,15 +525,7 @@ pub fn print_axbycz(run: &TripleRun) {
         );
         if let Some(sd) = m.standard_deviations() {
             for ((child, _), s) in AXBYCZ_FRAMES.iter().zip(sd) {
-                outln!(
-                    "  {child} standard deviations (own frame): rot [{:.4}, {:.4}, {:.4}] deg, pos [{:.3}, {:.3}, {:.3}] mm",
-                    s[0].to_degrees(),
-                    s[1].to_degrees(),
-                    s[2].to_degrees(),
-                    s[3] * 1e3,
-                    s[4] * 1e3,
-                    s[5] * 1e3
-                );
+                print_sigma(child, &s);
             }
         }
     }

@@ -117,8 +117,9 @@ enum Command {
     /// per stop), or AXB = YCZ from pose triples of two arms, without a scenario.
     Handeye {
         /// The pose-pair CSV: robot.x … robot.qz (T_base_gripper), camera.x … camera.qz
-        /// (T_camera_target); for axbycz the pose-triple CSV: active.*, camera.*, passive.*
-        /// (A, B, C); positions in mm, Hamilton quaternions.
+        /// (T_camera_target); for axbycz the pose-triple CSV: a.* (first arm, T_base_flange),
+        /// b.* (T_camera_target), c.* (second arm, T_base_flange); positions in mm, Hamilton
+        /// quaternions.
         file: PathBuf,
         /// `axxb` (hand-eye from relative motions), `axyb` (hand-eye and robot-world) or
         /// `axbycz` (hand-eye, robot-robot and tool-flange of two arms).
@@ -202,7 +203,7 @@ fn run(cli: Cli) -> Result<()> {
             if problem == handeye::Problem::Axbycz {
                 if eye_to_hand {
                     anyhow::bail!(
-                        "--eye-to-hand does not apply to --problem axbycz: the camera is on the first arm (active.*) and the target on the second (passive.*)"
+                        "--eye-to-hand does not apply to --problem axbycz: the camera is on the first arm (a.*) and the target on the second (c.*)"
                     );
                 }
                 if loss != handeye::LossKind::Trivial {

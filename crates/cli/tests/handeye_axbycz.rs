@@ -243,3 +243,20 @@ fn bad_triple_files_and_flags() {
             && stderr(&o).contains("--method wu2016 is a method of --problem axbycz")
     );
 }
+
+/// `--help` names the triple CSV's columns as the reader takes them (`a.*`, `b.*`, `c.*`).
+#[test]
+fn help_names_the_triple_columns() {
+    let o = armcal(&["handeye", "--help"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let help = stdout(&o);
+    let header = armcal_scenario::triple_columns();
+    for prefix in ["a.", "b.", "c."] {
+        assert!(header.iter().any(|c| c.starts_with(prefix)), "{header:?}");
+        assert!(
+            help.contains(&format!("{prefix}*")),
+            "{prefix}* missing from: {help}"
+        );
+    }
+    assert!(!help.contains("active.*"), "{help}");
+}

@@ -33,29 +33,22 @@ pub fn stderr(o: &Output) -> String {
 
 /// A pose-pair CSV of `A_i·X·B_i = Y`, positions in mm.
 pub fn write_pairs(path: &Path, robot: &[Iso3], camera: &[Iso3]) {
-    let mut text = armcal_scenario::pose_columns().join(",") + "\n";
-    for (a, b) in robot.iter().zip(camera) {
-        let cells: Vec<String> = [a, b]
-            .iter()
-            .flat_map(|t| {
-                let mut v = armcal_problem::measured_pose::encode(t);
-                v[..3].iter_mut().for_each(|x| *x *= 1e3);
-                v.map(|x| format!("{x:.12}"))
-            })
-            .collect();
-        text += &(cells.join(",") + "\n");
-    }
-    std::fs::write(path, text).unwrap();
+    write_poses(path, &armcal_scenario::pose_columns(), &[robot, camera]);
 }
 
 /// A pose-triple CSV of `A_i·X·B_i = Y·C_i·Z` (`a.*`, `b.*`, `c.*`), mm.
 pub fn write_triples(path: &Path, a: &[Iso3], b: &[Iso3], c: &[Iso3]) {
-    let mut text = armcal_scenario::triple_columns().join(",") + "\n";
-    for ((a, b), c) in a.iter().zip(b).zip(c) {
-        let cells: Vec<String> = [a, b, c]
+    write_poses(path, &armcal_scenario::triple_columns(), &[a, b, c]);
+}
+
+/// A CSV with `header`, row `i` the seven columns (mm) of `streams[k][i]` for each stream.
+fn write_poses(path: &Path, header: &[String], streams: &[&[Iso3]]) {
+    let mut text = header.join(",") + "\n";
+    for i in 0..streams[0].len() {
+        let cells: Vec<String> = streams
             .iter()
-            .flat_map(|t| {
-                let mut v = armcal_problem::measured_pose::encode(t);
+            .flat_map(|poses| {
+                let mut v = armcal_problem::measured_pose::encode(&poses[i]);
                 v[..3].iter_mut().for_each(|x| *x *= 1e3);
                 v.map(|x| format!("{x:.12}"))
             })
