@@ -507,3 +507,97 @@ fn the_documented_known_kinematics_figures_hold() {
         }
     }
 }
+
+/// Eye-to-hand stops that turn only the UR5's last joint (every motion about the flange's z
+/// axis, which the board's normal nearly follows): the closed forms refuse as degenerate and
+/// name the rotation about, and the position along, that axis in the board's mounting X
+/// (`target`), not in the camera; `lm` names a null space rather than guessing.
+#[test]
+fn eye_to_hand_motions_about_one_axis_are_named_in_the_board() {
+    for kind in ["axyb", "axxb"] {
+        let s = ur5(|t| {
+            noise_free(t);
+            known_kinematics(t);
+            constraint_type(t, kind);
+            solvers(t, &["lm"]);
+        });
+        let system = &s.problem.system;
+        let truth = &s.simulation.as_ref().unwrap().truth;
+        let (camera, target) = (
+            system.graph.frame("camera").unwrap(),
+            system.graph.frame("target").unwrap(),
+        );
+        let (seed, _) = data(&s);
+        let mut turns = Dataset::default();
+        for k in 0..5 {
+            let mut row = seed.rows[0].clone();
+            row.sample.joints[0][5] += 0.2 * k as f64;
+            let t = system
+                .graph
+                .transform(camera, target, truth, &row.sample)
+                .unwrap();
+            row.measurement = armcal::problem::measured_pose::encode(&t).to_vec();
+            turns.rows.push(row);
+        }
+        let registry = armcal::default_registry().unwrap();
+        let ctx = armcal::problem::BuildContext {
+            system,
+            units: s.units,
+            registry: &registry,
+        };
+        let names: &[&str] = if kind == "axyb" {
+            &["shah", "li"]
+        } else {
+            &["tsai", "park", "daniilidis"]
+        };
+        for name in names {
+            let solver = registry
+                .solver(name)
+                .unwrap()
+                .build(&toml::Table::new(), &ctx)
+                .unwrap();
+            let e = solver
+                .solve(&s.problem, &turns, &system.nominal)
+                .unwrap_err();
+            let armcal::problem::SolveError::Degenerate {
+                reason,
+                unobservable,
+            } = &e
+            else {
+                panic!("{kind} {name}: {e}");
+            };
+            assert!(reason.contains("one axis"), "{name}: {reason}");
+            assert_eq!(unobservable.len(), 2, "{name}: {e}");
+            for u in unobservable {
+                let d = u.direction.as_ref().unwrap();
+                assert_eq!(d.frame, "target", "{name}");
+                assert!(
+                    u.description.contains("of the target")
+                        || u.description.contains("target position"),
+                    "{name}: {}",
+                    u.description
+                );
+                let z = nalgebra::Vector3::from(d.axis)
+                    .dot(&nalgebra::Vector3::z())
+                    .abs();
+                assert!(z > 0.99, "{name}: {:?}", d.axis);
+            }
+        }
+        let lm = solve(&s, "lm", &turns);
+        // lm names the two directions (with the camera's matching ones), not a guess.
+        let named: Vec<&str> = lm
+            .unobservable
+            .iter()
+            .map(|u| u.parameter.as_str())
+            .collect();
+        assert_eq!(named.len(), 2, "{kind} lm: {named:?}");
+        assert!(
+            named.iter().any(|p| p.contains("target.rot_z")),
+            "{kind}: {named:?}"
+        );
+        assert!(
+            named.iter().any(|p| p.contains("target.pos_z")),
+            "{kind}: {named:?}"
+        );
+    }
+}
