@@ -197,9 +197,22 @@ name = "lm"
         true_distance * 1e3,
         normal.angle(&true_normal).to_degrees()
     );
-    // A plane fixes its height and tilt only: the rest is named, not guessed.
+    // A plane fixes its height and tilt only: the slide within it and the turn about its
+    // normal are held at their nominal values, and the report lists what it finds free.
     for u in &report.unobservable {
         println!("not determined: {} ({})", u.parameter, u.description);
     }
+    // Exact readings: the plane is recovered to rounding.
+    if report.status != armcal::problem::Status::Converged
+        || (distance - true_distance).abs() > 1e-9
+        || normal.angle(&true_normal) > 1e-9
+    {
+        return Err(format!("unexpected answer: {:?}", report.status).into());
+    }
     Ok(())
+}
+
+#[test]
+fn runs_and_checks_its_answer() {
+    main().unwrap();
 }

@@ -73,5 +73,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         error.fixed_rows::<3>(3).norm() * 1e3,
         error.fixed_rows::<3>(0).norm().to_degrees()
     );
+    // The noise is 0.3 mm and 0.05° per stop, the motions small (±0.25 rad per joint): the
+    // estimate is within a few times that (this run: 0.30 mm, 0.036°).
+    let (error_mm, error_deg) = (
+        error.fixed_rows::<3>(3).norm() * 1e3,
+        error.fixed_rows::<3>(0).norm().to_degrees(),
+    );
+    if result.status() != armcal::problem::Status::Converged || error_mm > 1.0 || error_deg > 0.1 {
+        return Err(format!("unexpected answer: {:?}", result.status()).into());
+    }
     Ok(())
+}
+
+#[test]
+fn runs_and_checks_its_answer() {
+    main().unwrap();
 }

@@ -25,5 +25,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let summary = armcal::study::summarise(&spec, &scenario.name, &run.rows);
     println!("{} result rows", run.rows.len());
     println!("{}", serde_json::to_string_pretty(&summary)?);
+    // Every trial at every noise level for each solver (and the Cramér–Rao bound beside them).
+    let runs: std::collections::BTreeSet<(String, u64, usize)> = run
+        .rows
+        .iter()
+        .map(|r| (r.solver.clone(), r.noise.to_bits(), r.trial))
+        .collect();
+    for solver in ["zhu2019", "lm"] {
+        let n = runs.iter().filter(|(s, _, _)| s == solver).count();
+        if n != 8 * 3 {
+            return Err(format!("{solver}: {n} trial runs, expected 24").into());
+        }
+    }
     Ok(())
+}
+
+#[test]
+fn runs_and_checks_its_answer() {
+    main().unwrap();
 }
