@@ -337,20 +337,7 @@ fn block_names(scenario: &Inner) -> Vec<String> {
 
 /// `values`' unknowns as a report's `transforms` (`{ name: { parent, matrix } }`).
 fn values_json(scenario: &Inner, values: &Values) -> Value {
-    let system = &scenario.problem.system;
-    Value::Object(
-        system
-            .unknowns
-            .iter()
-            .filter_map(|u| {
-                let t = values.unknowns.get(u.id.0)?;
-                Some((
-                    u.name.clone(),
-                    scn::transform_json(t, &u.parent_name, &scenario.units),
-                ))
-            })
-            .collect(),
-    )
+    scn::transforms_json(&scenario.problem.system, values, &scenario.units)
 }
 
 /// Measurement rows: the joint angles of every robot per stop, the block and the virtual

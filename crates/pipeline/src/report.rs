@@ -13,20 +13,7 @@ pub fn calibrate_json(scenario: &Scenario, result: &Calibration) -> Value {
     let units = &scenario.units;
     let system = &scenario.problem.system;
     let report = &result.report;
-    let transforms: Map<String, Value> = system
-        .unknowns
-        .iter()
-        .map(|u| {
-            (
-                u.name.clone(),
-                armcal_scenario::transform_json(
-                    &report.values.unknowns[u.id.0],
-                    &u.parent_name,
-                    units,
-                ),
-            )
-        })
-        .collect();
+    let transforms = armcal_scenario::transforms_json(system, &report.values, units);
     let mut out = json!({
         "verdict": result.verdict,
         "solver": report.solver,

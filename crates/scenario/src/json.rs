@@ -121,18 +121,50 @@ fn urdf_joint_json(link: &armcal_kinematics::Link, parent: &str, child: &str) ->
     })
 }
 
+/// `{ "<unknown frame>": transform_json(...) }` for every unknown of `system` that `values`
+/// has a value for: the `transforms` of `truth.json` and of a calibration's JSON.
+///
+/// ```
+/// use armcal_geometry::Iso3;
+/// use armcal_graph::{FrameGraph, Link, UnknownId, Values};
+/// use armcal_problem::{System, Unknown, Units};
+///
+/// let mut b = FrameGraph::builder();
+/// b.frame("base").frame("camera");
+/// b.link("base", "camera", Link::Unknown(UnknownId(0)));
+/// let graph = b.build().unwrap();
+/// let unknowns = vec![Unknown {
+///     id: UnknownId(0),
+///     frame: graph.frame("camera").unwrap(),
+///     parent: graph.frame("base").unwrap(),
+///     name: "camera".into(),
+///     parent_name: "base".into(),
+///     prior_sigma: None,
+/// }];
+/// let values = Values { unknowns: vec![Iso3::translation(0.5, 0.0, 0.0)], chains: vec![] };
+/// let system = System { graph, robots: vec![], unknowns, nominal: values.clone(), kinematic_unknowns: vec![] };
+/// let t = armcal_scenario::transforms_json(&system, &values, &Units::default());
+/// assert_eq!(t["camera"]["parent"], "base");
+/// assert_eq!(t["camera"]["matrix"][0][3], 500.0); // mm, the default length unit
+/// ```
+pub fn transforms_json(system: &System, values: &Values, units: &Units) -> Value {
+    Value::Object(
+        system
+            .unknowns
+            .iter()
+            .filter_map(|u| {
+                let t = values.unknowns.get(u.id.0)?;
+                Some((u.name.clone(), transform_json(t, &u.parent_name, units)))
+            })
+            .collect(),
+    )
+}
+
 /// The contents of `truth.json`: `{ "units": {...}, "transforms": { "<unknown frame>":
 /// transform_json(...) }, "kinematics": { "<robot>": chain_json(...) } }` for every unknown
 /// and every robot of `system` that `truth` has a value for.
 pub fn truth_json(system: &System, truth: &Values, units: &Units) -> Value {
-    let transforms: Map<String, Value> = system
-        .unknowns
-        .iter()
-        .filter_map(|u| {
-            let t = truth.unknowns.get(u.id.0)?;
-            Some((u.name.clone(), transform_json(t, &u.parent_name, units)))
-        })
-        .collect();
+    let transforms = transforms_json(system, truth, units);
     let kinematics: Map<String, Value> = system
         .robots
         .iter()

@@ -52,7 +52,7 @@ pub use data::{
     measurement_columns, read_dataset, write_dataset,
 };
 pub use error::{Location, ScenarioError};
-pub use json::{chain_json, transform_json, truth_json};
+pub use json::{chain_json, transform_json, transforms_json, truth_json};
 pub use poses::{
     POSE_COMPONENTS, POSE_PREFIXES, PosePair, PoseTriple, TRIPLE_PREFIXES, pose_columns,
     pose_pairs_from_bytes, pose_triples_from_bytes, read_pose_pairs, read_pose_triples,
